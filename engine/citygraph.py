@@ -1,0 +1,319 @@
+"""Stage 7: the ``prepare`` stage as a whole, and the city graph GeoPackage it writes.
+
+File format (``FORMAT_VERSION``), one GeoPackage per city, in the working (metric) CRS:
+
+* ``blocks`` (polygon): ``block_id``, ``s_aspect``, ``s_area``, ``s_convexity``, ``s_centroid_dist``,
+  ``at_edge`` (1 where the data extent, not a road, bounds it), ``n_buildings``, ``known`` (1 / 0), ``known_reason``, ``green_share``;
+* ``buildings`` (polygon): ``building_id``, ``block_id`` (NULL if in no block), ``height`` (m, NULL if
+  unknown), ``height_source``, ``source_id``, ``inside_share``;
+* ``block_edges`` (line between centroids): ``src``, ``dst``, ``distance`` (m), ``kind``;
+* ``metadata`` (table): ``key``, ``value`` rows: format version, name, sources, CRSs, options, report.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import struct
+import tempfile
+from dataclasses import asdict, dataclass, field
+from typing import Dict, List, Optional, Sequence
+
+import numpy as np
+from osgeo import ogr, osr
+from shapely import wkb
+from shapely.geometry import Polygon
+
+from engine import __version__
+from engine.adjacency import AdjacencyOptions, block_edges
+from engine.assign import (KnownOptions, STRADDLE_SHARE, assign_to_faces, building_centroids, inside_shares,
+                           known_blocks)
+from engine.blocks import BLOCK, SLIVER, SMALL, BlockOptions, Faces, classify_faces, polygonise, share_covered
+from engine.crs import srs_from_user
+from engine.errors import InputError
+from engine.features import FEATURE_NAMES, block_centroids, shape_features
+from engine.geometry import hull_rings, min_area_rects
+from engine.progress import ProgressCallback, silent
+from engine.sources import ReadOptions, SourceData, read_sources
+
+FORMAT_VERSION = "1"
+
+
+@dataclass(frozen=True)
+class PrepareOptions:
+    """All the choices of ``prepare``; each has a documented default."""
+
+    read: ReadOptions = ReadOptions()
+    blocks: BlockOptions = BlockOptions()
+    adjacency: AdjacencyOptions = AdjacencyOptions()
+    known: KnownOptions = KnownOptions()
+
+    def as_dict(self) -> Dict:
+        return asdict(self)
+
+
+@dataclass
+class CityGraph:
+    """A city as the paper's canonical graph: blocks with s_i, their buildings, and block edges."""
+
+    name: str
+    crs: str
+    blocks: List[Polygon]
+    centroids: np.ndarray           # (n, 2) block centroids
+    features: np.ndarray            # (n, 4) s_i
+    at_edge: np.ndarray             # (n,) bool: bounded by the data extent, not by roads alone
+    known: np.ndarray               # (n,) bool
+    known_reason: List[str]
+    green_share: np.ndarray         # (n,)
+    buildings: List[Polygon]
+    building_block: np.ndarray      # (k,) block index or -1
+    heights: np.ndarray             # (k,) metres, nan if unknown
+    height_sources: List[str]
+    building_source_ids: List[str]
+    inside_share: np.ndarray        # (k,)
+    edges: np.ndarray               # (m, 2) block indices, i < j
+    edge_kind: np.ndarray           # (m,) str
+    metadata: Dict[str, str] = field(default_factory=dict)
+
+    @property
+    def n_blocks(self) -> int:
+        return len(self.blocks)
+
+    @property
+    def n_buildings_per_block(self) -> np.ndarray:
+        assigned = self.building_block[self.building_block >= 0]
+        return np.bincount(assigned, minlength=self.n_blocks)
+
+    @property
+    def edge_distance(self) -> np.ndarray:
+        c = self.centroids
+        return np.hypot(*(c[self.edges[:, 0]] - c[self.edges[:, 1]]).T) if len(self.edges) else np.zeros(0)
+
+    def buildings_of(self, block: int) -> np.ndarray:
+        """Indices of the buildings assigned to ``block``."""
+        return np.flatnonzero(self.building_block == block)
+
+    def summary(self) -> Dict[str, float]:
+        n = self.n_buildings_per_block
+        assigned = int((self.building_block >= 0).sum())
+        return {
+            "blocks": self.n_blocks,
+            "occupied_blocks": int((n > 0).sum()),
+            "known_blocks": int(self.known.sum()),
+            "buildings": len(self.buildings),
+            "buildings_assigned": assigned,
+            "assigned_pct": 100.0 * assigned / max(len(self.buildings), 1),
+            "buildings_straddling": int(((self.inside_share < STRADDLE_SHARE) & (self.building_block >= 0)).sum()),
+            "edges": len(self.edges),
+            "edges_bridged": int((self.edge_kind == "bridged").sum()),
+        }
+
+
+def build_city_graph(data: SourceData, name: str, options: PrepareOptions = PrepareOptions(),
+                     progress: ProgressCallback = silent) -> CityGraph:
+    """Blocks, assignment, features and edges from the data read by ``read_sources``."""
+    progress(0.30, "polygonising roads")
+    if data.blocks:
+        face_polygons, at_edge = list(data.blocks), np.zeros(len(data.blocks), dtype=bool)
+    else:
+        face_polygons, at_edge = polygonise(data.roads(), options.blocks.close_boundary)
+    progress(0.45, "assigning buildings")
+    centroids = building_centroids(data.buildings)
+    face_of = assign_to_faces(face_polygons, centroids)
+    occupied = np.bincount(face_of[face_of >= 0], minlength=len(face_polygons)) > 0
+    progress(0.55, "classifying faces")
+    if data.blocks:
+        rects = min_area_rects(hull_rings(face_polygons))
+        faces = Faces(face_polygons, rects, np.full(len(face_polygons), BLOCK), at_edge)
+    else:
+        faces = classify_faces(face_polygons, at_edge, occupied, data.water, options.blocks)
+    is_block = faces.is_block
+    if not is_block.any():
+        raise InputError(f"none of the {len(face_polygons)} faces the roads enclose is a city block "
+                         f"(between {options.blocks.min_area_m2:g} and {options.blocks.max_area_m2:g} m2)")
+    progress(0.65, "finding adjacent blocks")
+    bridgeable = np.isin(faces.status, [SLIVER, SMALL])
+    face_edges, edge_kind = block_edges(face_polygons, is_block, bridgeable, options.adjacency)
+    block_faces = np.flatnonzero(is_block)
+    block_index = np.full(len(face_polygons), -1)
+    block_index[block_faces] = np.arange(len(block_faces))
+    blocks = [face_polygons[i] for i in block_faces]
+    edges = block_index[face_edges] if len(face_edges) else np.zeros((0, 2), np.int64)
+    building_block = np.where(face_of >= 0, block_index[np.maximum(face_of, 0)], -1)
+    progress(0.75, "block features")
+    block_centres = block_centroids(blocks)
+    features = shape_features(blocks, faces.rects[block_faces], block_centres)
+    inside = inside_shares(blocks, data.buildings, building_block)
+    green = share_covered(blocks, data.green)
+    n_buildings = np.bincount(building_block[building_block >= 0], minlength=len(blocks))
+    known, reason = known_blocks(n_buildings, green, edges, options.known)
+    report = dict(data.report)
+    for status in np.unique(faces.status):
+        report[f"faces_{status}"] = int((faces.status == status).sum())
+    report["buildings_in_no_face"] = int((face_of < 0).sum())
+    report["buildings_in_dropped_face"] = int(((face_of >= 0) & (building_block < 0)).sum())
+    metadata = {
+        "format_version": FORMAT_VERSION,
+        "engine_version": __version__,
+        "name": name,
+        "sources": json.dumps(data.files),
+        "source_crs": data.source_crs,
+        "working_crs": data.working_crs,
+        "options": json.dumps(options.as_dict()),
+        "report": json.dumps(report, sort_keys=True),
+    }
+    return CityGraph(
+        name=name, crs=data.working_crs, blocks=blocks, centroids=block_centres, features=features, at_edge=faces.at_edge[block_faces],
+        known=known, known_reason=reason,
+        green_share=green, buildings=list(data.buildings), building_block=building_block,
+        heights=np.asarray(data.heights, dtype=float), height_sources=list(data.height_sources),
+        building_source_ids=list(data.building_source_ids), inside_share=inside, edges=edges,
+        edge_kind=edge_kind, metadata=metadata)
+
+
+def prepare(sources: Sequence[str], name: Optional[str] = None, blocks: Optional[str] = None,
+            options: PrepareOptions = PrepareOptions(), progress: ProgressCallback = silent) -> CityGraph:
+    """Read the sources and build the city graph (without writing it)."""
+    progress(0.0, "reading sources")
+    data = read_sources(sources, blocks=blocks, options=options.read)
+    if not data.blocks and not data.road_wkb:
+        raise InputError("no road lines found in the sources (empty layer, or no road of the chosen classes)")
+    name = name or os.path.splitext(os.path.basename(sources[0] if sources else blocks))[0].split(".")[0]
+    return build_city_graph(data, name, options, progress)
+
+
+# ---------------------------------------------------------------------------------------------------- file
+
+_BLOCK_FIELDS = [("block_id", ogr.OFTInteger)] + [(n, ogr.OFTReal) for n in FEATURE_NAMES] + [
+    ("at_edge", ogr.OFTInteger), ("n_buildings", ogr.OFTInteger), ("known", ogr.OFTInteger), ("known_reason", ogr.OFTString),
+    ("green_share", ogr.OFTReal)]
+_BUILDING_FIELDS = [("building_id", ogr.OFTInteger), ("block_id", ogr.OFTInteger), ("height", ogr.OFTReal),
+                    ("height_source", ogr.OFTString), ("source_id", ogr.OFTString), ("inside_share", ogr.OFTReal)]
+_EDGE_FIELDS = [("src", ogr.OFTInteger), ("dst", ogr.OFTInteger), ("distance", ogr.OFTReal),
+                ("kind", ogr.OFTString)]
+
+
+def _layer(dataset, name: str, srs, geometry_type, fields) -> ogr.Layer:
+    layer = dataset.CreateLayer(name, srs, geometry_type, ["FID=fid", "SPATIAL_INDEX=YES"])
+    for field_name, kind in fields:
+        layer.CreateField(ogr.FieldDefn(field_name, kind))
+    return layer
+
+
+def _write_rows(layer: ogr.Layer, geometries, rows) -> None:
+    definition = layer.GetLayerDefn()
+    for geometry, row in zip(geometries, rows):
+        feature = ogr.Feature(definition)
+        if geometry is not None:
+            data = geometry if isinstance(geometry, bytes) else geometry.wkb
+            feature.SetGeometryDirectly(ogr.CreateGeometryFromWkb(data))
+        for index, value in enumerate(row):
+            if value is None or (isinstance(value, float) and np.isnan(value)):
+                feature.SetFieldNull(index)
+            else:
+                feature.SetField(index, value)
+        layer.CreateFeature(feature)
+
+
+def _segment_wkb(a: np.ndarray, b: np.ndarray) -> bytes:
+    return b"\x01" + struct.pack("<II4d", 2, 2, a[0], a[1], b[0], b[1])
+
+
+def write_city_graph(graph: CityGraph, path: str) -> None:
+    """Write the city graph GeoPackage atomically: completely, or not at all."""
+    directory = os.path.dirname(os.path.abspath(path))
+    os.makedirs(directory, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(suffix=".gpkg", dir=directory)
+    os.close(handle)
+    os.unlink(temporary)
+    try:
+        dataset = ogr.GetDriverByName("GPKG").CreateDataSource(temporary)
+        srs = srs_from_user(graph.crs)
+        dataset.StartTransaction()
+        n_buildings = graph.n_buildings_per_block
+        blocks = _layer(dataset, "blocks", srs, ogr.wkbPolygon, _BLOCK_FIELDS)
+        _write_rows(blocks, graph.blocks, (
+            [i, *map(float, graph.features[i]), int(graph.at_edge[i]), int(n_buildings[i]), int(graph.known[i]), graph.known_reason[i],
+             float(graph.green_share[i])] for i in range(graph.n_blocks)))
+        buildings = _layer(dataset, "buildings", srs, ogr.wkbPolygon, _BUILDING_FIELDS)
+        _write_rows(buildings, graph.buildings, (
+            [i, int(graph.building_block[i]) if graph.building_block[i] >= 0 else None, float(graph.heights[i]),
+             graph.height_sources[i], graph.building_source_ids[i], float(graph.inside_share[i])]
+            for i in range(len(graph.buildings))))
+        centres, distance = graph.centroids, graph.edge_distance
+        edges = _layer(dataset, "block_edges", srs, ogr.wkbLineString, _EDGE_FIELDS)
+        _write_rows(edges, (_segment_wkb(centres[i], centres[j]) for i, j in graph.edges), (
+            [int(i), int(j), float(d), str(k)] for (i, j), d, k in zip(graph.edges, distance, graph.edge_kind)))
+        meta = dataset.CreateLayer("metadata", None, ogr.wkbNone)
+        meta.CreateField(ogr.FieldDefn("key", ogr.OFTString))
+        meta.CreateField(ogr.FieldDefn("value", ogr.OFTString))
+        _write_rows(meta, (None for _ in graph.metadata), ([k, v] for k, v in graph.metadata.items()))
+        dataset.CommitTransaction()
+        dataset = None
+        os.replace(temporary, path)
+    finally:
+        if os.path.exists(temporary):
+            os.unlink(temporary)
+
+
+def _read_layer(dataset, name: str, path: str):
+    layer = dataset.GetLayerByName(name)
+    if layer is None:
+        raise InputError(f"{path}: not a COHO city graph file (no {name!r} layer); make one with 'prepare'")
+    definition = layer.GetLayerDefn()
+    names = [definition.GetFieldDefn(i).GetName() for i in range(definition.GetFieldCount())]
+    geometries, rows = [], []
+    for feature in layer:
+        geometry = feature.GetGeometryRef()
+        geometries.append(wkb.loads(bytes(geometry.ExportToWkb())) if geometry is not None else None)
+        rows.append([feature.GetField(i) for i in range(len(names))])
+    return names, geometries, rows
+
+
+def read_city_graph(path: str) -> CityGraph:
+    """Read a city graph GeoPackage written by ``write_city_graph``."""
+    if not os.path.exists(path):
+        raise InputError(f"{path}: no such file")
+    try:
+        dataset = ogr.Open(path, 0)
+    except RuntimeError as err:
+        raise InputError(f"{path}: not a GeoPackage GDAL can read ({err})") from err
+    if dataset is None:
+        raise InputError(f"{path}: not a GeoPackage GDAL can read")
+    names, _, rows = _read_layer(dataset, "metadata", path)
+    metadata = {row[names.index("key")]: row[names.index("value")] for row in rows}
+    if metadata.get("format_version") != FORMAT_VERSION:
+        raise InputError(f"{path}: city graph format {metadata.get('format_version')!r}, "
+                         f"this engine reads {FORMAT_VERSION!r}; prepare the city again")
+    names, blocks, rows = _read_layer(dataset, "blocks", path)
+    col = {n: i for i, n in enumerate(names)}
+    order = np.argsort([r[col["block_id"]] for r in rows])
+    rows, blocks = [rows[i] for i in order], [blocks[i] for i in order]
+    features = np.array([[r[col[n]] for n in FEATURE_NAMES] for r in rows], dtype=float).reshape(-1, 4)
+    bnames, buildings, brows = _read_layer(dataset, "buildings", path)
+    bcol = {n: i for i, n in enumerate(bnames)}
+    border = np.argsort([r[bcol["building_id"]] for r in brows])
+    brows, buildings = [brows[i] for i in border], [buildings[i] for i in border]
+    enames, _, erows = _read_layer(dataset, "block_edges", path)
+    ecol = {n: i for i, n in enumerate(enames)}
+    edges = np.array([[r[ecol["src"]], r[ecol["dst"]]] for r in erows], dtype=np.int64).reshape(-1, 2)
+    srs = dataset.GetLayerByName("blocks").GetSpatialRef()
+    crs = metadata.get("working_crs") or (srs.ExportToWkt() if srs else "")
+
+    def value(row, name, default):
+        v = row[bcol[name]]
+        return default if v is None else v
+
+    return CityGraph(
+        name=metadata.get("name", ""), crs=crs, blocks=blocks, centroids=block_centroids(blocks), features=features,
+        at_edge=np.array([bool(r[col["at_edge"]]) for r in rows], dtype=bool),
+        known=np.array([bool(r[col["known"]]) for r in rows], dtype=bool),
+        known_reason=[r[col["known_reason"]] or "" for r in rows],
+        green_share=np.array([r[col["green_share"]] or 0.0 for r in rows], dtype=float),
+        buildings=buildings,
+        building_block=np.array([value(r, "block_id", -1) for r in brows], dtype=np.int64),
+        heights=np.array([value(r, "height", np.nan) for r in brows], dtype=float),
+        height_sources=[value(r, "height_source", "missing") for r in brows],
+        building_source_ids=[value(r, "source_id", "") for r in brows],
+        inside_share=np.array([value(r, "inside_share", 1.0) for r in brows], dtype=float),
+        edges=edges, edge_kind=np.array([r[ecol["kind"]] for r in erows], dtype=str), metadata=metadata)
