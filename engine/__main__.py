@@ -1,5 +1,5 @@
 """``python3 -m engine``: the command line."""
 
-from engine.cli import main
+from .cli import main
 
 raise SystemExit(main())

@@ -23,7 +23,7 @@ from typing import Dict, List, Sequence, Tuple
 import numpy as np
 from shapely.geometry import Polygon
 
-from engine.geometry import exterior_xy
+from .geometry import exterior_xy
 
 
 @dataclass(frozen=True)

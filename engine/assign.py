@@ -21,7 +21,7 @@ import numpy as np
 from shapely.prepared import prep
 from shapely.geometry import Polygon
 
-from engine.geometry import exterior_xy, points_in_polygons, ring_area_centroid
+from .geometry import exterior_xy, points_in_polygons, ring_area_centroid
 
 STRADDLE_SHARE = 0.5
 KNOWN_POLICIES = ("auto", "known", "unknown")

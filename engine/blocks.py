@@ -33,8 +33,8 @@ from shapely.geometry.base import BaseGeometry
 from shapely.ops import unary_union
 from shapely.strtree import STRtree
 
-from engine.errors import InputError
-from engine.geometry import exterior_rings, hull_rings, min_area_rects
+from .errors import InputError
+from .geometry import exterior_rings, hull_rings, min_area_rects
 
 SHAPELY_2 = shapely.__version__.startswith("2")
 if not SHAPELY_2:

@@ -14,8 +14,6 @@ from __future__ import annotations
 
 import json
 import os
-import struct
-import tempfile
 from dataclasses import asdict, dataclass, field
 from typing import Dict, List, Optional, Sequence
 
@@ -24,17 +22,18 @@ from osgeo import ogr, osr
 from shapely import wkb
 from shapely.geometry import Polygon
 
-from engine import __version__
-from engine.adjacency import AdjacencyOptions, block_edges
-from engine.assign import (KnownOptions, STRADDLE_SHARE, assign_to_faces, building_centroids, inside_shares,
+from . import __version__
+from .adjacency import AdjacencyOptions, block_edges
+from .assign import (KnownOptions, STRADDLE_SHARE, assign_to_faces, building_centroids, inside_shares,
                            known_blocks)
-from engine.blocks import BLOCK, SLIVER, SMALL, BlockOptions, Faces, classify_faces, polygonise, share_covered
-from engine.crs import srs_from_user
-from engine.errors import InputError
-from engine.features import FEATURE_NAMES, block_centroids, shape_features
-from engine.geometry import hull_rings, min_area_rects
-from engine.progress import ProgressCallback, silent
-from engine.sources import ReadOptions, SourceData, read_sources
+from .blocks import BLOCK, SLIVER, SMALL, BlockOptions, Faces, classify_faces, polygonise, share_covered
+from .crs import srs_from_user
+from .gpkg import add_layer, write_geopackage, segment_wkb, write_rows
+from .errors import InputError
+from .features import FEATURE_NAMES, block_centroids, shape_features
+from .geometry import hull_rings, min_area_rects
+from .progress import ProgressCallback, silent
+from .sources import ReadOptions, SourceData, read_sources
 
 FORMAT_VERSION = "1"
 
@@ -185,75 +184,36 @@ def prepare(sources: Sequence[str], name: Optional[str] = None, blocks: Optional
 # ---------------------------------------------------------------------------------------------------- file
 
 _BLOCK_FIELDS = [("block_id", ogr.OFTInteger)] + [(n, ogr.OFTReal) for n in FEATURE_NAMES] + [
-    ("at_edge", ogr.OFTInteger), ("n_buildings", ogr.OFTInteger), ("known", ogr.OFTInteger), ("known_reason", ogr.OFTString),
-    ("green_share", ogr.OFTReal)]
+    ("at_edge", ogr.OFTInteger), ("n_buildings", ogr.OFTInteger), ("known", ogr.OFTInteger),
+    ("known_reason", ogr.OFTString), ("green_share", ogr.OFTReal)]
 _BUILDING_FIELDS = [("building_id", ogr.OFTInteger), ("block_id", ogr.OFTInteger), ("height", ogr.OFTReal),
                     ("height_source", ogr.OFTString), ("source_id", ogr.OFTString), ("inside_share", ogr.OFTReal)]
 _EDGE_FIELDS = [("src", ogr.OFTInteger), ("dst", ogr.OFTInteger), ("distance", ogr.OFTReal),
                 ("kind", ogr.OFTString)]
 
 
-def _layer(dataset, name: str, srs, geometry_type, fields) -> ogr.Layer:
-    layer = dataset.CreateLayer(name, srs, geometry_type, ["FID=fid", "SPATIAL_INDEX=YES"])
-    for field_name, kind in fields:
-        layer.CreateField(ogr.FieldDefn(field_name, kind))
-    return layer
-
-
-def _write_rows(layer: ogr.Layer, geometries, rows) -> None:
-    definition = layer.GetLayerDefn()
-    for geometry, row in zip(geometries, rows):
-        feature = ogr.Feature(definition)
-        if geometry is not None:
-            data = geometry if isinstance(geometry, bytes) else geometry.wkb
-            feature.SetGeometryDirectly(ogr.CreateGeometryFromWkb(data))
-        for index, value in enumerate(row):
-            if value is None or (isinstance(value, float) and np.isnan(value)):
-                feature.SetFieldNull(index)
-            else:
-                feature.SetField(index, value)
-        layer.CreateFeature(feature)
-
-
-def _segment_wkb(a: np.ndarray, b: np.ndarray) -> bytes:
-    return b"\x01" + struct.pack("<II4d", 2, 2, a[0], a[1], b[0], b[1])
-
-
 def write_city_graph(graph: CityGraph, path: str) -> None:
     """Write the city graph GeoPackage atomically: completely, or not at all."""
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(suffix=".gpkg", dir=directory)
-    os.close(handle)
-    os.unlink(temporary)
-    try:
-        dataset = ogr.GetDriverByName("GPKG").CreateDataSource(temporary)
+    def fill(dataset: ogr.DataSource) -> None:
         srs = srs_from_user(graph.crs)
-        dataset.StartTransaction()
         n_buildings = graph.n_buildings_per_block
-        blocks = _layer(dataset, "blocks", srs, ogr.wkbPolygon, _BLOCK_FIELDS)
-        _write_rows(blocks, graph.blocks, (
+        blocks = add_layer(dataset, "blocks", srs, ogr.wkbPolygon, _BLOCK_FIELDS)
+        write_rows(blocks, graph.blocks, (
             [i, *map(float, graph.features[i]), int(graph.at_edge[i]), int(n_buildings[i]), int(graph.known[i]), graph.known_reason[i],
              float(graph.green_share[i])] for i in range(graph.n_blocks)))
-        buildings = _layer(dataset, "buildings", srs, ogr.wkbPolygon, _BUILDING_FIELDS)
-        _write_rows(buildings, graph.buildings, (
+        buildings = add_layer(dataset, "buildings", srs, ogr.wkbPolygon, _BUILDING_FIELDS)
+        write_rows(buildings, graph.buildings, (
             [i, int(graph.building_block[i]) if graph.building_block[i] >= 0 else None, float(graph.heights[i]),
              graph.height_sources[i], graph.building_source_ids[i], float(graph.inside_share[i])]
             for i in range(len(graph.buildings))))
         centres, distance = graph.centroids, graph.edge_distance
-        edges = _layer(dataset, "block_edges", srs, ogr.wkbLineString, _EDGE_FIELDS)
-        _write_rows(edges, (_segment_wkb(centres[i], centres[j]) for i, j in graph.edges), (
+        edges = add_layer(dataset, "block_edges", srs, ogr.wkbLineString, _EDGE_FIELDS)
+        write_rows(edges, (segment_wkb(centres[i], centres[j]) for i, j in graph.edges), (
             [int(i), int(j), float(d), str(k)] for (i, j), d, k in zip(graph.edges, distance, graph.edge_kind)))
-        meta = dataset.CreateLayer("metadata", None, ogr.wkbNone)
-        meta.CreateField(ogr.FieldDefn("key", ogr.OFTString))
-        meta.CreateField(ogr.FieldDefn("value", ogr.OFTString))
-        _write_rows(meta, (None for _ in graph.metadata), ([k, v] for k, v in graph.metadata.items()))
-        dataset.CommitTransaction()
-        dataset = None
-        os.replace(temporary, path)
-    finally:
-        if os.path.exists(temporary):
-            os.unlink(temporary)
+        meta = add_layer(dataset, "metadata", None, ogr.wkbNone, [("key", ogr.OFTString), ("value", ogr.OFTString)])
+        write_rows(meta, (None for _ in graph.metadata), ([k, v] for k, v in graph.metadata.items()))
+
+    write_geopackage(path, fill)
 
 
 def _read_layer(dataset, name: str, path: str):

@@ -6,7 +6,7 @@ from typing import Tuple
 
 from osgeo import osr
 
-from engine.errors import InputError
+from .errors import InputError
 
 osr.UseExceptions()
 
@@ -56,6 +56,14 @@ def choose_working_crs(source: osr.SpatialReference, centre_xy: Tuple[float, flo
         working = srs_from_user(f"EPSG:{utm_epsg(lon, lat)}")
     working.SetAxisMappingStrategy(osr.OAMS_TRADITIONAL_GIS_ORDER)
     return working
+
+
+def label(text: str) -> str:
+    """A short human label of a CRS given as 'EPSG:N' or WKT."""
+    if text.startswith("EPSG:"):
+        return text
+    srs = srs_from_user(text)
+    return f"{srs.GetName()} ({srs.ExportToProj4().strip()})"
 
 
 def describe(srs: osr.SpatialReference) -> str:

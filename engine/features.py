@@ -14,7 +14,7 @@ from typing import Sequence
 import numpy as np
 from shapely.geometry import Polygon
 
-from engine.geometry import areas_centroids, exterior_rings
+from .geometry import areas_centroids, exterior_rings
 
 
 FEATURE_NAMES = ("s_aspect", "s_area", "s_convexity", "s_centroid_dist")

@@ -24,8 +24,8 @@ from shapely.errors import ShapelyError
 from shapely.geometry import LineString, MultiLineString, MultiPolygon, Polygon
 from shapely.geometry.base import BaseGeometry
 
-from engine import crs as crsmod
-from engine.errors import InputError
+from . import crs as crsmod
+from .errors import InputError
 
 gdal.UseExceptions()
 ogr.UseExceptions()

@@ -1,0 +1,171 @@
+"""The ``python3 -m engine`` command line: one sub-command a job, each with ``--help``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from typing import Callable, Dict, List, Optional, Sequence
+
+from .adjacency import AdjacencyOptions
+from .assign import KNOWN_POLICIES, KnownOptions
+from .blocks import BlockOptions
+from .citygraph import PrepareOptions, prepare, read_city_graph, write_city_graph
+from .codec import CodecConfig
+from .crs import label as crs_label
+from .errors import InputError
+from .progress import TerminalBar, silent
+from .sources import DEFAULT_ROAD_CLASSES, ReadOptions, split_uri
+
+
+def _bbox(text: str):
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 4 or not (values[0] < values[2] and values[1] < values[3]):
+        raise argparse.ArgumentTypeError("--bbox takes MIN_LON,MIN_LAT,MAX_LON,MAX_LAT")
+    return values
+
+
+def _positive(text: str) -> float:
+    value = float(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative number, got {text}")
+    return value
+
+
+def _same_file(a: str, b: str) -> bool:
+    return os.path.exists(a) and os.path.exists(b) and os.path.samefile(a, b)
+
+
+def _print_table(title: str, rows: Dict[str, object]) -> None:
+    print(title)
+    width = max(len(k) for k in rows)
+    for key, value in rows.items():
+        text = f"{value:.3f}" if isinstance(value, float) else str(value)
+        print(f"  {key:<{width}}  {text}")
+
+
+def add_prepare(commands) -> None:
+    p = commands.add_parser("prepare", help="build a city graph GeoPackage from roads and buildings",
+                            description="Polygonise roads into city blocks, assign buildings, compute the block "
+                                        "features s_i and the block adjacency, and write the city graph file.")
+    p.add_argument("sources", nargs="*", metavar="SRC",
+                   help="OGR sources (OSM .pbf/.osm[.gz|.bz2], GeoJSON, FlatGeobuf, GeoPackage, Shapefile); "
+                        "PATH|layername=NAME picks one layer. Lines are roads, polygons buildings.")
+    p.add_argument("-o", "--output", required=True, metavar="CITY.gpkg", help="city graph file to write")
+    p.add_argument("--name", help="city name (default: the first source's file name)")
+    p.add_argument("--blocks", metavar="BLOCKS_SRC", help="polygon layer of blocks to use instead of roads")
+    p.add_argument("--bbox", type=_bbox, metavar="W,S,E,N", help="read only this lon/lat box")
+    p.add_argument("--crs", metavar="EPSG:N", help="CRS of sources that declare none")
+    p.add_argument("--road-classes", default=",".join(DEFAULT_ROAD_CLASSES),
+                   help="comma-separated OSM highway classes that bound blocks (default: %(default)s)")
+    p.add_argument("--keep-tunnels", action="store_true", help="let tunnels bound blocks (default: dropped)")
+    p.add_argument("--min-area", type=_positive, default=BlockOptions.min_area_m2, help="m2 (default %(default)s)")
+    p.add_argument("--max-area", type=_positive, default=BlockOptions.max_area_m2, help="m2 (default %(default)s)")
+    p.add_argument("--sliver-width", type=_positive, default=BlockOptions.sliver_width_m,
+                   help="m; thinner empty faces are road medians (default %(default)s)")
+    p.add_argument("--sliver-aspect", type=_positive, default=BlockOptions.sliver_aspect,
+                   help="longer-to-wider empty faces are road medians (default %(default)s)")
+    p.add_argument("--no-close-boundary", action="store_true",
+                   help="do not close the network along the data extent")
+    p.add_argument("--bridge", type=_positive, default=AdjacencyOptions.bridge_m,
+                   help="m; blocks this close across a dropped median are adjacent (default %(default)s)")
+    p.add_argument("--empty-blocks", choices=KNOWN_POLICIES, default="auto",
+                   help="whether empty blocks are known to be empty (default: decided from land use and "
+                        "mapped neighbours)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(run=run_prepare)
+
+
+def run_prepare(args) -> int:
+    if not args.sources and not args.blocks:
+        raise InputError("give at least one SRC (roads and buildings) or --blocks")
+    for uri in list(args.sources) + ([args.blocks] if args.blocks else []):
+        if _same_file(split_uri(uri)[0], args.output):
+            raise InputError(f"the output {args.output} is one of the inputs; inputs are never overwritten")
+    classes = tuple(c.strip() for c in args.road_classes.split(",") if c.strip())
+    options = PrepareOptions(
+        read=ReadOptions(road_classes=classes, bbox_lonlat=args.bbox, assume_crs=args.crs,
+                         drop_tunnels=not args.keep_tunnels),
+        blocks=BlockOptions(min_area_m2=args.min_area, max_area_m2=args.max_area, sliver_width_m=args.sliver_width,
+                            sliver_aspect=args.sliver_aspect, close_boundary=not args.no_close_boundary),
+        adjacency=AdjacencyOptions(bridge_m=args.bridge),
+        known=KnownOptions(policy=args.empty_blocks))
+    start = time.monotonic()
+    progress = silent if args.quiet else TerminalBar()
+    graph = prepare(args.sources, name=args.name, blocks=args.blocks, options=options, progress=progress)
+    progress(0.9, "writing")
+    write_city_graph(graph, args.output)
+    progress(1.0, "done")
+    summary = graph.summary()
+    summary["seconds"] = time.monotonic() - start
+    summary["ms_per_block"] = 1000.0 * summary["seconds"] / max(graph.n_blocks, 1)
+    _print_table(f"{args.output}: city graph of {graph.name} in {crs_label(graph.crs)}", summary)
+    return 0
+
+
+def add_codec_eval(commands) -> None:
+    p = commands.add_parser("codec-eval", help="round-trip every occupied block through the block codec",
+                            description="Encode every occupied block's buildings into the slot grid, decode them "
+                                        "back and print the reconstruction metrics (docs/metrics.md).")
+    p.add_argument("city", metavar="CITY.gpkg", help="city graph file made by 'prepare'")
+    p.add_argument("--json", metavar="OUT.json", help="also write the metrics as JSON")
+    p.add_argument("--rows", type=int, default=CodecConfig.rows, help="grid rows (default %(default)s)")
+    p.add_argument("--cols", type=int, default=CodecConfig.cols, help="grid columns (default %(default)s)")
+    p.add_argument("--decoded", metavar="OUT.gpkg", help="also write the decoded and real buildings")
+    p.add_argument("--png", metavar="OUT.png", help="also draw real against decoded buildings")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(run=run_codec_eval)
+
+
+def run_codec_eval(args) -> int:
+    from .codec_eval import evaluate_codec, write_decoded
+    if args.rows < 1 or args.cols < 1:
+        raise InputError("--rows and --cols must be at least 1")
+    for out in (args.json, args.decoded, args.png):
+        if out and _same_file(out, args.city):
+            raise InputError(f"the output {out} is the input city graph; inputs are never overwritten")
+    graph = read_city_graph(args.city)
+    decoded: list = []
+    result = evaluate_codec(graph, CodecConfig(rows=args.rows, cols=args.cols),
+                            progress=silent if args.quiet else TerminalBar(), decoded=decoded)
+    _print_table(f"codec round trip of {graph.name}", result)
+    if args.json:
+        _write_json(args.json, result)
+    if args.decoded:
+        write_decoded(args.decoded, graph, decoded)
+    if args.png:
+        from .plots import plot_round_trip
+        os.makedirs(os.path.dirname(os.path.abspath(args.png)), exist_ok=True)
+        plot_round_trip(graph, decoded, args.png)
+    return 0
+
+
+def _write_json(path: str, data: Dict) -> None:
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    with open(path, "w", encoding="utf-8") as handle:
+        json.dump(data, handle, indent=2, sort_keys=True)
+
+
+COMMANDS: List[Callable] = [add_prepare, add_codec_eval]
+
+
+def parser() -> argparse.ArgumentParser:
+    top = argparse.ArgumentParser(prog="python3 -m engine", description="COHO city layout engine")
+    commands = top.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for add in COMMANDS:
+        add(commands)
+    return top
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except InputError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2

@@ -1,0 +1,262 @@
+"""Stage 8: the canonical block codec, a block's buildings to a fixed-size slot grid and back.
+
+Forward (``encode_block``):
+
+1. Block frame: the block's minimum rotated rectangle (centre, long-side direction) maps world
+   coordinates to a canonical frame with the long side on x.
+2. Medial axis (``medial_axis``): every building centre becomes (s, t), arc length along the axis and
+   signed offset across it; ``pos_x = 2 s / L - 1``, ``pos_y = 2 t / W`` (L axis length, W block width).
+3. Footprint: its minimum-area rectangle; ``size_x``/``size_y`` are the sides nearer to along / across
+   the local axis over L / W, ``rotation`` the angle to the local axis over 45 degrees (in [-1, 1)),
+   ``fill`` the footprint area over the rectangle area, ``shape`` one of ``SHAPES``, ``height`` in metres
+   (NaN where unknown).
+4. Slots (``CodecConfig.rows`` x ``cols``): buildings are clustered into rows by their offset t (a new row
+   where consecutive offsets differ by more than max(2 m, half the median depth); closest rows merged
+   while there are more rows than grid rows), rows are placed on grid rows by their mean offset and
+   buildings on columns by their position along the axis, both order-preserving. A row longer than the
+   grid spills its outermost buildings into the next grid row, so a building is only lost when the block
+   has more buildings than slots; then the smallest footprints are dropped first.
+
+Inverse (``decode_block``) places each slot's shape template (area matched to ``fill``) back on the axis
+and into world coordinates.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import List, Sequence, Tuple
+
+import numpy as np
+from shapely.geometry import Polygon
+
+from .geometry import exterior_rings, hull_rect, min_area_rects
+from .medial_axis import Axis, medial_axis
+
+SLOT_FEATURES = ("exists", "pos_x", "pos_y", "size_x", "size_y", "rotation", "fill", "shape", "height")
+SHAPES = ("rectangle", "l_corner_1", "l_corner_2", "l_corner_3", "l_corner_4", "courtyard")
+F = {name: i for i, name in enumerate(SLOT_FEATURES)}
+QUARTER = np.pi / 4.0
+
+
+@dataclass(frozen=True)
+class CodecConfig:
+    """Grid and axis choices; the defaults are measured in docs/codec.md."""
+
+    rows: int = 6
+    cols: int = 40
+    axis_samples: int = 16
+    straight_fill: float = 0.9
+    rect_fill: float = 0.9          # a footprint this full of its rectangle is a rectangle
+    l_notch: float = 0.15           # missing-corner depth (share of the short side) that makes an L
+    courtyard_share: float = 0.05   # holes of this share of the footprint make a courtyard
+
+    @property
+    def slots(self) -> int:
+        return self.rows * self.cols
+
+
+@dataclass(frozen=True)
+class BlockFrame:
+    """What it takes to map the canonical frame back to the world."""
+
+    cx: float
+    cy: float
+    angle: float
+    axis: Axis
+
+    def to_canonical(self, xy: np.ndarray) -> np.ndarray:
+        c, s = np.cos(self.angle), np.sin(self.angle)
+        d = xy - np.array([self.cx, self.cy])
+        return np.column_stack([d[:, 0] * c + d[:, 1] * s, -d[:, 0] * s + d[:, 1] * c])
+
+    def to_world(self, xy: np.ndarray) -> np.ndarray:
+        c, s = np.cos(self.angle), np.sin(self.angle)
+        return np.column_stack([xy[:, 0] * c - xy[:, 1] * s + self.cx, xy[:, 0] * s + xy[:, 1] * c + self.cy])
+
+
+@dataclass
+class EncodedBlock:
+    frame: BlockFrame
+    slots: np.ndarray           # (rows * cols, len(SLOT_FEATURES)) float32
+    building_of_slot: np.ndarray  # (rows * cols,) input building index, -1 for an empty slot
+    dropped: np.ndarray         # input building indices that did not fit
+
+
+def block_frame(block: Polygon, config: CodecConfig = CodecConfig()) -> BlockFrame:
+    rect = hull_rect(block)
+    frame = BlockFrame(rect.cx, rect.cy, rect.angle, Axis(np.zeros((2, 2)), 0.0))
+    xy = np.asarray(block.exterior.coords)[:, :2]
+    canonical = Polygon(frame.to_canonical(xy), [frame.to_canonical(np.asarray(r.coords)[:, :2])
+                                                  for r in block.interiors])
+    axis = medial_axis(canonical, rect.length, rect.width, config.axis_samples, config.straight_fill)
+    return BlockFrame(rect.cx, rect.cy, rect.angle, axis)
+
+
+def spread(ideal: np.ndarray, capacity: int) -> np.ndarray:
+    """Distinct, order-preserving indices in [0, capacity) as close as possible to sorted ``ideal``."""
+    index = np.clip(np.asarray(ideal, dtype=int), 0, capacity - 1).copy()
+    for k in range(1, len(index)):
+        index[k] = max(index[k], index[k - 1] + 1)
+    for k in range(len(index) - 1, -1, -1):
+        index[k] = min(index[k], capacity - (len(index) - k))
+    return index
+
+
+def cluster_rows(t: np.ndarray, depth: np.ndarray, rows: int) -> List[np.ndarray]:
+    """Building indices grouped into at most ``rows`` rows by offset, rows in increasing offset."""
+    order = np.argsort(t, kind="stable")
+    gap_limit = max(2.0, 0.5 * float(np.median(depth))) if len(depth) else 2.0
+    groups: List[List[int]] = [[int(order[0])]] if len(order) else []
+    for previous, current in zip(order[:-1], order[1:]):
+        if t[current] - t[previous] > gap_limit:
+            groups.append([])
+        groups[-1].append(int(current))
+    while len(groups) > rows:
+        means = np.array([t[g].mean() for g in groups])
+        k = int(np.argmin(np.diff(means)))
+        groups[k:k + 2] = [groups[k] + groups[k + 1]]
+    return [np.array(g) for g in groups]
+
+
+def assign_slots(pos_x: np.ndarray, pos_y: np.ndarray, t: np.ndarray, depth: np.ndarray,
+                 config: CodecConfig) -> Tuple[np.ndarray, np.ndarray]:
+    """Grid row and column of each building (at most rows * cols of them)."""
+    groups = cluster_rows(t, depth, config.rows)
+    ideal = np.round((np.array([pos_y[g].mean() for g in groups]) + 1.0) / 2.0 * (config.rows - 1))
+    placed = spread(ideal, config.rows)
+    members: List[List[int]] = [[] for _ in range(config.rows)]
+    for row, group in zip(placed, groups):
+        members[row].extend(group.tolist())
+    for k in range(config.rows - 1):                       # spill upwards: largest offsets move on
+        if len(members[k]) > config.cols:
+            ordered = sorted(members[k], key=lambda i: t[i])
+            members[k], members[k + 1] = ordered[:config.cols], members[k + 1] + ordered[config.cols:]
+    for k in range(config.rows - 1, 0, -1):                # then downwards for what is left at the top
+        if len(members[k]) > config.cols:
+            ordered = sorted(members[k], key=lambda i: t[i])
+            excess = len(members[k]) - config.cols
+            members[k], members[k - 1] = ordered[excess:], members[k - 1] + ordered[:excess]
+    row_of, col_of = np.zeros(len(t), int), np.zeros(len(t), int)
+    for row, items in enumerate(members):
+        if not items:
+            continue
+        items = sorted(items, key=lambda i: (pos_x[i], t[i]))
+        cols = spread(np.round((pos_x[items] + 1.0) / 2.0 * (config.cols - 1)), config.cols)
+        row_of[items], col_of[items] = row, cols
+    return row_of, col_of
+
+
+def _point_segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(n_points,) distance of each point to the nearest of the segments a[i] -> b[i]."""
+    d = b - a
+    length2 = np.maximum((d * d).sum(1), 1e-18)
+    rel = points[:, None, :] - a[None]
+    along = np.clip((rel * d[None]).sum(-1) / length2[None], 0.0, 1.0)
+    foot = a[None] + along[..., None] * d[None]
+    return np.hypot(*(points[:, None, :] - foot).transpose(2, 0, 1)).min(axis=1)
+
+
+def shape_class(building: Polygon, ring: np.ndarray, centre: np.ndarray, angle: float, sx: float, sy: float,
+                fill: float, config: CodecConfig) -> int:
+    """Index into SHAPES: rectangle, L missing corner 1-4 (of the local frame), or courtyard."""
+    holes = sum(Polygon(r).area for r in building.interiors)
+    if holes >= config.courtyard_share * building.area:
+        return 5
+    if fill >= config.rect_fill:
+        return 0
+    c, s = np.cos(angle), np.sin(angle)
+    u, v = np.array([c, s]), np.array([-s, c])
+    signs = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * 0.5
+    corners = centre + signs[:, :1] * sx * u + signs[:, 1:] * sy * v
+    distance = _point_segment_distance(corners, ring, np.roll(ring, -1, axis=0))
+    k = int(np.argmax(distance))
+    return 1 + k if distance[k] >= config.l_notch * min(sx, sy) else 0
+
+
+UNIT_SQUARE = np.array([(-0.5, -0.5), (0.5, -0.5), (0.5, 0.5), (-0.5, 0.5)])
+
+
+def template(shape: int, fill: float) -> np.ndarray:
+    """Unit-square footprint template (x along, y across, in [-0.5, 0.5]) whose area is ``fill``."""
+    fill = float(np.clip(fill, 0.05, 1.0))
+    if shape == 5:                           # courtyard: the full rectangle; ``courtyard_hole`` cuts the hole
+        return UNIT_SQUARE.copy()
+    if 1 <= shape <= 4:                      # L: corner k cut out by a c x c notch, area 1 - c^2
+        k, c = shape - 1, min(np.sqrt(1.0 - fill), 0.95)
+        corner, before, after = UNIT_SQUARE[k], UNIT_SQUARE[k - 1], UNIT_SQUARE[(k + 1) % 4]
+        notch = [corner + (before - corner) * c, corner + (before - corner) * c + (after - corner) * c,
+                 corner + (after - corner) * c]
+        return np.vstack([UNIT_SQUARE[:k], notch, UNIT_SQUARE[k + 1:]])
+    if fill >= 0.5:                          # rectangle with four chamfered corners, area 1 - 2 a^2
+        a = np.sqrt((1.0 - fill) / 2.0)
+        return np.array([(-0.5 + a, -0.5), (0.5 - a, -0.5), (0.5, -0.5 + a), (0.5, 0.5 - a),
+                         (0.5 - a, 0.5), (-0.5 + a, 0.5), (-0.5, 0.5 - a), (-0.5, -0.5 + a)])
+    return np.array([(0, -0.5), (0.5, 0), (0, 0.5), (-0.5, 0)]) * np.sqrt(fill / 0.5)
+
+
+def courtyard_hole(fill: float) -> np.ndarray:
+    """Centred square hole of the unit template whose removal leaves area ``fill``."""
+    h = min(np.sqrt(max(1.0 - fill, 0.0)), 0.9)
+    return np.array([(-h, -h), (-h, h), (h, h), (h, -h)]) / 2.0
+
+
+def encode_block(block: Polygon, buildings: Sequence[Polygon], heights: np.ndarray,
+                 config: CodecConfig = CodecConfig()) -> EncodedBlock:
+    """The block's buildings as a (rows * cols, features) slot grid."""
+    frame = block_frame(block, config)
+    n = len(buildings)
+    slots = np.zeros((config.slots, len(SLOT_FEATURES)), dtype=np.float32)
+    of_slot = np.full(config.slots, -1, dtype=np.int64)
+    if n == 0:
+        return EncodedBlock(frame, slots, of_slot, np.zeros(0, dtype=np.int64))
+    rings = exterior_rings(buildings)
+    rects = min_area_rects(rings)
+    areas = np.array([b.area for b in buildings])
+    keep = np.argsort(-areas, kind="stable")[: config.slots]
+    dropped = np.setdiff1d(np.arange(n), keep)
+    keep = np.sort(keep)
+    axis = frame.axis
+    centre = frame.to_canonical(rects[keep, :2])
+    s, t, tangent = axis.to_axis(centre)
+    length, width = max(axis.length, 1e-9), max(axis.width, 1e-9)
+    relative = np.mod(rects[keep, 2] - frame.angle - tangent + np.pi / 2.0, np.pi) - np.pi / 2.0
+    across = np.abs(relative) >= QUARTER                     # the long side runs across the axis
+    rotation = np.where(across, relative - np.sign(relative) * np.pi / 2.0, relative)
+    along_m = np.where(across, rects[keep, 4], rects[keep, 3])
+    across_m = np.where(across, rects[keep, 3], rects[keep, 4])
+    pos_x, pos_y = 2.0 * s / length - 1.0, 2.0 * t / width
+    row, col = assign_slots(pos_x, pos_y, t, across_m, config)
+    fill = np.clip(areas[keep] / np.maximum(rects[keep, 3] * rects[keep, 4], 1e-12), 0.0, 1.0)
+    for j, i in enumerate(keep):
+        world_angle = frame.angle + tangent[j] + rotation[j]
+        ring = rings.xy[rings.offsets[i]:rings.offsets[i + 1]]
+        shape = shape_class(buildings[i], ring, rects[i, :2], world_angle, along_m[j], across_m[j], fill[j], config)
+        slot = row[j] * config.cols + col[j]
+        slots[slot] = (1.0, pos_x[j], pos_y[j], along_m[j] / length, across_m[j] / width,
+                       rotation[j] / QUARTER, fill[j], shape, heights[i])
+        of_slot[slot] = i
+    return EncodedBlock(frame, slots, of_slot, dropped)
+
+
+def decode_block(frame: BlockFrame, slots: np.ndarray) -> Tuple[List[Polygon], np.ndarray, np.ndarray]:
+    """World footprints, heights and slot indices of the existing slots (``exists`` > 0.5)."""
+    live = np.flatnonzero(slots[:, F["exists"]] > 0.5)
+    if len(live) == 0:
+        return [], np.zeros(0), live
+    axis = frame.axis
+    length, width = max(axis.length, 1e-9), max(axis.width, 1e-9)
+    v = slots[live].astype(float)
+    s = (v[:, F["pos_x"]] + 1.0) / 2.0 * length
+    t = v[:, F["pos_y"]] * width / 2.0
+    centre, tangent = axis.from_axis(s, t)
+    angle = tangent + v[:, F["rotation"]] * QUARTER
+    sx, sy = v[:, F["size_x"]] * length, v[:, F["size_y"]] * width
+    footprints = []
+    for j in range(len(live)):
+        shape = int(round(v[j, F["shape"]]))
+        c, sn = np.cos(angle[j]), np.sin(angle[j])
+        rotate = np.array([[c, -sn], [sn, c]]) * np.array([sx[j], sy[j]])
+        outer = frame.to_world(template(shape, v[j, F["fill"]]) @ rotate.T + centre[j])
+        holes = [frame.to_world(courtyard_hole(v[j, F["fill"]]) @ rotate.T + centre[j])] if shape == 5 else []
+        footprints.append(Polygon(outer, holes))
+    return footprints, v[:, F["height"]], live

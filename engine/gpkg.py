@@ -1,0 +1,66 @@
+"""Writing GeoPackages with OGR: atomically (complete or not at all), fast, NULL-aware."""
+
+from __future__ import annotations
+
+import os
+import struct
+import tempfile
+from typing import Callable, Iterable, List, Optional, Sequence, Tuple
+
+import numpy as np
+from osgeo import ogr, osr
+
+ogr.UseExceptions()
+
+Field = Tuple[str, int]
+
+
+def write_geopackage(path: str, fill: Callable[[ogr.DataSource], None]) -> None:
+    """Create a GeoPackage, let ``fill`` write its layers in one transaction, close it, and only then
+    rename it onto ``path``: the file is written completely or not at all."""
+    directory = os.path.dirname(os.path.abspath(path))
+    os.makedirs(directory, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(suffix=".gpkg", dir=directory)
+    os.close(handle)
+    os.unlink(temporary)
+    try:
+        dataset = ogr.GetDriverByName("GPKG").CreateDataSource(temporary)
+        dataset.StartTransaction()
+        fill(dataset)
+        dataset.CommitTransaction()
+        del dataset  # the only reference: OGR closes the file here
+        os.replace(temporary, path)
+    finally:
+        for leftover in (temporary, temporary + "-journal", temporary + "-wal", temporary + "-shm"):
+            if os.path.exists(leftover):
+                os.unlink(leftover)
+
+
+def add_layer(dataset: ogr.DataSource, name: str, srs: Optional[osr.SpatialReference], geometry_type: int,
+              fields: Sequence[Field]) -> ogr.Layer:
+    options = ["FID=fid", "SPATIAL_INDEX=YES"] if geometry_type != ogr.wkbNone else ["FID=fid"]
+    layer = dataset.CreateLayer(name, srs, geometry_type, options)
+    for field_name, kind in fields:
+        layer.CreateField(ogr.FieldDefn(field_name, kind))
+    return layer
+
+
+def write_rows(layer: ogr.Layer, geometries: Iterable, rows: Iterable[List]) -> None:
+    """One feature per (geometry, row); a geometry is a shapely geometry, WKB bytes or None."""
+    definition = layer.GetLayerDefn()
+    for geometry, row in zip(geometries, rows):
+        feature = ogr.Feature(definition)
+        if geometry is not None:
+            data = geometry if isinstance(geometry, bytes) else geometry.wkb
+            feature.SetGeometryDirectly(ogr.CreateGeometryFromWkb(data))
+        for index, value in enumerate(row):
+            if value is None or (isinstance(value, float) and np.isnan(value)):
+                feature.SetFieldNull(index)
+            else:
+                feature.SetField(index, value)
+        layer.CreateFeature(feature)
+
+
+def segment_wkb(a: np.ndarray, b: np.ndarray) -> bytes:
+    """WKB of the 2-D line from a to b."""
+    return b"\x01" + struct.pack("<II4d", 2, 2, a[0], a[1], b[0], b[1])
