@@ -52,7 +52,8 @@ def choose_working_crs(source: osr.SpatialReference, centre_xy: Tuple[float, flo
     else:
         lon, lat = lonlat_of(source, *centre_xy)
         if not (-180.0 <= lon <= 180.0 and -84.0 <= lat <= 84.0):
-            raise InputError(f"the data centre ({lon:.3f}, {lat:.3f}) lies outside the UTM zones (84 S to 84 N)")
+            raise InputError(f"the data centre ({lon:.3f}, {lat:.3f}) is no longitude / latitude inside the UTM zones "
+                             f"(84 S to 84 N): is the layer's CRS right?")
         working = srs_from_user(f"EPSG:{utm_epsg(lon, lat)}")
     working.SetAxisMappingStrategy(osr.OAMS_TRADITIONAL_GIS_ORDER)
     return working

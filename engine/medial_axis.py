@@ -5,8 +5,8 @@ A near-rectangular block (area / rectangle area >= ``straight_fill``) gets a str
 GlobalMapper does. Any other block (concave, L-shaped, curved) gets a *chord axis*: the midpoints of
 ``samples`` vertical chords through the block (at each x the chord nearest the previous midpoint, so the
 axis follows one arm of an L), smoothed once, extended to both ends of the rectangle. Its width W is the
-mean chord length. This needs no straight skeleton (CGAL), and it is exact to invert wherever a point's
-nearest axis point lies inside a segment; the axis is smooth, so the wedges at its vertices are thin.
+mean chord length. This needs no straight skeleton (CGAL). Offsets run along normals blended between
+the bisectors at the axis vertices, so the (s, t) coordinates are exactly invertible, bends included.
 """
 
 from __future__ import annotations
@@ -33,40 +33,99 @@ class Axis:
     def length(self) -> float:
         return float(self.segment_lengths.sum())
 
-    def to_axis(self, xy: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Arc length s, signed offset t (left of the axis > 0) and tangent angle at each point."""
-        a, b = self.points[:-1], self.points[1:]
-        d = b - a
+    def _frames(self):
+        """Segment starts, directions, lengths, start arc lengths, and the unit normals at both ends.
+
+        The normal at an inner vertex is the bisector of its two segments' normals; along a segment the
+        normal is blended linearly between its end normals, so offsets sweep the wedge at a bend
+        continuously and the map (s, t) -> point is the same both ways.
+        """
+        a, d = self.points[:-1], np.diff(self.points, axis=0)
         seg = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-12)
-        u = d / seg[:, None]
-        rel = xy[:, None, :] - a[None, :, :]                       # (n, k, 2)
-        along = (rel * u[None]).sum(-1)                             # (n, k)
-        across = rel[..., 1] * u[None, :, 0] - rel[..., 0] * u[None, :, 1]
-        k = len(seg)
-        low = np.where(np.arange(k) == 0, -np.inf, 0.0)
-        high = np.where(np.arange(k) == k - 1, np.inf, seg)
-        clamped = np.clip(along, low, high)
-        gap = np.hypot(along - clamped, across)
-        best = np.argmin(gap, axis=1)
-        rows = np.arange(len(xy))
+        normal = np.column_stack([-d[:, 1], d[:, 0]]) / seg[:, None]
+        vertex = np.vstack([normal[:1], normal[:-1] + normal[1:], normal[-1:]])
+        vertex /= np.maximum(np.hypot(vertex[:, 0], vertex[:, 1]), 1e-12)[:, None]
         start = np.concatenate([[0.0], np.cumsum(seg)[:-1]])
-        s = start[best] + clamped[rows, best]
-        t = np.where(across[rows, best] >= 0.0, 1.0, -1.0) * gap[rows, best]
-        tangent = np.arctan2(u[best, 1], u[best, 0])
+        return a, d, seg, start, vertex[:-1], vertex[1:]
+
+    def to_axis(self, xy: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Arc length s, offset t (left of the axis > 0) and tangent angle at each point.
+
+        Solves p = a + lam d + t ((1 - lam) n_a + lam n_b) for (lam, t) on every segment (a quadratic in
+        lam) and keeps the segment where lam is inside it with the smallest |t|.
+        """
+        a, d, seg, start, na, nb = self._frames()
+        q = xy[:, None, :] - a[None]                                   # (n, k, 2)
+        delta = nb - na
+
+        def cross(u, v):
+            return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+
+        qa, qd = cross(q, na[None]), cross(q, delta[None])
+        A = np.broadcast_to(cross(d, delta)[None], qa.shape)
+        B = cross(d, na)[None] - qd
+        C = -qa
+        disc = B * B - 4 * A * C
+        real = disc >= -1e-12 * np.maximum(B * B, 1e-12)
+        root = np.sqrt(np.maximum(disc, 0.0))
+        linear = np.abs(A) < 1e-9 * np.maximum(np.abs(B), 1e-12)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lam_lin = np.where(np.abs(B) > 1e-15, -C / B, 0.0)
+            lam1 = np.where(linear, lam_lin, (-B + root) / (2 * A))
+            lam2 = np.where(linear, lam_lin, (-B - root) / (2 * A))
+        k = len(seg)
+        low = np.where(np.arange(k) == 0, -np.inf, -1e-9)
+        high = np.where(np.arange(k) == k - 1, np.inf, 1.0 + 1e-9)
+
+        def offset(lam):
+            m = na[None] + lam[..., None] * delta[None]
+            r = q - lam[..., None] * d[None]
+            t = (r * m).sum(-1) / np.maximum((m * m).sum(-1), 1e-12)
+            residual = np.hypot(*(r - t[..., None] * m).transpose(2, 0, 1))
+            return t, residual
+
+        scale = 1e-6 * max(float(seg.sum()), 1.0)
+        best_t = np.full(qa.shape, np.inf)
+        best_lam = np.zeros(qa.shape)
+        for lam in (lam1, lam2):
+            ok = real & np.isfinite(lam) & (lam >= low) & (lam <= high)
+            t, residual = offset(np.where(ok, lam, 0.0))
+            t = np.where(ok & (residual <= scale), t, np.inf)
+            better = np.abs(t) < np.abs(best_t)
+            best_t, best_lam = np.where(better, t, best_t), np.where(better, lam, best_lam)
+        segment = np.argmin(np.abs(best_t), axis=1)
+        rows = np.arange(len(xy))
+        lam = np.clip(best_lam[rows, segment], low[segment], high[segment])
+        t = best_t[rows, segment]
+        lost = ~np.isfinite(t)
+        if lost.any():   # outside the swept region (far beyond a sharp bend): nearest point of the axis
+            s_near, t_near, seg_near = self._nearest(xy[lost])
+            lam[lost], t[lost], segment[lost] = (s_near - start[seg_near]) / seg[seg_near], t_near, seg_near
+        s = start[segment] + lam * seg[segment]
+        tangent = np.arctan2(d[segment, 1], d[segment, 0])
         return s, t, tangent
+
+    def _nearest(self, xy: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Arc length, signed distance and segment of each point's nearest axis point."""
+        a, d, seg, start, _, _ = self._frames()
+        u = d / seg[:, None]
+        rel = xy[:, None, :] - a[None]
+        along = np.clip((rel * u[None]).sum(-1), 0.0, seg[None])
+        foot = a[None] + along[..., None] * u[None]
+        gap = np.hypot(*(xy[:, None, :] - foot).transpose(2, 0, 1))
+        segment = np.argmin(gap, axis=1)
+        rows = np.arange(len(xy))
+        side = rel[rows, segment, 1] * u[segment, 0] - rel[rows, segment, 0] * u[segment, 1]
+        return start[segment] + along[rows, segment], np.where(side >= 0, 1.0, -1.0) * gap[rows, segment], segment
 
     def from_axis(self, s: np.ndarray, t: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         """Canonical points at arc length s and offset t, and the tangent angle there."""
-        a, b = self.points[:-1], self.points[1:]
-        d = b - a
-        seg = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-12)
-        u = d / seg[:, None]
-        normal = np.column_stack([-u[:, 1], u[:, 0]])
-        start = np.concatenate([[0.0], np.cumsum(seg)[:-1]])
-        index = np.clip(np.searchsorted(start, s, side="right") - 1, 0, len(seg) - 1)
-        local = s - start[index]
-        xy = a[index] + u[index] * local[:, None] + normal[index] * t[:, None]
-        return xy, np.arctan2(u[index, 1], u[index, 0])
+        a, d, seg, start, na, nb = self._frames()
+        segment = np.clip(np.searchsorted(start, s, side="right") - 1, 0, len(seg) - 1)
+        lam = (s - start[segment]) / seg[segment]
+        m = na[segment] + lam[:, None] * (nb - na)[segment]
+        xy = a[segment] + lam[:, None] * d[segment] + t[:, None] * m
+        return xy, np.arctan2(d[segment, 1], d[segment, 0])
 
 
 def _chords(rings: List[np.ndarray], x: float) -> np.ndarray:

@@ -23,6 +23,7 @@ from shapely import wkb
 from shapely.errors import ShapelyError
 from shapely.geometry import LineString, MultiLineString, MultiPolygon, Polygon
 from shapely.geometry.base import BaseGeometry
+from shapely.validation import make_valid
 
 from . import crs as crsmod
 from .errors import InputError
@@ -165,7 +166,8 @@ def is_osm(dataset: gdal.Dataset) -> bool:
 
 def layer_srs(layer: ogr.Layer, path: str, options: ReadOptions) -> osr.SpatialReference:
     srs = layer.GetSpatialRef()
-    if srs is None or not srs.ExportToWkt():
+    undefined = srs is not None and (srs.GetName() or "").lower().startswith("undefined")  # GPKG srs_id 0 / -1
+    if srs is None or not srs.ExportToWkt() or srs.IsLocal() or undefined:
         if options.assume_crs is None:
             raise InputError(f"{path}: layer {layer.GetName()!r} has no CRS; pass its CRS (--crs EPSG:NNNN)")
         srs = crsmod.srs_from_user(options.assume_crs)
@@ -183,12 +185,12 @@ def _explode(geometry: BaseGeometry, kind: type) -> Iterator[BaseGeometry]:
 
 
 def polygons_of(geometry: BaseGeometry, data: SourceData, what: str) -> List[Polygon]:
-    """Valid single polygons of a geometry: invalid ones repaired by buffer(0), multi-parts exploded."""
+    """Valid single polygons of a geometry: invalid ones repaired (GEOS make_valid), multi-parts exploded."""
     if geometry.is_empty:
         data.count(f"{what}_empty_skipped")
         return []
     if not geometry.is_valid:
-        geometry = geometry.buffer(0)
+        geometry = make_valid(geometry)
         data.count(f"{what}_invalid_repaired")
     parts = [p for p in _explode(geometry, Polygon) if not p.is_empty and p.area > 0.0]
     if len(parts) > 1:

@@ -1,0 +1,125 @@
+"""The canonical block codec: exact round trips, hard block shapes, capacity, real blocks."""
+
+import numpy as np
+import pytest
+from shapely import affinity
+from shapely.geometry import LineString, Polygon, box
+
+from engine.codec import SLOT_FEATURES, CodecConfig, F, decode_block, encode_block, spread, template
+from engine.codec_eval import evaluate_codec
+from engine.medial_axis import medial_axis
+
+
+def round_trip(block, buildings, heights=None, config=CodecConfig()):
+    heights = np.arange(len(buildings), dtype=float) + 3.0 if heights is None else heights
+    encoded = encode_block(block, buildings, heights, config)
+    footprints, rec_heights, live = decode_block(encoded.frame, encoded.slots)
+    return encoded, footprints, rec_heights, live
+
+
+def assert_exact(buildings, encoded, footprints, heights, rec_heights, live, tol=1e-6):
+    assert len(footprints) == len(buildings)
+    for j, slot in enumerate(live):
+        i = encoded.building_of_slot[slot]
+        assert footprints[j].symmetric_difference(buildings[i]).area <= tol * max(buildings[i].area, 1.0)
+        assert rec_heights[j] == pytest.approx(heights[i])
+
+
+def test_templates_have_the_area_they_encode():
+    for shape in range(5):
+        for fill in (0.55, 0.7, 0.85, 0.97):
+            polygon = Polygon(template(shape, fill))
+            assert polygon.is_valid and polygon.area == pytest.approx(fill)
+
+
+def test_spread_keeps_order_and_capacity():
+    assert spread(np.array([0, 0, 0]), 5).tolist() == [0, 1, 2]
+    assert spread(np.array([4, 4, 4]), 5).tolist() == [2, 3, 4]
+    assert spread(np.array([1, 3]), 5).tolist() == [1, 3]
+
+
+def test_rotated_rectangular_block_round_trip_is_exact():
+    block = affinity.rotate(box(0, 0, 240, 90), 33, origin=(0, 0))
+    houses = [affinity.rotate(box(10 + 14 * i, 8, 20 + 14 * i, 22), 33, origin=(0, 0)) for i in range(16)]
+    houses += [affinity.rotate(box(10 + 20 * i, 60, 26 + 20 * i, 80), 33, origin=(0, 0)) for i in range(10)]
+    heights = np.linspace(4, 30, len(houses))
+    encoded, fp, h, live = round_trip(block, houses, heights)
+    assert_exact(houses, encoded, fp, heights, h, live)
+    assert encoded.slots.shape == (CodecConfig().slots, len(SLOT_FEATURES))
+    rows = {int(s) // CodecConfig().cols for s in live}
+    assert len(rows) == 2                        # the two house rows stay two grid rows
+
+
+def test_l_shaped_and_courtyard_footprints_round_trip():
+    block = box(0, 0, 200, 120)
+    l_shape = Polygon([(10, 10), (50, 10), (50, 25), (25, 25), (25, 50), (10, 50)])
+    courtyard = Polygon(box(80, 20, 140, 80).exterior.coords, [box(95, 35, 125, 65).exterior.coords])
+    encoded, fp, h, live = round_trip(block, [l_shape, courtyard])
+    shapes = sorted(int(encoded.slots[s, F["shape"]]) for s in live)
+    assert shapes[-1] == 5 and 1 <= shapes[0] <= 4
+    assert_exact([l_shape, courtyard], encoded, fp, np.array([3.0, 4.0]), h, live)
+
+
+def test_l_shaped_block_gets_a_chord_axis_and_keeps_positions():
+    block = Polygon([(0, 0), (300, 0), (300, 60), (60, 60), (60, 260), (0, 260)])
+    houses = [box(10 + 25 * i, 10, 25 + 25 * i, 30) for i in range(11)] + \
+             [box(10, 80 + 25 * i, 30, 95 + 25 * i) for i in range(7)]
+    encoded, fp, h, live = round_trip(block, houses)
+    assert len(encoded.frame.axis.points) > 2
+    errors = [fp[j].centroid.distance(houses[encoded.building_of_slot[s]].centroid) for j, s in enumerate(live)]
+    assert max(errors) < 0.02 * np.hypot(300, 260)
+
+
+def test_curved_block_round_trip():
+    arc = LineString([(100 * np.cos(a), 100 * np.sin(a)) for a in np.linspace(0, np.pi, 40)])
+    block = arc.buffer(30, cap_style=2)
+    houses = [affinity.rotate(box(-5, 110, 5, 120), d, origin=(0, 0)) for d in np.linspace(-80, 80, 12)]
+    encoded, fp, h, live = round_trip(block, houses)
+    assert len(fp) == 12
+    errors = [fp[j].centroid.distance(houses[encoded.building_of_slot[s]].centroid) for j, s in enumerate(live)]
+    assert np.mean(errors) < 1.0
+
+
+def test_empty_and_tiny_blocks():
+    encoded, fp, h, live = round_trip(box(0, 0, 30, 20), [])
+    assert fp == [] and not encoded.slots[:, F["exists"]].any()
+    tiny = box(0, 0, 6, 4)
+    encoded, fp, h, live = round_trip(tiny, [box(1, 1, 5, 3)])
+    assert fp[0].symmetric_difference(box(1, 1, 5, 3)).area < 1e-6
+
+
+def test_more_buildings_than_slots_drops_the_smallest():
+    config = CodecConfig(rows=2, cols=5)
+    block = box(0, 0, 200, 50)
+    sheds = [box(2 + 9 * i, 2, 4 + 9 * i, 4) for i in range(6)]          # 4 m2 each
+    houses = [box(2 + 15 * i, 20, 12 + 15 * i, 30) for i in range(8)]     # 100 m2 each
+    encoded, fp, h, live = round_trip(block, sheds + houses, config=config)
+    assert len(fp) == 10 and len(encoded.dropped) == 4
+    assert all(i < 6 for i in encoded.dropped)                              # only sheds lost
+
+
+def test_long_row_spills_into_free_rows_instead_of_dropping():
+    config = CodecConfig(rows=4, cols=10)
+    block = box(0, 0, 400, 60)
+    row = [box(2 + 13 * i, 5, 12 + 13 * i, 15) for i in range(30)]         # one row of 30 on a 10-wide grid
+    encoded, fp, h, live = round_trip(block, row, config=config)
+    assert len(encoded.dropped) == 0 and len(fp) == 30
+
+
+def test_medial_axis_of_a_rectangle_is_straight():
+    axis = medial_axis(box(-50, -10, 50, 10), 100.0, 20.0)
+    assert axis.points.tolist() == [[-50.0, 0.0], [50.0, 0.0]] and axis.width == 20.0
+
+
+def test_codec_on_real_queens_blocks(queens_window_graph):
+    result = evaluate_codec(queens_window_graph)
+    assert result["n_blocks"] == int((queens_window_graph.n_buildings_per_block > 0).sum())
+    assert result["buildings_dropped_pct"] < 1.0
+    assert result["pos_err_pct"] <= 1.0 and result["geom_err_pct"] <= 1.0
+    assert result["count_err_pct"] <= 1.0 and result["coverage_err_pct"] <= 3.0
+    assert result["overlap_pct"] <= 1.0 and result["out_block_pct"] <= 1.0
+
+
+def test_codec_is_deterministic(helsinki_graph):
+    a, b = evaluate_codec(helsinki_graph), evaluate_codec(helsinki_graph)
+    assert a == b

@@ -1,0 +1,44 @@
+"""engine/ stays free of QGIS and Qt, and of pickle / eval / exec."""
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+ENGINE = Path(__file__).resolve().parents[2] / "engine"
+FORBIDDEN_MODULES = ("qgis", "PyQt5", "PyQt6", "PySide2", "PySide6", "sip", "pickle")
+
+
+def imported_modules(path: Path):
+    tree = ast.parse(path.read_text(), filename=str(path))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            yield from (alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            yield node.module
+
+
+def test_engine_sources_import_no_qgis_or_qt():
+    offenders = [(p.name, m) for p in ENGINE.rglob("*.py") for m in imported_modules(p)
+                 if m.split(".")[0] in FORBIDDEN_MODULES]
+    assert offenders == []
+
+
+def test_engine_calls_no_eval_or_exec():
+    offenders = []
+    for path in ENGINE.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id in ("eval", "exec"):
+                offenders.append((path.name, node.lineno))
+    assert offenders == []
+
+
+def test_running_the_pipeline_loads_no_qt(tmp_path):
+    """Importing every engine module (plots included) pulls in no Qt binding at run time."""
+    code = ("import sys, pkgutil, importlib, engine\n"
+            "for m in pkgutil.iter_modules(engine.__path__):\n"
+            "    if m.name != '__main__': importlib.import_module('engine.' + m.name)\n"
+            "bad = [m for m in sys.modules if m.split('.')[0] in ('qgis', 'PyQt5', 'PyQt6', 'PySide2')]\n"
+            "print(bad); raise SystemExit(1 if bad else 0)\n")
+    result = subprocess.run([sys.executable, "-c", code], cwd=ENGINE.parent, capture_output=True, text=True)
+    assert result.returncode == 0, result.stdout + result.stderr
