@@ -15,7 +15,7 @@ from __future__ import annotations
 import json
 import os
 from dataclasses import asdict, dataclass, field
-from typing import Dict, List, Optional, Sequence
+from typing import Dict, Iterator, List, Optional, Sequence, Tuple
 
 import numpy as np
 from osgeo import ogr, osr
@@ -28,7 +28,7 @@ from .assign import (KnownOptions, STRADDLE_SHARE, assign_to_faces, building_cen
                            known_blocks)
 from .blocks import BLOCK, SLIVER, SMALL, BlockOptions, Faces, classify_faces, polygonise, share_covered
 from .crs import srs_from_user
-from .gpkg import add_layer, write_geopackage, segment_wkb, write_rows
+from .gpkg import add_layer, segment_wkb, write_geopackage, write_records
 from .errors import InputError
 from .features import FEATURE_NAMES, block_centroids, shape_features
 from .geometry import hull_rings, min_area_rects
@@ -183,35 +183,47 @@ def prepare(sources: Sequence[str], name: Optional[str] = None, blocks: Optional
 
 # ---------------------------------------------------------------------------------------------------- file
 
-_BLOCK_FIELDS = [("block_id", ogr.OFTInteger)] + [(n, ogr.OFTReal) for n in FEATURE_NAMES] + [
-    ("at_edge", ogr.OFTInteger), ("n_buildings", ogr.OFTInteger), ("known", ogr.OFTInteger),
-    ("known_reason", ogr.OFTString), ("green_share", ogr.OFTReal)]
-_BUILDING_FIELDS = [("building_id", ogr.OFTInteger), ("block_id", ogr.OFTInteger), ("height", ogr.OFTReal),
-                    ("height_source", ogr.OFTString), ("source_id", ogr.OFTString), ("inside_share", ogr.OFTReal)]
-_EDGE_FIELDS = [("src", ogr.OFTInteger), ("dst", ogr.OFTInteger), ("distance", ogr.OFTReal),
-                ("kind", ogr.OFTString)]
+#: Field schemas of the three layers as (name, "int" | "real" | "str"); shared by every writer.
+BLOCK_FIELDS: List[Tuple[str, str]] = [("block_id", "int")] + [(n, "real") for n in FEATURE_NAMES] + [
+    ("at_edge", "int"), ("n_buildings", "int"), ("known", "int"), ("known_reason", "str"), ("green_share", "real")]
+BUILDING_FIELDS: List[Tuple[str, str]] = [("building_id", "int"), ("block_id", "int"), ("height", "real"),
+                                          ("height_source", "str"), ("source_id", "str"), ("inside_share", "real")]
+EDGE_FIELDS: List[Tuple[str, str]] = [("src", "int"), ("dst", "int"), ("distance", "real"), ("kind", "str")]
+
+
+def block_records(graph: CityGraph) -> Iterator[Tuple[Polygon, List]]:
+    """(geometry, row in BLOCK_FIELDS order) of every block."""
+    n_buildings = graph.n_buildings_per_block
+    for i in range(graph.n_blocks):
+        yield graph.blocks[i], [i, *map(float, graph.features[i]), int(graph.at_edge[i]), int(n_buildings[i]),
+                                int(graph.known[i]), graph.known_reason[i], float(graph.green_share[i])]
+
+
+def building_records(graph: CityGraph) -> Iterator[Tuple[Polygon, List]]:
+    """(geometry, row in BUILDING_FIELDS order) of every building; block_id None where unassigned."""
+    for i, building in enumerate(graph.buildings):
+        block = int(graph.building_block[i])
+        yield building, [i, block if block >= 0 else None, float(graph.heights[i]), graph.height_sources[i],
+                         graph.building_source_ids[i], float(graph.inside_share[i])]
+
+
+def edge_records(graph: CityGraph) -> Iterator[Tuple[bytes, List]]:
+    """(WKB line between the centroids, row in EDGE_FIELDS order) of every edge."""
+    centres, distance = graph.centroids, graph.edge_distance
+    for (i, j), d, kind in zip(graph.edges, distance, graph.edge_kind):
+        yield segment_wkb(centres[i], centres[j]), [int(i), int(j), float(d), str(kind)]
 
 
 def write_city_graph(graph: CityGraph, path: str) -> None:
     """Write the city graph GeoPackage atomically: completely, or not at all."""
     def fill(dataset: ogr.DataSource) -> None:
         srs = srs_from_user(graph.crs)
-        n_buildings = graph.n_buildings_per_block
-        blocks = add_layer(dataset, "blocks", srs, ogr.wkbPolygon, _BLOCK_FIELDS)
-        write_rows(blocks, graph.blocks, (
-            [i, *map(float, graph.features[i]), int(graph.at_edge[i]), int(n_buildings[i]), int(graph.known[i]), graph.known_reason[i],
-             float(graph.green_share[i])] for i in range(graph.n_blocks)))
-        buildings = add_layer(dataset, "buildings", srs, ogr.wkbPolygon, _BUILDING_FIELDS)
-        write_rows(buildings, graph.buildings, (
-            [i, int(graph.building_block[i]) if graph.building_block[i] >= 0 else None, float(graph.heights[i]),
-             graph.height_sources[i], graph.building_source_ids[i], float(graph.inside_share[i])]
-            for i in range(len(graph.buildings))))
-        centres, distance = graph.centroids, graph.edge_distance
-        edges = add_layer(dataset, "block_edges", srs, ogr.wkbLineString, _EDGE_FIELDS)
-        write_rows(edges, (segment_wkb(centres[i], centres[j]) for i, j in graph.edges), (
-            [int(i), int(j), float(d), str(k)] for (i, j), d, k in zip(graph.edges, distance, graph.edge_kind)))
-        meta = add_layer(dataset, "metadata", None, ogr.wkbNone, [("key", ogr.OFTString), ("value", ogr.OFTString)])
-        write_rows(meta, (None for _ in graph.metadata), ([k, v] for k, v in graph.metadata.items()))
+        for name, kind, fields, records in (("blocks", ogr.wkbPolygon, BLOCK_FIELDS, block_records(graph)),
+                                            ("buildings", ogr.wkbPolygon, BUILDING_FIELDS, building_records(graph)),
+                                            ("block_edges", ogr.wkbLineString, EDGE_FIELDS, edge_records(graph))):
+            write_records(add_layer(dataset, name, srs, kind, fields), records)
+        meta = add_layer(dataset, "metadata", None, ogr.wkbNone, [("key", "str"), ("value", "str")])
+        write_records(meta, ((None, [k, v]) for k, v in graph.metadata.items()))
 
     write_geopackage(path, fill)
 

@@ -80,6 +80,7 @@ class EncodedBlock:
     slots: np.ndarray           # (rows * cols, len(SLOT_FEATURES)) float32
     building_of_slot: np.ndarray  # (rows * cols,) input building index, -1 for an empty slot
     dropped: np.ndarray         # input building indices that did not fit
+    spilled: int = 0            # buildings moved to another grid row because their row was full
 
 
 def block_frame(block: Polygon, config: CodecConfig = CodecConfig()) -> BlockFrame:
@@ -119,14 +120,15 @@ def cluster_rows(t: np.ndarray, depth: np.ndarray, rows: int) -> List[np.ndarray
 
 
 def assign_slots(pos_x: np.ndarray, pos_y: np.ndarray, t: np.ndarray, depth: np.ndarray,
-                 config: CodecConfig) -> Tuple[np.ndarray, np.ndarray]:
-    """Grid row and column of each building (at most rows * cols of them)."""
+                 config: CodecConfig) -> Tuple[np.ndarray, np.ndarray, int]:
+    """Grid row and column of each building (at most rows * cols of them), and how many spilled."""
     groups = cluster_rows(t, depth, config.rows)
     ideal = np.round((np.array([pos_y[g].mean() for g in groups]) + 1.0) / 2.0 * (config.rows - 1))
     placed = spread(ideal, config.rows)
     members: List[List[int]] = [[] for _ in range(config.rows)]
     for row, group in zip(placed, groups):
         members[row].extend(group.tolist())
+    home = {i: row for row, items in enumerate(members) for i in items}
     for k in range(config.rows - 1):                       # spill upwards: largest offsets move on
         if len(members[k]) > config.cols:
             ordered = sorted(members[k], key=lambda i: t[i])
@@ -143,7 +145,7 @@ def assign_slots(pos_x: np.ndarray, pos_y: np.ndarray, t: np.ndarray, depth: np.
         items = sorted(items, key=lambda i: (pos_x[i], t[i]))
         cols = spread(np.round((pos_x[items] + 1.0) / 2.0 * (config.cols - 1)), config.cols)
         row_of[items], col_of[items] = row, cols
-    return row_of, col_of
+    return row_of, col_of, int(sum(row_of[i] != r for i, r in home.items()))
 
 
 def _point_segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -225,7 +227,7 @@ def encode_block(block: Polygon, buildings: Sequence[Polygon], heights: np.ndarr
     along_m = np.where(across, rects[keep, 4], rects[keep, 3])
     across_m = np.where(across, rects[keep, 3], rects[keep, 4])
     pos_x, pos_y = 2.0 * s / length - 1.0, 2.0 * t / width
-    row, col = assign_slots(pos_x, pos_y, t, across_m, config)
+    row, col, spilled = assign_slots(pos_x, pos_y, t, across_m, config)
     fill = np.clip(areas[keep] / np.maximum(rects[keep, 3] * rects[keep, 4], 1e-12), 0.0, 1.0)
     for j, i in enumerate(keep):
         world_angle = frame.angle + tangent[j] + rotation[j]
@@ -235,7 +237,7 @@ def encode_block(block: Polygon, buildings: Sequence[Polygon], heights: np.ndarr
         slots[slot] = (1.0, pos_x[j], pos_y[j], along_m[j] / length, across_m[j] / width,
                        rotation[j] / QUARTER, fill[j], shape, heights[i])
         of_slot[slot] = i
-    return EncodedBlock(frame, slots, of_slot, dropped)
+    return EncodedBlock(frame, slots, of_slot, dropped, spilled)
 
 
 def decode_block(frame: BlockFrame, slots: np.ndarray) -> Tuple[List[Polygon], np.ndarray, np.ndarray]:

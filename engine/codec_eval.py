@@ -12,9 +12,13 @@ from shapely.geometry import Polygon
 from .citygraph import CityGraph
 from .codec import F, SHAPES, CodecConfig, decode_block, encode_block
 from .crs import srs_from_user
-from .gpkg import add_layer, write_geopackage, write_rows
+from .gpkg import add_layer, write_geopackage, write_records
 from .metrics import ReconstructionMetrics
 from .progress import ProgressCallback, silent
+
+
+#: blocks smaller than this (m2) count as tiny in the case statistics
+TINY_BLOCK_M2 = 2000.0
 
 
 @dataclass
@@ -35,6 +39,8 @@ def evaluate_codec(graph: CityGraph, config: CodecConfig = CodecConfig(), progre
     metrics = ReconstructionMetrics()
     occupied = np.flatnonzero(graph.n_buildings_per_block > 0)
     dropped = n_buildings = 0
+    cases = {"blocks_chord_axis": 0, "blocks_over_capacity": 0, "blocks_with_spilled_rows": 0,
+             "buildings_spilled": 0, "blocks_tiny": 0}
     for step, b in enumerate(occupied):
         members = graph.buildings_of(b)
         real = [graph.buildings[i] for i in members]
@@ -45,6 +51,11 @@ def evaluate_codec(graph: CityGraph, config: CodecConfig = CodecConfig(), progre
         metrics.add_block(graph.blocks[b], real, heights, footprints, rec_heights, matches)
         dropped += len(encoded.dropped)
         n_buildings += len(members)
+        cases["blocks_chord_axis"] += len(encoded.frame.axis.points) > 2
+        cases["blocks_over_capacity"] += len(encoded.dropped) > 0
+        cases["blocks_with_spilled_rows"] += encoded.spilled > 0
+        cases["buildings_spilled"] += encoded.spilled
+        cases["blocks_tiny"] += graph.blocks[b].area < TINY_BLOCK_M2
         if decoded is not None:
             for j, slot in enumerate(live):
                 shape = SHAPES[int(round(encoded.slots[slot, F["shape"]]))]
@@ -54,22 +65,23 @@ def evaluate_codec(graph: CityGraph, config: CodecConfig = CodecConfig(), progre
     result = metrics.result()
     result.update(n_buildings=n_buildings, buildings_dropped=dropped,
                   buildings_dropped_pct=100.0 * dropped / max(n_buildings, 1),
-                  grid=f"{config.rows}x{config.cols}")
+                  grid=f"{config.rows}x{config.cols}", **cases)
+    n = graph.n_buildings_per_block
+    result["blocks_empty_known"] = int(((n == 0) & graph.known).sum())
+    result["blocks_empty_unknown"] = int(((n == 0) & ~graph.known).sum())
     return result
 
 
 def write_decoded(path: str, graph: CityGraph, decoded: List[DecodedBuilding]) -> None:
     """A GeoPackage with the decoded buildings (layer ``decoded``) beside the real ones (``real``)."""
-    fields = [("building_id", ogr.OFTInteger), ("block_id", ogr.OFTInteger), ("height", ogr.OFTReal),
-              ("shape", ogr.OFTString)]
+    fields = [("building_id", "int"), ("block_id", "int"), ("height", "real"), ("shape", "str")]
     def fill(dataset: ogr.DataSource) -> None:
         srs = srs_from_user(graph.crs)
         layer = add_layer(dataset, "decoded", srs, ogr.wkbPolygon, fields)
-        write_rows(layer, (d.footprint for d in decoded),
-                   ([d.building, d.block, d.height, d.shape] for d in decoded))
+        write_records(layer, ((d.footprint, [d.building, d.block, d.height, d.shape]) for d in decoded))
         assigned = np.flatnonzero(graph.building_block >= 0)
         layer = add_layer(dataset, "real", srs, ogr.wkbPolygon, fields[:3])
-        write_rows(layer, (graph.buildings[i] for i in assigned),
-                   ([int(i), int(graph.building_block[i]), float(graph.heights[i])] for i in assigned))
+        write_records(layer, ((graph.buildings[i], [int(i), int(graph.building_block[i]), float(graph.heights[i])])
+                              for i in assigned))
 
     write_geopackage(path, fill)

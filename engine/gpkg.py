@@ -12,7 +12,8 @@ from osgeo import ogr, osr
 
 ogr.UseExceptions()
 
-Field = Tuple[str, int]
+Field = Tuple[str, str]   # (name, "int" | "real" | "str")
+OGR_TYPES = {"int": ogr.OFTInteger, "real": ogr.OFTReal, "str": ogr.OFTString}
 
 
 def write_geopackage(path: str, fill: Callable[[ogr.DataSource], None]) -> None:
@@ -41,14 +42,14 @@ def add_layer(dataset: ogr.DataSource, name: str, srs: Optional[osr.SpatialRefer
     options = ["FID=fid", "SPATIAL_INDEX=YES"] if geometry_type != ogr.wkbNone else ["FID=fid"]
     layer = dataset.CreateLayer(name, srs, geometry_type, options)
     for field_name, kind in fields:
-        layer.CreateField(ogr.FieldDefn(field_name, kind))
+        layer.CreateField(ogr.FieldDefn(field_name, OGR_TYPES[kind]))
     return layer
 
 
-def write_rows(layer: ogr.Layer, geometries: Iterable, rows: Iterable[List]) -> None:
+def write_records(layer: ogr.Layer, records: Iterable[Tuple[object, List]]) -> None:
     """One feature per (geometry, row); a geometry is a shapely geometry, WKB bytes or None."""
     definition = layer.GetLayerDefn()
-    for geometry, row in zip(geometries, rows):
+    for geometry, row in records:
         feature = ogr.Feature(definition)
         if geometry is not None:
             data = geometry if isinstance(geometry, bytes) else geometry.wkb

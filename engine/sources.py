@@ -18,6 +18,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Dict, Iterator, List, Optional, Sequence, Tuple
 
+import numpy as np
 from osgeo import gdal, ogr, osr
 from shapely import wkb
 from shapely.errors import ShapelyError
@@ -48,6 +49,10 @@ GREEN_TAGS = {
     "amenity": {"parking", "grave_yard"},
 }
 WATER_TAGS = {"natural": {"water", "bay"}, "landuse": {"reservoir", "basin"}}
+
+#: attribute names (lower case) that the polygon reader looks at
+POLYGON_FIELDS = ("building", "other_tags", "osm_id", "osm_way_id", "height", "building:height", "building:levels",
+                  "building_levels", "levels", "leisure", "landuse", "natural", "amenity")
 
 _TAG_PATTERN = re.compile(r'"((?:[^"\\]|\\.)*)"=>"((?:[^"\\]|\\.)*)"')
 _NUMBER = re.compile(r"^\s*([0-9]+(?:[.,][0-9]+)?)\s*(m|meters|metres|ft|feet|')?\s*$", re.IGNORECASE)
@@ -229,6 +234,56 @@ def _matches(tags: Dict[str, Optional[str]], table: Dict[str, set]) -> bool:
     return any(tags.get(key) in values for key, values in table.items())
 
 
+def is_tunnel(tunnel: Optional[str], other_tags: Optional[str]) -> bool:
+    """True for a road in a tunnel (``tunnel`` set and not 'no', directly or in OSM ``other_tags``)."""
+    if tunnel is None and other_tags and '"tunnel"' in other_tags:
+        tunnel = parse_other_tags(other_tags).get("tunnel")
+    return tunnel not in (None, "", "no")
+
+
+def polygon_role(values: Dict[str, Optional[str]], has_building_field: bool) -> Optional[str]:
+    """'building', 'water', 'green' or None (ignored) for a polygon with these attribute values.
+
+    Without a ``building`` attribute every polygon is a building; with one, only those where it is set
+    and not 'no'. The others count as land use where their OSM tags say water or green.
+    """
+    if not has_building_field or values.get("building") not in (None, "", "no"):
+        return "building"
+    if _matches(values, WATER_TAGS):
+        return "water"
+    return "green" if _matches(values, GREEN_TAGS) else None
+
+
+def building_tags(values: Dict[str, Optional[str]]) -> Dict[str, str]:
+    """Attribute values as tags, with OSM ``other_tags`` unpacked where it may hold a height."""
+    tags = {k: str(v) for k, v in values.items() if v is not None and k != "other_tags"}
+    raw = values.get("other_tags")
+    if raw and ("height" in raw or "levels" in raw):
+        tags.update(parse_other_tags(raw))
+    return tags
+
+
+def add_building(data: SourceData, geometry: BaseGeometry, tags: Dict[str, str], source_id: str) -> None:
+    """Append a building (each part of a multi-part one) with its height from the tags."""
+    height, height_source = building_height(tags)
+    for part in polygons_of(geometry, data, "buildings"):
+        data.buildings.append(part)
+        data.building_source_ids.append(source_id)
+        data.heights.append(height)
+        data.height_sources.append(height_source)
+
+
+def add_landuse(data: SourceData, geometry: BaseGeometry, role: str) -> None:
+    getattr(data, role).extend(polygons_of(geometry, data, "landuse"))
+
+
+def add_road(data: SourceData, geometry: BaseGeometry) -> None:
+    """Append every line part of a road geometry (shapely) as 2-D WKB."""
+    for line in _explode(geometry, LineString):
+        if line.length > 0.0:
+            data.road_wkb.append(LineString(np.asarray(line.coords)[:, :2]).wkb if line.has_z else line.wkb)
+
+
 class _Reader:
     """Reads every source into one SourceData, transforming to one working CRS."""
 
@@ -285,15 +340,10 @@ class _Reader:
         check_tunnels = self.options.drop_tunnels and (tags_i is not None or tunnel_i is not None)
         out = self.data.road_wkb
         for feature in layer:
-            if check_tunnels:
-                tunnel = feature.GetField(tunnel_i) if tunnel_i is not None else None
-                if tunnel is None and tags_i is not None:
-                    raw = feature.GetField(tags_i)
-                    if raw and '"tunnel"' in raw:
-                        tunnel = parse_other_tags(raw).get("tunnel")
-                if tunnel not in (None, "", "no"):
-                    self.data.count("roads_tunnel_skipped")
-                    continue
+            if check_tunnels and is_tunnel(feature.GetField(tunnel_i) if tunnel_i is not None else None,
+                                           feature.GetField(tags_i) if tags_i is not None else None):
+                self.data.count("roads_tunnel_skipped")
+                continue
             geometry = feature.GetGeometryRef()
             if geometry is None or geometry.IsEmpty():
                 self.data.count("roads_empty_skipped")
@@ -315,9 +365,7 @@ class _Reader:
                     out.append(bytes(part.ExportToWkb(ogr.wkbNDR)))
 
     def read_polygons(self, layer: ogr.Layer, srs: osr.SpatialReference, osm: bool, as_blocks: bool) -> None:
-        names = ("building", "other_tags", "osm_id", "osm_way_id", "height", "building:height",
-                 "building:levels", "building_levels", "levels", "leisure", "landuse", "natural", "amenity")
-        fields = _field_index(layer, *names)
+        fields = _field_index(layer, *POLYGON_FIELDS)
         transform = self.transform_for(srs)
         self.set_filter(layer, srs)
         if osm:
@@ -326,36 +374,26 @@ class _Reader:
         layer.ResetReading()
         has_building_field = "building" in fields
         for feature in layer:
-            values = {name: feature.GetField(i) for name, i in fields.items() if name != "other_tags"}
+            values = {name: feature.GetField(i) for name, i in fields.items()}
             if as_blocks:
                 geometry = to_shapely(feature, transform, self.data, "blocks")
                 if geometry is not None:
                     self.data.blocks.extend(polygons_of(geometry, self.data, "blocks"))
                 continue
-            is_building = values.get("building") not in (None, "", "no") if has_building_field else True
-            if not is_building:
-                kind = "water" if _matches(values, WATER_TAGS) else "green" if _matches(values, GREEN_TAGS) else None
-                if kind is None:
-                    continue
+            role = polygon_role(values, has_building_field)
+            if role is None:
+                continue
+            if role != "building":
                 geometry = to_shapely(feature, transform, self.data, "landuse")
                 if geometry is not None:
-                    getattr(self.data, kind).extend(polygons_of(geometry, self.data, "landuse"))
+                    add_landuse(self.data, geometry, role)
                 continue
-            tags = {k: str(v) for k, v in values.items() if v is not None}
-            if "other_tags" in fields:
-                raw = feature.GetField(fields["other_tags"])
-                if raw and ("height" in raw or "levels" in raw):
-                    tags.update(parse_other_tags(raw))
+            tags = building_tags(values)
             geometry = to_shapely(feature, transform, self.data, "buildings")
             if geometry is None:
                 continue
-            height, height_source = building_height(tags)
             source_id = tags.get("osm_id") or (f"w{tags['osm_way_id']}" if "osm_way_id" in tags else str(feature.GetFID()))
-            for part in polygons_of(geometry, self.data, "buildings"):
-                self.data.buildings.append(part)
-                self.data.building_source_ids.append(source_id)
-                self.data.heights.append(height)
-                self.data.height_sources.append(height_source)
+            add_building(self.data, geometry, tags, source_id)
 
 
 @contextmanager

@@ -1,0 +1,1 @@
+"""COHO's Processing provider and algorithms, one algorithm per module."""

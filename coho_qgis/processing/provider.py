@@ -1,0 +1,30 @@
+"""The "COHO" Processing provider."""
+
+from __future__ import annotations
+
+import os
+
+from qgis.core import QgsProcessingProvider
+from qgis.PyQt.QtGui import QIcon
+
+from .build_city_graph import BuildCityGraph
+
+ICON = os.path.join(os.path.dirname(os.path.dirname(__file__)), "icon.svg")
+
+
+class CohoProvider(QgsProcessingProvider):
+    def loadAlgorithms(self) -> None:  # noqa: N802
+        for algorithm in (BuildCityGraph(),):
+            self.addAlgorithm(algorithm)
+
+    def id(self) -> str:
+        return "coho"
+
+    def name(self) -> str:
+        return "COHO"
+
+    def longName(self) -> str:  # noqa: N802
+        return "COHO city layouts"
+
+    def icon(self) -> QIcon:
+        return QIcon(ICON) if os.path.exists(ICON) else super().icon()
