@@ -1,7 +1,7 @@
 """Stage 1: read roads, buildings, land use (or given blocks) from OGR sources into the working CRS.
 
 Any OGR vector source works: OSM ``.pbf/.osm(.gz/.bz2)`` through GDAL's OSM driver, GeoJSON, FlatGeobuf,
-GeoPackage, Shapefile. A source may name one layer as ``PATH|layername=NAME`` (the QGIS convention).
+GeoPackage, Shapefile (gzip files are read in place, bzip2 ones unpacked to a temporary file first). A source may name one layer as ``PATH|layername=NAME`` (the QGIS convention).
 Layers take their role from their geometry: lines are roads, polygons are buildings (or blocks, where the
 user passes them as blocks). OSM files give roads (``lines`` with a ``highway`` tag), buildings and the
 land use that marks blocks as known to be empty (parks, water).
@@ -9,11 +9,14 @@ land use that marks blocks as known to be empty (parks, water).
 
 from __future__ import annotations
 
+import bz2
 import logging
 import math
 import os
 import re
+import shutil
 import struct
+import tempfile
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Dict, Iterator, List, Optional, Sequence, Tuple
@@ -145,13 +148,25 @@ def split_uri(uri: str) -> Tuple[str, Optional[str]]:
     return path, layer
 
 
-def open_vector(uri: str) -> Tuple[gdal.Dataset, List[ogr.Layer]]:
+def gdal_path(path: str, scratch: str) -> str:
+    """A path GDAL can open: gzip read in place (/vsigzip/), bzip2 unpacked into ``scratch`` first."""
+    if path.endswith(".gz"):
+        return "/vsigzip/" + os.path.abspath(path)
+    if path.endswith(".bz2"):
+        unpacked = os.path.join(scratch, os.path.basename(path)[:-4])
+        with bz2.open(path, "rb") as packed, open(unpacked, "wb") as out:
+            shutil.copyfileobj(packed, out, 1 << 20)
+        return unpacked
+    return path
+
+
+def open_vector(uri: str, scratch: str) -> Tuple[gdal.Dataset, List[ogr.Layer]]:
     """Open a vector source read-only and return its dataset and the layers to use."""
     path, layer_name = split_uri(uri)
     if not os.path.exists(path):
         raise InputError(f"{path}: no such file")
     try:
-        dataset = gdal.OpenEx(path, gdal.OF_VECTOR | gdal.OF_READONLY)
+        dataset = gdal.OpenEx(gdal_path(path, scratch), gdal.OF_VECTOR | gdal.OF_READONLY)
     except RuntimeError as err:
         raise InputError(f"{path}: not a vector data source GDAL can read ({err})") from err
     if dataset is None or dataset.GetLayerCount() == 0:
@@ -293,7 +308,8 @@ class _Reader:
         self.working: Optional[osr.SpatialReference] = None
 
     def transform_for(self, srs: osr.SpatialReference) -> Optional[osr.CoordinateTransformation]:
-        assert self.working is not None
+        if self.working is None:
+            raise RuntimeError("choose_crs must run before any layer is read")
         if srs.IsSame(self.working):
             return None
         return osr.CoordinateTransformation(srs, self.working)
@@ -413,18 +429,18 @@ def quiet_geometry_messages() -> Iterator[None]:
 def read_sources(sources: Sequence[str], blocks: Optional[str] = None,
                  options: ReadOptions = ReadOptions()) -> SourceData:
     """Read roads and buildings from ``sources`` (and blocks from ``blocks``) into the working CRS."""
-    with quiet_geometry_messages():
-        return _read_all(sources, blocks, options)
+    with quiet_geometry_messages(), tempfile.TemporaryDirectory(prefix="coho-") as scratch:
+        return _read_all(sources, blocks, options, scratch)
 
 
-def _read_all(sources: Sequence[str], blocks: Optional[str], options: ReadOptions) -> SourceData:
+def _read_all(sources: Sequence[str], blocks: Optional[str], options: ReadOptions, scratch: str) -> SourceData:
     if not sources and blocks is None:
         raise InputError("no input: give at least one road or building source")
     reader = _Reader(options)
     opened = []  # keep datasets alive while their layers are read
     plan: List[Tuple[str, ogr.Layer, osr.SpatialReference, str, bool]] = []
     for uri, as_blocks in [(s, False) for s in sources] + ([(blocks, True)] if blocks else []):
-        dataset, layers = open_vector(uri)
+        dataset, layers = open_vector(uri, scratch)
         opened.append(dataset)
         osm = is_osm(dataset)
         reader.data.files.append(split_uri(uri)[0])

@@ -58,3 +58,11 @@ def test_road_classes_filter_roads(helsinki_pbf):
     everything = read_sources([helsinki_pbf])
     primary = read_sources([helsinki_pbf], options=ReadOptions(road_classes=("primary",)))
     assert 0 < len(primary.road_wkb) < len(everything.road_wkb)
+
+
+def test_compressed_osm_xml_gzip_and_bzip2():
+    from tests.conftest import raw_file
+    for relative in ("graphhopper/krems.osm.gz", "osmnx-tests/West-Oakland.osm.bz2"):
+        data = read_sources([raw_file(relative)])
+        assert len(data.road_wkb) > 10 and len(data.buildings) > 10
+        assert data.working_crs.startswith("EPSG:326")
