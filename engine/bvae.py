@@ -1,0 +1,141 @@
+"""The block variational autoencoder (BVAE) of COHO Sec. 3.1 / supplement Sec. 2, in one file.
+
+A block is its slot grid (``codec``) and a condition: its shape as an occupancy mask in its own axis frame
+(which (pos_x, pos_y) points lie inside the block) plus a few frame numbers. The encoder runs graph layers
+over the slot grid and pools to mu and log sigma of the latent; the decoder maps the latent and the
+condition back to every slot (exists, position, size, rotation, fill, shape, height) through graph layers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Dict, Tuple
+
+import torch
+from torch import nn
+
+from .graph_layers import grid_neighbours, make_layer
+
+SHAPE_CLASSES = 6
+#: continuous slot targets, in this order, in the model's ``continuous`` output
+CONTINUOUS = ("pos_x", "pos_y", "size_x", "size_y", "rotation", "fill")
+MASK_SIDE = 16
+COND_FRAME = 13   # log L, log W, W / L, fill of the rectangle, 9 axis offsets
+
+
+@dataclass(frozen=True)
+class BVAEConfig:
+    rows: int = 6
+    cols: int = 40
+    layer: str = "gat"          # gat | gcn | sage
+    hidden: int = 128
+    heads: int = 4
+    depth: int = 3
+    latent: int = 128
+    cond: int = 64
+    # loss weights (per slot means): existence, continuous attributes, shape class, height, KL
+    w_exists: float = 4.0
+    w_continuous: float = 8.0
+    w_shape: float = 0.2
+    w_height: float = 1.0
+    w_kl: float = 1e-3
+
+    @property
+    def slots(self) -> int:
+        return self.rows * self.cols
+
+    def as_dict(self) -> Dict:
+        return asdict(self)
+
+
+class Condition(nn.Module):
+    """The block's shape: its 16 x 16 axis-frame occupancy mask through a small CNN, plus frame numbers."""
+
+    def __init__(self, out: int) -> None:
+        super().__init__()
+        self.cnn = nn.Sequential(
+            nn.Conv2d(1, 8, 3, padding=1), nn.ReLU(), nn.MaxPool2d(2),
+            nn.Conv2d(8, 16, 3, padding=1), nn.ReLU(), nn.MaxPool2d(2), nn.Flatten())
+        self.mlp = nn.Sequential(nn.Linear(16 * 16 + COND_FRAME, out), nn.ReLU(), nn.Linear(out, out))
+
+    def forward(self, mask: torch.Tensor, frame: torch.Tensor) -> torch.Tensor:
+        return self.mlp(torch.cat([self.cnn(mask.unsqueeze(1)), frame], dim=1))
+
+
+class GraphStack(nn.Module):
+    def __init__(self, config: BVAEConfig, in_dim: int) -> None:
+        super().__init__()
+        dims = [in_dim] + [config.hidden] * config.depth
+        self.layers = nn.ModuleList(make_layer(config.layer, a, b, config.heads) for a, b in zip(dims, dims[1:]))
+        self.norms = nn.ModuleList(nn.LayerNorm(config.hidden) for _ in range(config.depth))
+
+    def forward(self, x, neighbours, mask) -> torch.Tensor:
+        for layer, norm in zip(self.layers, self.norms):
+            h = torch.relu(norm(layer(x, neighbours, mask)))
+            x = h + x if h.shape == x.shape else h
+        return x
+
+
+class BVAE(nn.Module):
+    """Encoder slots -> (mu, log sigma); decoder (z, condition) -> slot predictions."""
+
+    def __init__(self, config: BVAEConfig, slot_features: int) -> None:
+        super().__init__()
+        self.config = config
+        neighbours, mask = grid_neighbours(config.rows, config.cols)
+        self.register_buffer("neighbours", neighbours, persistent=False)
+        self.register_buffer("mask", mask, persistent=False)
+        self.slot_embedding = nn.Parameter(torch.randn(config.slots, config.hidden) * 0.02)
+        self.condition = Condition(config.cond)
+        self.encode_in = nn.Linear(slot_features, config.hidden)
+        self.encoder = GraphStack(config, config.hidden)
+        self.to_latent = nn.Sequential(nn.Linear(2 * config.hidden + config.cond, config.hidden), nn.ReLU(),
+                                       nn.Linear(config.hidden, 2 * config.latent))
+        self.decode_in = nn.Linear(config.latent + config.cond, config.hidden)
+        self.decoder = GraphStack(config, config.hidden)
+        self.exists_head = nn.Linear(config.hidden, 1)
+        self.continuous_head = nn.Sequential(nn.Linear(config.hidden, config.hidden), nn.ReLU(),
+                                             nn.Linear(config.hidden, len(CONTINUOUS)))
+        self.shape_head = nn.Linear(config.hidden, SHAPE_CLASSES)
+        self.height_head = nn.Sequential(nn.Linear(config.hidden, config.hidden // 2), nn.ReLU(),
+                                         nn.Linear(config.hidden // 2, 1))
+
+    def encode(self, slots: torch.Tensor, cond: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor]:
+        h = self.encode_in(slots) + self.slot_embedding
+        h = self.encoder(h, self.neighbours, self.mask)
+        pooled = torch.cat([h.mean(1), h.max(1).values, cond], dim=1)
+        mu, log_sigma = self.to_latent(pooled).chunk(2, dim=1)
+        return mu, log_sigma.clamp(-10.0, 4.0)
+
+    def decode(self, z: torch.Tensor, cond: torch.Tensor) -> Dict[str, torch.Tensor]:
+        h = self.decode_in(torch.cat([z, cond], dim=1)).unsqueeze(1) + self.slot_embedding
+        h = self.decoder(h, self.neighbours, self.mask)
+        return {"exists": self.exists_head(h).squeeze(-1), "continuous": self.continuous_head(h),
+                "shape": self.shape_head(h), "height": self.height_head(h).squeeze(-1)}
+
+    def forward(self, slots, mask, frame, sample: bool = True):
+        cond = self.condition(mask, frame)
+        mu, log_sigma = self.encode(slots, cond)
+        z = mu + torch.randn_like(mu) * log_sigma.exp() if sample else mu
+        return self.decode(z, cond), mu, log_sigma, cond
+
+
+def losses(config: BVAEConfig, out: Dict[str, torch.Tensor], target: Dict[str, torch.Tensor],
+           mu: torch.Tensor, log_sigma: torch.Tensor) -> Dict[str, torch.Tensor]:
+    """Per-slot mean losses; attribute losses only on slots that hold a building (not on empty slots)."""
+    exists = target["exists"]
+    live = exists > 0.5
+    n_live = live.sum().clamp(min=1)
+    parts = {"exists": nn.functional.binary_cross_entropy_with_logits(out["exists"], exists)}
+    sq = (out["continuous"] - target["continuous"]) ** 2
+    parts["continuous"] = (sq.sum(-1) * live).sum() / n_live
+    shape_ce = nn.functional.cross_entropy(out["shape"].reshape(-1, SHAPE_CLASSES), target["shape"].reshape(-1),
+                                           reduction="none").view_as(exists)
+    parts["shape"] = (shape_ce * live).sum() / n_live
+    known = live & target["height_known"]
+    parts["height"] = (((out["height"] - target["height"]) ** 2) * known).sum() / known.sum().clamp(min=1)
+    parts["kl"] = (0.5 * (mu ** 2 + (2 * log_sigma).exp() - 1.0) - log_sigma).sum(1).mean()
+    parts["total"] = (config.w_exists * parts["exists"] + config.w_continuous * parts["continuous"]
+                      + config.w_shape * parts["shape"] + config.w_height * parts["height"]
+                      + config.w_kl * parts["kl"])
+    return parts

@@ -1,0 +1,111 @@
+"""Graph layers in plain torch over a fixed graph given as a padded neighbour table.
+
+A graph of N nodes is ``neighbours`` (N, K) of node indices with ``mask`` (N, K) marking the real entries
+(self loops included where the layer wants them). Every block's slot grid has the same graph, so a batch is
+just node features (B, N, F). Gathering K neighbours per node is dense and fast on a CPU.
+
+* ``GATLayer``: multi-head graph attention (Velickovic et al. 2018): e_ij = LeakyReLU(a_s . W h_i +
+  a_d . W h_j), softmax over j in N(i) (self included), h_i' = concat_heads sum_j alpha_ij W h_j.
+* ``GCNLayer``: Kipf and Welling: h_i' = sum_j W h_j / sqrt(d_i d_j) over N(i) with self loops.
+* ``SAGELayer``: GraphSAGE with mean aggregation: h_i' = W_s h_i + W_n mean_{j in N(i)} h_j.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence, Tuple
+
+import numpy as np
+import torch
+from torch import nn
+
+
+def grid_neighbours(rows: int, cols: int, self_loops: bool = True) -> Tuple[torch.Tensor, torch.Tensor]:
+    """Padded neighbour table (N, 5) and mask of the rows x cols 4-neighbour grid, both directions."""
+    n = rows * cols
+    table = np.zeros((n, 5), dtype=np.int64)
+    mask = np.zeros((n, 5), dtype=bool)
+    for r in range(rows):
+        for c in range(cols):
+            i = r * cols + c
+            entries = [(r, c)] if self_loops else []
+            entries += [(r + dr, c + dc) for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1))
+                        if 0 <= r + dr < rows and 0 <= c + dc < cols]
+            for k, (rr, cc) in enumerate(entries):
+                table[i, k], mask[i, k] = rr * cols + cc, True
+    return torch.from_numpy(table), torch.from_numpy(mask)
+
+
+def neighbour_table(n: int, edges: Sequence[Tuple[int, int]], self_loops: bool = True):
+    """Padded neighbour table of an arbitrary undirected graph (edges listed once)."""
+    lists = [[i] if self_loops else [] for i in range(n)]
+    for i, j in edges:
+        lists[i].append(j)
+        lists[j].append(i)
+    k = max(1, max(len(x) for x in lists))
+    table = torch.zeros((n, k), dtype=torch.long)
+    mask = torch.zeros((n, k), dtype=torch.bool)
+    for i, entries in enumerate(lists):
+        table[i, :len(entries)] = torch.tensor(entries, dtype=torch.long)
+        mask[i, :len(entries)] = True
+    return table, mask
+
+
+class GATLayer(nn.Module):
+    def __init__(self, in_dim: int, out_dim: int, heads: int = 4, negative_slope: float = 0.2) -> None:
+        super().__init__()
+        if out_dim % heads:
+            raise ValueError(f"out_dim {out_dim} must be a multiple of heads {heads}")
+        self.heads, self.head_dim = heads, out_dim // heads
+        self.linear = nn.Linear(in_dim, out_dim, bias=False)
+        self.att_src = nn.Parameter(torch.empty(heads, self.head_dim))
+        self.att_dst = nn.Parameter(torch.empty(heads, self.head_dim))
+        self.bias = nn.Parameter(torch.zeros(out_dim))
+        self.negative_slope = negative_slope
+        nn.init.xavier_uniform_(self.att_src)
+        nn.init.xavier_uniform_(self.att_dst)
+
+    def forward(self, x: torch.Tensor, neighbours: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        b, n, _ = x.shape
+        h = self.linear(x).view(b, n, self.heads, self.head_dim)                 # (B, N, H, D)
+        score_i = (h * self.att_src).sum(-1)                                     # (B, N, H) the receiving node
+        score_j = (h * self.att_dst).sum(-1)                                     # (B, N, H) the sending node
+        e = score_i.unsqueeze(2) + score_j[:, neighbours]                       # (B, N, K, H)
+        e = nn.functional.leaky_relu(e, self.negative_slope)
+        e = e.masked_fill(~mask[None, :, :, None], float("-inf"))
+        alpha = torch.softmax(e, dim=2)
+        out = (alpha.unsqueeze(-1) * h[:, neighbours]).sum(2)                  # (B, N, H, D)
+        return out.reshape(b, n, -1) + self.bias
+
+
+class GCNLayer(nn.Module):
+    def __init__(self, in_dim: int, out_dim: int) -> None:
+        super().__init__()
+        self.linear = nn.Linear(in_dim, out_dim)
+
+    def forward(self, x: torch.Tensor, neighbours: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        degree = mask.sum(1).clamp(min=1).to(x.dtype)                            # self loops included
+        norm = (degree[:, None] * degree[neighbours]).rsqrt() * mask             # (N, K)
+        h = self.linear(x)
+        return (norm[None, :, :, None] * h[:, neighbours]).sum(2)
+
+
+class SAGELayer(nn.Module):
+    def __init__(self, in_dim: int, out_dim: int) -> None:
+        super().__init__()
+        self.self_linear = nn.Linear(in_dim, out_dim)
+        self.neighbour_linear = nn.Linear(in_dim, out_dim, bias=False)
+
+    def forward(self, x: torch.Tensor, neighbours: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        weights = mask.to(x.dtype) / mask.sum(1, keepdim=True).clamp(min=1)    # mean over the table
+        mean = (weights[None, :, :, None] * x[:, neighbours]).sum(2)
+        return self.self_linear(x) + self.neighbour_linear(mean)
+
+
+def make_layer(kind: str, in_dim: int, out_dim: int, heads: int) -> nn.Module:
+    if kind == "gat":
+        return GATLayer(in_dim, out_dim, heads)
+    if kind == "gcn":
+        return GCNLayer(in_dim, out_dim)
+    if kind == "sage":
+        return SAGELayer(in_dim, out_dim)
+    raise ValueError(f"unknown graph layer {kind!r}: gat, gcn or sage")
