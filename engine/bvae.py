@@ -14,7 +14,7 @@ from typing import Dict, Tuple
 import torch
 from torch import nn
 
-from .graph_layers import grid_neighbours, make_layer
+from .graph_layers import GridNeighbours, make_layer
 
 SHAPE_CLASSES = 6
 #: continuous slot targets, in this order, in the model's ``continuous`` output
@@ -39,6 +39,7 @@ class BVAEConfig:
     w_shape: float = 0.2
     w_height: float = 1.0
     w_kl: float = 1e-3
+    exists_pos_weight: float = 2.0
 
     @property
     def slots(self) -> int:
@@ -69,9 +70,9 @@ class GraphStack(nn.Module):
         self.layers = nn.ModuleList(make_layer(config.layer, a, b, config.heads) for a, b in zip(dims, dims[1:]))
         self.norms = nn.ModuleList(nn.LayerNorm(config.hidden) for _ in range(config.depth))
 
-    def forward(self, x, neighbours, mask) -> torch.Tensor:
+    def forward(self, x, graph) -> torch.Tensor:
         for layer, norm in zip(self.layers, self.norms):
-            h = torch.relu(norm(layer(x, neighbours, mask)))
+            h = torch.relu(norm(layer(x, graph)))
             x = h + x if h.shape == x.shape else h
         return x
 
@@ -82,9 +83,7 @@ class BVAE(nn.Module):
     def __init__(self, config: BVAEConfig, slot_features: int) -> None:
         super().__init__()
         self.config = config
-        neighbours, mask = grid_neighbours(config.rows, config.cols)
-        self.register_buffer("neighbours", neighbours, persistent=False)
-        self.register_buffer("mask", mask, persistent=False)
+        self.graph = GridNeighbours(config.rows, config.cols)
         self.slot_embedding = nn.Parameter(torch.randn(config.slots, config.hidden) * 0.02)
         self.condition = Condition(config.cond)
         self.encode_in = nn.Linear(slot_features, config.hidden)
@@ -102,14 +101,14 @@ class BVAE(nn.Module):
 
     def encode(self, slots: torch.Tensor, cond: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor]:
         h = self.encode_in(slots) + self.slot_embedding
-        h = self.encoder(h, self.neighbours, self.mask)
+        h = self.encoder(h, self.graph)
         pooled = torch.cat([h.mean(1), h.max(1).values, cond], dim=1)
         mu, log_sigma = self.to_latent(pooled).chunk(2, dim=1)
         return mu, log_sigma.clamp(-10.0, 4.0)
 
     def decode(self, z: torch.Tensor, cond: torch.Tensor) -> Dict[str, torch.Tensor]:
         h = self.decode_in(torch.cat([z, cond], dim=1)).unsqueeze(1) + self.slot_embedding
-        h = self.decoder(h, self.neighbours, self.mask)
+        h = self.decoder(h, self.graph)
         return {"exists": self.exists_head(h).squeeze(-1), "continuous": self.continuous_head(h),
                 "shape": self.shape_head(h), "height": self.height_head(h).squeeze(-1)}
 
@@ -126,7 +125,9 @@ def losses(config: BVAEConfig, out: Dict[str, torch.Tensor], target: Dict[str, t
     exists = target["exists"]
     live = exists > 0.5
     n_live = live.sum().clamp(min=1)
-    parts = {"exists": nn.functional.binary_cross_entropy_with_logits(out["exists"], exists)}
+    # empty slots outnumber buildings about 4 to 1: weigh the positives up to balance them
+    positive = torch.tensor(config.exists_pos_weight, dtype=exists.dtype)
+    parts = {"exists": nn.functional.binary_cross_entropy_with_logits(out["exists"], exists, pos_weight=positive)}
     sq = (out["continuous"] - target["continuous"]) ** 2
     parts["continuous"] = (sq.sum(-1) * live).sum() / n_live
     shape_ce = nn.functional.cross_entropy(out["shape"].reshape(-1, SHAPE_CLASSES), target["shape"].reshape(-1),

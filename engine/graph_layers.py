@@ -1,8 +1,9 @@
 """Graph layers in plain torch over a fixed graph given as a padded neighbour table.
 
-A graph of N nodes is ``neighbours`` (N, K) of node indices with ``mask`` (N, K) marking the real entries
-(self loops included where the layer wants them). Every block's slot grid has the same graph, so a batch is
-just node features (B, N, F). Gathering K neighbours per node is dense and fast on a CPU.
+A graph of N nodes is a neighbourhood object: ``gather(x)`` maps node values (B, N, ...) to each node's K
+neighbours (B, N, K, ...), and ``mask`` (N, K) marks the real entries (self loops included). Every block's
+slot grid has the same graph, so a batch is just node features (B, N, F); ``GridNeighbours`` gathers by
+shifting the grid, ``TableNeighbours`` by a padded index table for any graph.
 
 * ``GATLayer``: multi-head graph attention (Velickovic et al. 2018): e_ij = LeakyReLU(a_s . W h_i +
   a_d . W h_j), softmax over j in N(i) (self included), h_i' = concat_heads sum_j alpha_ij W h_j.
@@ -17,6 +18,47 @@ from typing import Sequence, Tuple
 import numpy as np
 import torch
 from torch import nn
+
+
+class GridNeighbours(nn.Module):
+    """The 4-neighbour rows x cols grid with self loops, gathered by shifting instead of indexing.
+
+    ``gather(x)`` returns (B, N, 5, ...) in the order self, up, down, left, right (zeros off the grid), the
+    same layout as ``grid_neighbours``; ``mask`` marks the entries on the grid. Shifts are much cheaper to
+    differentiate on a CPU than an index gather.
+    """
+
+    def __init__(self, rows: int, cols: int) -> None:
+        super().__init__()
+        self.rows, self.cols = rows, cols
+        _, mask = grid_neighbours(rows, cols)
+        grid = np.zeros((rows * cols, 5), dtype=bool)
+        for r in range(rows):
+            for c in range(cols):
+                grid[r * cols + c] = [True, r > 0, r < rows - 1, c > 0, c < cols - 1]
+        self.register_buffer("mask", torch.from_numpy(grid), persistent=False)
+
+    def gather(self, x: torch.Tensor) -> torch.Tensor:
+        b, n = x.shape[:2]
+        rest = x.shape[2:]
+        g = x.reshape(b, self.rows, self.cols, -1)
+        p = nn.functional.pad(g, (0, 0, 1, 1, 1, 1))
+        r, c = self.rows, self.cols
+        stacked = torch.stack([g, p[:, 0:r, 1:c + 1], p[:, 2:r + 2, 1:c + 1], p[:, 1:r + 1, 0:c],
+                               p[:, 1:r + 1, 2:c + 2]], dim=3)
+        return stacked.reshape(b, n, 5, *rest)
+
+
+class TableNeighbours(nn.Module):
+    """Any graph as a padded neighbour table (N, K) with its mask; ``gather`` indexes."""
+
+    def __init__(self, table: torch.Tensor, mask: torch.Tensor) -> None:
+        super().__init__()
+        self.register_buffer("table", table, persistent=False)
+        self.register_buffer("mask", mask, persistent=False)
+
+    def gather(self, x: torch.Tensor) -> torch.Tensor:
+        return x[:, self.table]
 
 
 def grid_neighbours(rows: int, cols: int, self_loops: bool = True) -> Tuple[torch.Tensor, torch.Tensor]:
@@ -64,16 +106,16 @@ class GATLayer(nn.Module):
         nn.init.xavier_uniform_(self.att_src)
         nn.init.xavier_uniform_(self.att_dst)
 
-    def forward(self, x: torch.Tensor, neighbours: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, graph) -> torch.Tensor:
         b, n, _ = x.shape
         h = self.linear(x).view(b, n, self.heads, self.head_dim)                 # (B, N, H, D)
         score_i = (h * self.att_src).sum(-1)                                     # (B, N, H) the receiving node
         score_j = (h * self.att_dst).sum(-1)                                     # (B, N, H) the sending node
-        e = score_i.unsqueeze(2) + score_j[:, neighbours]                       # (B, N, K, H)
+        e = score_i.unsqueeze(2) + graph.gather(score_j)                         # (B, N, K, H)
         e = nn.functional.leaky_relu(e, self.negative_slope)
-        e = e.masked_fill(~mask[None, :, :, None], float("-inf"))
+        e = e.masked_fill(~graph.mask[None, :, :, None], float("-inf"))
         alpha = torch.softmax(e, dim=2)
-        out = (alpha.unsqueeze(-1) * h[:, neighbours]).sum(2)                  # (B, N, H, D)
+        out = torch.einsum("bnkh,bnkhd->bnhd", alpha, graph.gather(h))           # (B, N, H, D)
         return out.reshape(b, n, -1) + self.bias
 
 
@@ -82,11 +124,13 @@ class GCNLayer(nn.Module):
         super().__init__()
         self.linear = nn.Linear(in_dim, out_dim)
 
-    def forward(self, x: torch.Tensor, neighbours: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, graph) -> torch.Tensor:
+        mask = graph.mask
         degree = mask.sum(1).clamp(min=1).to(x.dtype)                            # self loops included
-        norm = (degree[:, None] * degree[neighbours]).rsqrt() * mask             # (N, K)
+        neighbour_degree = graph.gather(degree[None, :, None])[0, :, :, 0]        # (N, K), 0 off the graph
+        norm = (degree[:, None] * neighbour_degree.clamp(min=1)).rsqrt() * mask  # (N, K)
         h = self.linear(x)
-        return (norm[None, :, :, None] * h[:, neighbours]).sum(2)
+        return (norm[None, :, :, None] * graph.gather(h)).sum(2)
 
 
 class SAGELayer(nn.Module):
@@ -95,9 +139,10 @@ class SAGELayer(nn.Module):
         self.self_linear = nn.Linear(in_dim, out_dim)
         self.neighbour_linear = nn.Linear(in_dim, out_dim, bias=False)
 
-    def forward(self, x: torch.Tensor, neighbours: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, graph) -> torch.Tensor:
+        mask = graph.mask
         weights = mask.to(x.dtype) / mask.sum(1, keepdim=True).clamp(min=1)    # mean over the table
-        mean = (weights[None, :, :, None] * x[:, neighbours]).sum(2)
+        mean = (weights[None, :, :, None] * graph.gather(x)).sum(2)
         return self.self_linear(x) + self.neighbour_linear(mean)
 
 

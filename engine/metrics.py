@@ -92,7 +92,7 @@ class ReconstructionMetrics:
 
     def result(self) -> Dict[str, float]:
         def ratio(a: float, b: float) -> float:
-            return 100.0 * a / b if b > 0 else 0.0
+            return max(0.0, 100.0 * a / b) if b > 0 else 0.0   # sums of areas can round below zero
         return {
             "overlap_pct": ratio(self.overlap_area, self.area_sum),
             "out_block_pct": ratio(self.outside_area, self.union_area),

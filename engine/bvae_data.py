@@ -1,0 +1,221 @@
+"""Block VAE data: city graphs to arrays of encoded blocks, the spatial split, features and augmentation.
+
+One dataset file (``.npz``, read with ``allow_pickle=False``) holds every block of the given cities that is
+occupied, or known to be empty, and not cut by the data extent:
+
+* ``slots`` (n, S, 9) the codec's slot grid (``codec.SLOT_FEATURES``),
+* ``mask`` (n, 16, 16) which points of the block's axis frame (pos_x, pos_y in [-1, 1]) lie inside it,
+* ``frame`` (n, 13) log L, log W, W / L, block area over its rectangle, and 9 axis offsets over W,
+* ``split`` (n,) 0 train, 1 validation, 2 test; ``city`` (n,) index into ``cities``; ``block`` (n,) block id.
+
+**Spatial split**: whole 1 km x 1 km cells of each city go to train (70 %), validation (15 %) or test (15 %),
+drawn from the seed and the cell, so neighbouring blocks never straddle train and test.
+"""
+
+from __future__ import annotations
+
+import zlib
+from dataclasses import dataclass
+from typing import Dict, List, Sequence
+
+import numpy as np
+from shapely import vectorized
+
+from .citygraph import CityGraph
+from .codec import F, CodecConfig, encode_block
+from .progress import ProgressCallback, silent
+
+MASK_SIDE = 16
+AXIS_SAMPLES = 9
+SPLIT_CELL_M = 1000.0
+SPLIT_SHARES = (0.70, 0.15, 0.15)
+TRAIN, VAL, TEST = 0, 1, 2
+
+
+def split_of(city: str, centroids: np.ndarray, seed: int = 0) -> np.ndarray:
+    """0 / 1 / 2 (train / validation / test) per block by its 1 km cell, deterministic in the seed.
+
+    The city's cells are shuffled (seeded by the seed and the city name) and dealt out in that order until
+    the train, then the validation share of the blocks is reached; the remaining cells are the test set.
+    """
+    if len(centroids) == 0:
+        return np.zeros(0, dtype=np.int64)
+    cells = np.floor(centroids / SPLIT_CELL_M).astype(np.int64)
+    keys, cell_of = np.unique(cells, axis=0, return_inverse=True)
+    cell_of = cell_of.ravel()
+    order = np.random.default_rng([seed, zlib.crc32(city.encode())]).permutation(len(keys))
+    counts = np.bincount(cell_of, minlength=len(keys))[order]
+    before = (np.cumsum(counts) - counts) / len(centroids)          # share of blocks dealt before each cell
+    split_of_cell = np.empty(len(keys), dtype=np.int64)
+    split_of_cell[order] = np.digitize(before, np.cumsum(SPLIT_SHARES)[:-1])
+    return split_of_cell[cell_of]
+
+
+def axis_frame_mask(block, frame) -> np.ndarray:
+    """16 x 16 occupancy of the block over (pos_x, pos_y) in [-1, 1]^2 (rows: pos_y, columns: pos_x)."""
+    axis = frame.axis
+    centres = (np.arange(MASK_SIDE) + 0.5) / MASK_SIDE * 2.0 - 1.0
+    px, py = np.meshgrid(centres, centres)
+    s = (px.ravel() + 1.0) / 2.0 * axis.length
+    t = py.ravel() * axis.width / 2.0
+    xy, _ = axis.from_axis(s, t)
+    world = frame.to_world(xy)
+    return vectorized.contains(block, world[:, 0], world[:, 1]).reshape(MASK_SIDE, MASK_SIDE).astype(np.float32)
+
+
+def frame_vector(block, frame) -> np.ndarray:
+    axis = frame.axis
+    length, width = max(axis.length, 1e-6), max(axis.width, 1e-6)
+    cumulative = np.concatenate([[0.0], np.cumsum(axis.segment_lengths)])
+    at = np.linspace(0.0, cumulative[-1], AXIS_SAMPLES)
+    offsets = np.interp(at, cumulative, axis.points[:, 1]) / width
+    rect_area = max((axis.points[:, 0].max() - axis.points[:, 0].min()) * width, 1e-6)
+    return np.concatenate([[np.log(length), np.log(width), width / length, min(block.area / rect_area, 2.0)],
+                           offsets]).astype(np.float32)
+
+
+@dataclass
+class BlockArrays:
+    slots: np.ndarray
+    mask: np.ndarray
+    frame: np.ndarray
+    split: np.ndarray
+    city: np.ndarray
+    block: np.ndarray
+    cities: List[str]
+
+    def save(self, path: str) -> None:
+        np.savez_compressed(path, slots=self.slots, mask=self.mask, frame=self.frame, split=self.split,
+                            city=self.city, block=self.block, cities=np.array(self.cities))
+
+    @classmethod
+    def load(cls, path: str) -> "BlockArrays":
+        with np.load(path, allow_pickle=False) as data:
+            return cls(data["slots"], data["mask"], data["frame"], data["split"], data["city"], data["block"],
+                       [str(c) for c in data["cities"]])
+
+    def subset(self, index: np.ndarray) -> "BlockArrays":
+        return BlockArrays(self.slots[index], self.mask[index], self.frame[index], self.split[index],
+                           self.city[index], self.block[index], self.cities)
+
+    def __len__(self) -> int:
+        return len(self.slots)
+
+
+def trainable_blocks(graph: CityGraph) -> np.ndarray:
+    """Blocks the BVAE learns from: occupied or known empty, not truncated by the data extent."""
+    return np.flatnonzero(graph.known & ~graph.at_edge)
+
+
+def encode_graphs(graphs: Sequence[CityGraph], config: CodecConfig = CodecConfig(), seed: int = 0,
+                  progress: ProgressCallback = silent) -> BlockArrays:
+    parts: Dict[str, list] = {k: [] for k in ("slots", "mask", "frame", "split", "city", "block")}
+    total = sum(len(trainable_blocks(g)) for g in graphs)
+    done = 0
+    for c, graph in enumerate(graphs):
+        chosen = trainable_blocks(graph)
+        split = split_of(graph.name, graph.centroids[chosen], seed)
+        for b, s in zip(chosen, split):
+            members = graph.buildings_of(b)
+            encoded = encode_block(graph.blocks[b], [graph.buildings[i] for i in members],
+                                   graph.heights[members], config)
+            parts["slots"].append(encoded.slots)
+            parts["mask"].append(axis_frame_mask(graph.blocks[b], encoded.frame))
+            parts["frame"].append(frame_vector(graph.blocks[b], encoded.frame))
+            parts["split"].append(s)
+            parts["city"].append(c)
+            parts["block"].append(b)
+            done += 1
+            if done % 50 == 0:
+                progress(done / max(total, 1), f"encoding {graph.name}")
+    progress(1.0, "encoded")
+    return BlockArrays(np.stack(parts["slots"]).astype(np.float32), np.stack(parts["mask"]),
+                       np.stack(parts["frame"]), np.array(parts["split"], np.int8), np.array(parts["city"], np.int16),
+                       np.array(parts["block"], np.int32), [g.name for g in graphs])
+
+
+# ------------------------------------------------------------------------------------------- model features
+
+@dataclass
+class Normaliser:
+    """Standardisation of the continuous slot features and log heights, fitted on training slots."""
+
+    mean: np.ndarray   # (len(CONTINUOUS) + 1,) continuous features then log height
+    std: np.ndarray
+
+    @classmethod
+    def fit(cls, slots: np.ndarray) -> "Normaliser":
+        live = slots[..., F["exists"]] > 0.5
+        values = continuous_raw(slots)[live]
+        mean, std = np.nanmean(values, axis=0), np.nanstd(values, axis=0)
+        return cls(mean.astype(np.float32), np.maximum(std, 1e-3).astype(np.float32))
+
+
+CONTINUOUS_INDEX = [F[k] for k in ("pos_x", "pos_y", "size_x", "size_y", "rotation", "fill")]
+
+
+def continuous_raw(slots: np.ndarray) -> np.ndarray:
+    """(..., 7): the six continuous slot features and log(height) (NaN where unknown)."""
+    height = slots[..., F["height"]]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        log_height = np.where(height > 0, np.log(np.maximum(height, 1e-3)), np.nan)
+    return np.concatenate([slots[..., CONTINUOUS_INDEX], log_height[..., None]], axis=-1)
+
+
+def model_inputs(slots: np.ndarray, norm: Normaliser) -> Dict[str, np.ndarray]:
+    """Network inputs and targets from raw slots: features (.., 15) and the loss targets."""
+    exists = (slots[..., F["exists"]] > 0.5).astype(np.float32)
+    raw = (continuous_raw(slots) - norm.mean) / norm.std
+    height_known = np.isfinite(raw[..., -1]) & (exists > 0.5)
+    raw = np.where(np.isfinite(raw), raw, 0.0) * exists[..., None]
+    shape = np.clip(np.round(slots[..., F["shape"]]), 0, 5).astype(np.int64)
+    one_hot = np.eye(6, dtype=np.float32)[shape] * exists[..., None]
+    features = np.concatenate([exists[..., None], raw, height_known[..., None].astype(np.float32), one_hot], -1)
+    return {"features": features.astype(np.float32), "exists": exists, "continuous": raw[..., :6].astype(np.float32),
+            "height": raw[..., 6].astype(np.float32), "height_known": height_known, "shape": shape}
+
+
+def slots_from_outputs(exists_logit: np.ndarray, continuous: np.ndarray, shape_logits: np.ndarray,
+                       height: np.ndarray, norm: Normaliser, threshold: float = 0.5) -> np.ndarray:
+    """Raw slot grids (n, S, 9) from decoder outputs (inverse of ``model_inputs``)."""
+    n, s = exists_logit.shape
+    slots = np.zeros((n, s, len(F)), dtype=np.float32)
+    slots[..., F["exists"]] = (1.0 / (1.0 + np.exp(-exists_logit)) >= threshold)
+    values = np.concatenate([continuous, height[..., None]], -1) * norm.std + norm.mean
+    slots[..., CONTINUOUS_INDEX] = values[..., :6]
+    slots[..., F["fill"]] = np.clip(slots[..., F["fill"]], 0.05, 1.0)
+    slots[..., F["rotation"]] = np.clip(slots[..., F["rotation"]], -1.0, 1.0)
+    slots[..., F["size_x"]] = np.maximum(slots[..., F["size_x"]], 1e-4)
+    slots[..., F["size_y"]] = np.maximum(slots[..., F["size_y"]], 1e-4)
+    slots[..., F["shape"]] = shape_logits.argmax(-1)
+    slots[..., F["height"]] = np.exp(values[..., 6])
+    return slots
+
+
+# ------------------------------------------------------------------------------------------- augmentation
+
+#: L corner index under a flip along x (pos_x -> -pos_x) and across (pos_y -> -pos_y); 0 rect, 5 courtyard
+FLIP_X_SHAPE = np.array([0, 2, 1, 4, 3, 5])
+FLIP_Y_SHAPE = np.array([0, 4, 3, 2, 1, 5])
+
+
+def flip(slots: np.ndarray, mask: np.ndarray, frame: np.ndarray, rows: int, cols: int, along: bool,
+         across: bool):
+    """Mirror blocks in their canonical frame: positions and rotations negated, the grid and mask mirrored."""
+    slots, mask, frame = slots.copy(), mask.copy(), frame.copy()
+    grid = slots.reshape(len(slots), rows, cols, -1)
+    if along:
+        grid = grid[:, :, ::-1]
+        grid[..., F["pos_x"]] *= -1
+        grid[..., F["rotation"]] *= -1
+        grid[..., F["shape"]] = FLIP_X_SHAPE[grid[..., F["shape"]].astype(int)]
+        mask = mask[:, :, ::-1]
+        frame[:, 4:] = frame[:, 4:][:, ::-1]
+    if across:
+        grid = grid[:, ::-1]
+        grid[..., F["pos_y"]] *= -1
+        grid[..., F["rotation"]] *= -1
+        grid[..., F["shape"]] = FLIP_Y_SHAPE[grid[..., F["shape"]].astype(int)]
+        mask = mask[:, ::-1]
+        frame[:, 4:] *= -1
+    return np.ascontiguousarray(grid.reshape(slots.shape)), np.ascontiguousarray(mask), frame

@@ -1,0 +1,88 @@
+"""``bvae-eval``: the paper's Tab. 2 on held-out blocks: the BVAE, DIM-Q at several L, and the baselines.
+
+Rows: ``bvae`` decodes the continuous mu; ``dimq_lL`` decodes the de-quantised mu (L equal-percentile bins
+per dimension) plus a sigma drawn from the training bank times standard normal noise, as COHO samples;
+``kmeans`` replaces mu by the nearest of K cluster centres of the training mu. Each row gives the six codec
+metrics (``metrics.py``) against the real buildings of the blocks, so codec losses count too.
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Dict, List, Optional, Sequence
+
+import numpy as np
+import torch
+
+from .bvae_data import TEST, TRAIN, BlockArrays, encode_graphs, model_inputs, slots_from_outputs
+from .citygraph import CityGraph
+from .codec import block_frame, decode_block
+from .dimq import DimQ, sample_sigma
+from .metrics import ReconstructionMetrics
+from .train_bvae import LoadedBVAE, encode_all
+
+
+def decode_latents(loaded: LoadedBVAE, arrays: BlockArrays, index: np.ndarray, z: np.ndarray,
+                   batch: int = 256) -> np.ndarray:
+    """Raw slot grids (n, S, 9) decoded from latents z for the blocks ``index``."""
+    model, out_slots = loaded.model, []
+    with torch.no_grad():
+        for start in range(0, len(index), batch):
+            part = index[start:start + batch]
+            cond = model.condition(torch.from_numpy(arrays.mask[part]), torch.from_numpy(arrays.frame[part]))
+            out = model.decode(torch.from_numpy(z[start:start + batch].astype(np.float32)), cond)
+            out_slots.append(slots_from_outputs(out["exists"].numpy(), out["continuous"].numpy(),
+                                                out["shape"].numpy(), out["height"].numpy(), loaded.norm))
+    return np.concatenate(out_slots) if out_slots else np.zeros((0,) + arrays.slots.shape[1:], np.float32)
+
+
+def layout_metrics(graphs: Sequence[CityGraph], arrays: BlockArrays, index: np.ndarray, slots: np.ndarray,
+                   loaded: LoadedBVAE) -> Dict[str, float]:
+    """The six metrics of decoded slot grids against the real buildings of their blocks."""
+    metrics = ReconstructionMetrics()
+    for k, i in enumerate(index):
+        graph = graphs[arrays.city[i]]
+        b = int(arrays.block[i])
+        members = graph.buildings_of(b)
+        if len(members) == 0:
+            continue
+        real = [graph.buildings[m] for m in members]
+        frame = block_frame(graph.blocks[b], loaded.codec)
+        footprints, heights, live = decode_block(frame, slots[k])
+        real_live = arrays.slots[i, live, 0] > 0.5
+        # the slot a real building was encoded in says which real building a decoded slot stands for
+        from .codec import encode_block
+        encoded = encode_block(graph.blocks[b], real, graph.heights[members], loaded.codec)
+        pairs = [(int(encoded.building_of_slot[s]), j) for j, s in enumerate(live)
+                 if real_live[j] and encoded.building_of_slot[s] >= 0]
+        metrics.add_block(graph.blocks[b], real, graph.heights[members], footprints, heights,
+                          np.array(pairs, dtype=np.int64).reshape(-1, 2))
+    return metrics.result()
+
+
+def evaluate_bvae(loaded: LoadedBVAE, graphs: Sequence[CityGraph], train_arrays: Optional[BlockArrays] = None,
+                  levels: Sequence[int] = (5, 10, 20, 30), kmeans_k: int = 256, seed: int = 0,
+                  split: int = TEST, progress: Callable[[float, str], None] = lambda f, m: None) -> Dict[str, Dict]:
+    """Every row of Tab. 2 on the ``split`` blocks (occupied ones) of ``graphs``."""
+    arrays = encode_graphs(graphs, loaded.codec, seed=seed)
+    index = np.flatnonzero((arrays.split == split) & (arrays.slots[..., 0].sum(1) > 0))
+    rng = np.random.default_rng(seed)
+    mu, _ = encode_all(loaded.model, arrays, index, loaded.norm, loaded.codec)
+    train_source = train_arrays if train_arrays is not None else arrays
+    train_index = np.flatnonzero(train_source.split == TRAIN)
+    train_mu, _ = encode_all(loaded.model, train_source, train_index, loaded.norm, loaded.codec)
+    rows: Dict[str, np.ndarray] = {"bvae": mu}
+    noise = sample_sigma(loaded.sigma_bank, len(index), rng) * rng.standard_normal(mu.shape)
+    for level in levels:
+        dimq = loaded.dimq if level == loaded.dimq.levels else DimQ.fit(train_mu, level)
+        rows[f"dimq_l{level}"] = dimq.dequantise(dimq.quantise(mu)) + noise
+    from sklearn.cluster import KMeans
+    k = min(kmeans_k, max(2, len(train_mu) // 4))
+    kmeans = KMeans(n_clusters=k, n_init=3, random_state=seed).fit(train_mu)
+    rows["kmeans"] = kmeans.cluster_centers_[kmeans.predict(mu)] + noise
+    results = {}
+    for n, (name, z) in enumerate(rows.items()):
+        slots = decode_latents(loaded, arrays, index, z)
+        results[name] = layout_metrics(graphs, arrays, index, slots, loaded)
+        results[name]["n_test_blocks"] = int(len(index))
+        progress((n + 1) / len(rows), name)
+    return results

@@ -1,0 +1,200 @@
+"""Training the block VAE: batches, augmentation, checkpoints and resume, a loss log, the model file.
+
+The model file is a ``torch.save`` of plain tensors, numbers and strings (loaded with ``weights_only=True``):
+format tag, the model and codec configs, the weights, the feature normaliser, the DIM-Q bins and the bank of
+training sigmas.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import asdict, dataclass, replace
+from typing import Dict, Optional, TextIO
+
+import numpy as np
+import torch
+
+from .bvae import BVAE, BVAEConfig, losses
+from .bvae_data import TRAIN, VAL, BlockArrays, Normaliser, flip, model_inputs
+from .codec import CodecConfig
+from .dimq import DimQ
+from .errors import InputError
+from .progress import ProgressCallback, silent
+
+MODEL_FORMAT = "coho-bvae/1"
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    epochs: int = 60
+    batch: int = 64
+    lr: float = 2e-3
+    weight_decay: float = 1e-5
+    seed: int = 0
+    threads: int = 2
+    augment: bool = True
+    levels: int = 20
+
+
+def set_determinism(seed: int, threads: int) -> torch.Generator:
+    torch.manual_seed(seed)
+    torch.set_num_threads(max(1, threads))
+    return torch.Generator().manual_seed(seed)
+
+
+def to_tensors(arrays: BlockArrays, index: np.ndarray, norm: Normaliser, codec: CodecConfig,
+               rng: Optional[np.random.Generator] = None) -> Dict[str, torch.Tensor]:
+    slots, mask, frame = arrays.slots[index], arrays.mask[index], arrays.frame[index]
+    if rng is not None:
+        along, across = rng.random() < 0.5, rng.random() < 0.5
+        if along or across:
+            slots, mask, frame = flip(slots, mask, frame, codec.rows, codec.cols, along, across)
+    inputs = model_inputs(slots, norm)
+    out = {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in inputs.items()}
+    out["mask"], out["frame"] = torch.from_numpy(np.ascontiguousarray(mask)), torch.from_numpy(frame)
+    return out
+
+
+def evaluate_loss(model: BVAE, arrays: BlockArrays, index: np.ndarray, norm: Normaliser, codec: CodecConfig,
+                  batch: int = 256) -> Dict[str, float]:
+    model.eval()
+    sums: Dict[str, float] = {}
+    with torch.no_grad():
+        for start in range(0, len(index), batch):
+            part = index[start:start + batch]
+            t = to_tensors(arrays, part, norm, codec)
+            out, mu, log_sigma, _ = model(t["features"], t["mask"], t["frame"], sample=False)
+            for k, v in losses(model.config, out, t, mu, log_sigma).items():
+                sums[k] = sums.get(k, 0.0) + float(v) * len(part)
+    return {k: v / max(len(index), 1) for k, v in sums.items()}
+
+
+def encode_all(model: BVAE, arrays: BlockArrays, index: np.ndarray, norm: Normaliser, codec: CodecConfig,
+               batch: int = 256):
+    """mu and sigma of the given blocks, (n, D) each."""
+    model.eval()
+    mus, sigmas = [], []
+    with torch.no_grad():
+        for start in range(0, len(index), batch):
+            t = to_tensors(arrays, index[start:start + batch], norm, codec)
+            cond = model.condition(t["mask"], t["frame"])
+            mu, log_sigma = model.encode(t["features"], cond)
+            mus.append(mu.numpy())
+            sigmas.append(log_sigma.exp().numpy())
+    return np.concatenate(mus), np.concatenate(sigmas)
+
+
+def save_model(path: str, model: BVAE, codec: CodecConfig, norm: Normaliser, dimq: DimQ, sigma_bank: np.ndarray,
+               meta: Dict) -> None:
+    # torch 1.13's weights_only loader reads tensors, strings and ints but not Python floats: every
+    # non-tensor value travels as JSON text
+    payload = {
+        "format": MODEL_FORMAT, "config": json.dumps(model.config.as_dict()), "codec": json.dumps(asdict(codec)),
+        "state": model.state_dict(), "norm_mean": torch.from_numpy(norm.mean), "norm_std": torch.from_numpy(norm.std),
+        "dimq_edges": torch.from_numpy(dimq.edges), "dimq_centres": torch.from_numpy(dimq.centres),
+        "sigma_bank": torch.from_numpy(sigma_bank.astype(np.float32)), "meta": json.dumps(meta),
+    }
+    temporary = path + ".partial"
+    torch.save(payload, temporary)
+    os.replace(temporary, path)
+
+
+@dataclass
+class LoadedBVAE:
+    model: BVAE
+    codec: CodecConfig
+    norm: Normaliser
+    dimq: DimQ
+    sigma_bank: np.ndarray
+    meta: Dict
+
+
+def load_model(path: str) -> LoadedBVAE:
+    """Load a BVAE model file; a clear error for a missing, corrupt or foreign file."""
+    if not os.path.exists(path):
+        raise InputError(f"{path}: no such model file")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # torch raises many kinds for a corrupt file
+        raise InputError(f"{path}: not a readable model file ({type(err).__name__}: {err})") from err
+    if not isinstance(payload, dict) or payload.get("format") != MODEL_FORMAT:
+        found = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
+        raise InputError(f"{path}: not a COHO block VAE model (format {found!r}, expected {MODEL_FORMAT!r})")
+    config = BVAEConfig(**json.loads(payload["config"]))
+    codec = CodecConfig(**json.loads(payload["codec"]))
+    norm = Normaliser(payload["norm_mean"].numpy(), payload["norm_std"].numpy())
+    model = BVAE(config, slot_features=1 + len(norm.mean) + 1 + 6)
+    model.load_state_dict(payload["state"])
+    model.eval()
+    return LoadedBVAE(model, codec, norm, DimQ(payload["dimq_edges"].numpy(), payload["dimq_centres"].numpy()),
+                      payload["sigma_bank"].numpy(), json.loads(payload["meta"]))
+
+
+def train_bvae(arrays: BlockArrays, output: str, config: BVAEConfig = BVAEConfig(),
+               train: TrainConfig = TrainConfig(), codec: CodecConfig = CodecConfig(), resume: bool = False,
+               progress: ProgressCallback = silent, log: Optional[TextIO] = None) -> Dict:
+    """Train on the ``split == TRAIN`` blocks, keep the weights of the best validation loss, write the model."""
+    if config.rows != codec.rows or config.cols != codec.cols:
+        config = replace(config, rows=codec.rows, cols=codec.cols)
+    train_index = np.flatnonzero(arrays.split == TRAIN)
+    val_index = np.flatnonzero(arrays.split == VAL)
+    if len(train_index) < train.batch:
+        raise InputError(f"only {len(train_index)} training blocks: need at least one batch ({train.batch})")
+    generator = set_determinism(train.seed, train.threads)
+    norm = Normaliser.fit(arrays.slots[train_index])
+    model = BVAE(config, slot_features=1 + len(norm.mean) + 1 + 6)
+    optimiser = torch.optim.AdamW(model.parameters(), lr=train.lr, weight_decay=train.weight_decay)
+    schedule = torch.optim.lr_scheduler.OneCycleLR(optimiser, max_lr=train.lr, total_steps=train.epochs *
+                                                   int(np.ceil(len(train_index) / train.batch)))
+    checkpoint = output + ".ckpt"
+    start_epoch, best, best_state, history = 0, float("inf"), None, []
+    if resume and os.path.exists(checkpoint):
+        state = torch.load(checkpoint, map_location="cpu", weights_only=True)
+        model.load_state_dict(state["model"])
+        optimiser.load_state_dict(state["optimiser"])
+        schedule.load_state_dict(state["schedule"])
+        generator.set_state(state["generator"])
+        start_epoch, best, best_state = int(state["epoch"]), float(json.loads(state["best"])), state["best_state"]
+        history = json.loads(state["history"])
+    rng = np.random.default_rng([train.seed, start_epoch])
+    started = time.monotonic()
+    for epoch in range(start_epoch, train.epochs):
+        model.train()
+        order = train_index[torch.randperm(len(train_index), generator=generator).numpy()]
+        totals: Dict[str, float] = {}
+        for step, start in enumerate(range(0, len(order), train.batch)):
+            part = order[start:start + train.batch]
+            t = to_tensors(arrays, part, norm, codec, rng if train.augment else None)
+            out, mu, log_sigma, _ = model(t["features"], t["mask"], t["frame"])
+            parts = losses(config, out, t, mu, log_sigma)
+            optimiser.zero_grad()
+            parts["total"].backward()
+            torch.nn.utils.clip_grad_norm_(model.parameters(), 5.0)
+            optimiser.step()
+            schedule.step()
+            for k, v in parts.items():
+                totals[k] = totals.get(k, 0.0) + float(v) * len(part)
+            progress((epoch + (start + len(part)) / len(order)) / train.epochs,
+                     f"epoch {epoch + 1}/{train.epochs} loss {float(parts['total']):.3f}")
+        record = {"epoch": epoch + 1, "seconds": round(time.monotonic() - started, 1),
+                  **{f"train_{k}": v / len(order) for k, v in totals.items()},
+                  **{f"val_{k}": v for k, v in evaluate_loss(model, arrays, val_index, norm, codec).items()}}
+        history.append(record)
+        if log is not None:
+            log.write(json.dumps(record) + "\n")
+            log.flush()
+        if record.get("val_total", record["train_total"]) < best:
+            best = record.get("val_total", record["train_total"])
+            best_state = {k: v.clone() for k, v in model.state_dict().items()}
+        torch.save({"model": model.state_dict(), "optimiser": optimiser.state_dict(), "schedule": schedule.state_dict(),
+                    "generator": generator.get_state(), "epoch": epoch + 1, "best": json.dumps(best), "best_state": best_state,
+                    "history": json.dumps(history)}, checkpoint)
+    if best_state is not None:
+        model.load_state_dict(best_state)
+    mu, sigma = encode_all(model, arrays, train_index, norm, codec)
+    meta = {"cities": arrays.cities, "train_blocks": int(len(train_index)), "val_blocks": int(len(val_index)),
+            "train": asdict(train), "history": history, "best_val_total": best}
+    save_model(output, model, codec, norm, DimQ.fit(mu, train.levels), sigma, meta)
+    return meta
