@@ -136,36 +136,50 @@ def encode_graphs(graphs: Sequence[CityGraph], config: CodecConfig = CodecConfig
 
 # ------------------------------------------------------------------------------------------- model features
 
+def nominal_positions(rows: int, cols: int) -> np.ndarray:
+    """(rows * cols, 2) the (pos_x, pos_y) a slot's grid place stands for: buildings sit near it."""
+    r, c = np.divmod(np.arange(rows * cols), cols)
+    return np.column_stack([-1.0 + 2.0 * c / max(cols - 1, 1), -1.0 + 2.0 * r / max(rows - 1, 1)]).astype(np.float32)
+
+
 @dataclass
 class Normaliser:
-    """Standardisation of the continuous slot features and log heights, fitted on training slots."""
+    """Standardisation of the continuous slot features and log heights, fitted on training slots.
+
+    Positions are taken relative to the slot's nominal position (``nominal_positions``), so the network
+    learns the small offset from the grid place rather than the place itself.
+    """
 
     mean: np.ndarray   # (len(CONTINUOUS) + 1,) continuous features then log height
     std: np.ndarray
+    nominal: np.ndarray  # (S, 2)
 
     @classmethod
-    def fit(cls, slots: np.ndarray) -> "Normaliser":
+    def fit(cls, slots: np.ndarray, rows: int, cols: int) -> "Normaliser":
+        nominal = nominal_positions(rows, cols)
         live = slots[..., F["exists"]] > 0.5
-        values = continuous_raw(slots)[live]
+        values = continuous_raw(slots, nominal)[live]
         mean, std = np.nanmean(values, axis=0), np.nanstd(values, axis=0)
-        return cls(mean.astype(np.float32), np.maximum(std, 1e-3).astype(np.float32))
+        return cls(mean.astype(np.float32), np.maximum(std, 1e-3).astype(np.float32), nominal)
 
 
 CONTINUOUS_INDEX = [F[k] for k in ("pos_x", "pos_y", "size_x", "size_y", "rotation", "fill")]
 
 
-def continuous_raw(slots: np.ndarray) -> np.ndarray:
-    """(..., 7): the six continuous slot features and log(height) (NaN where unknown)."""
+def continuous_raw(slots: np.ndarray, nominal: np.ndarray) -> np.ndarray:
+    """(..., 7): the six continuous slot features (positions minus nominal) and log(height) (NaN: unknown)."""
     height = slots[..., F["height"]]
     with np.errstate(invalid="ignore", divide="ignore"):
         log_height = np.where(height > 0, np.log(np.maximum(height, 1e-3)), np.nan)
-    return np.concatenate([slots[..., CONTINUOUS_INDEX], log_height[..., None]], axis=-1)
+    values = slots[..., CONTINUOUS_INDEX].copy()
+    values[..., :2] -= nominal
+    return np.concatenate([values, log_height[..., None]], axis=-1)
 
 
 def model_inputs(slots: np.ndarray, norm: Normaliser) -> Dict[str, np.ndarray]:
     """Network inputs and targets from raw slots: features (.., 15) and the loss targets."""
     exists = (slots[..., F["exists"]] > 0.5).astype(np.float32)
-    raw = (continuous_raw(slots) - norm.mean) / norm.std
+    raw = (continuous_raw(slots, norm.nominal) - norm.mean) / norm.std
     height_known = np.isfinite(raw[..., -1]) & (exists > 0.5)
     raw = np.where(np.isfinite(raw), raw, 0.0) * exists[..., None]
     shape = np.clip(np.round(slots[..., F["shape"]]), 0, 5).astype(np.int64)
@@ -182,6 +196,7 @@ def slots_from_outputs(exists_logit: np.ndarray, continuous: np.ndarray, shape_l
     slots = np.zeros((n, s, len(F)), dtype=np.float32)
     slots[..., F["exists"]] = (1.0 / (1.0 + np.exp(-exists_logit)) >= threshold)
     values = np.concatenate([continuous, height[..., None]], -1) * norm.std + norm.mean
+    values[..., :2] += norm.nominal
     slots[..., CONTINUOUS_INDEX] = values[..., :6]
     slots[..., F["fill"]] = np.clip(slots[..., F["fill"]], 0.05, 1.0)
     slots[..., F["rotation"]] = np.clip(slots[..., F["rotation"]], -1.0, 1.0)

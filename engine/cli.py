@@ -151,7 +151,95 @@ def _write_json(path: str, data: Dict) -> None:
         json.dump(data, handle, indent=2, sort_keys=True)
 
 
-COMMANDS: List[Callable] = [add_prepare, add_codec_eval]
+def add_train_bvae(commands) -> None:
+    from .bvae import BVAEConfig
+    from .train_bvae import TrainConfig
+    p = commands.add_parser("train-bvae", help="train the block VAE and its DIM-Q codebook",
+                            description="Encode the blocks of the city graph files, split them spatially (whole "
+                                        "1 km cells), train the block VAE, fit DIM-Q on the training mu and write "
+                                        "the model file.")
+    p.add_argument("cities", nargs="+", metavar="CITY.gpkg", help="city graph files made by 'prepare'")
+    p.add_argument("-o", "--output", required=True, metavar="MODEL.pt")
+    p.add_argument("--epochs", type=int, default=TrainConfig.epochs)
+    p.add_argument("--batch", type=int, default=TrainConfig.batch)
+    p.add_argument("--lr", type=float, default=TrainConfig.lr)
+    p.add_argument("--seed", type=int, default=TrainConfig.seed)
+    p.add_argument("--threads", type=int, default=TrainConfig.threads, help="torch threads (default %(default)s)")
+    p.add_argument("--levels", type=int, default=TrainConfig.levels, help="DIM-Q bins per dimension")
+    p.add_argument("--layer", choices=("gat", "gcn", "sage"), default=BVAEConfig.layer)
+    p.add_argument("--hidden", type=int, default=BVAEConfig.hidden)
+    p.add_argument("--heads", type=int, default=BVAEConfig.heads)
+    p.add_argument("--depth", type=int, default=BVAEConfig.depth)
+    p.add_argument("--latent", type=int, default=BVAEConfig.latent)
+    p.add_argument("--no-augment", action="store_true", help="no flips in the canonical frame")
+    p.add_argument("--resume", action="store_true", help="continue from MODEL.pt.ckpt")
+    p.add_argument("--log", metavar="LOG.jsonl", help="append one JSON line of losses per epoch")
+    p.add_argument("--dataset", metavar="BLOCKS.npz", help="cache of the encoded blocks (made if missing)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(run=run_train_bvae)
+
+
+def run_train_bvae(args) -> int:
+    from .bvae import BVAEConfig
+    from .bvae_data import BlockArrays, encode_graphs
+    from .train_bvae import TrainConfig, train_bvae
+    for city in args.cities:
+        if _same_file(city, args.output):
+            raise InputError(f"the output {args.output} is one of the inputs; inputs are never overwritten")
+    progress = silent if args.quiet else TerminalBar()
+    if args.dataset and os.path.exists(args.dataset):
+        arrays = BlockArrays.load(args.dataset)
+    else:
+        arrays = encode_graphs([read_city_graph(c) for c in args.cities], seed=args.seed, progress=progress)
+        if args.dataset:
+            arrays.save(args.dataset)
+    config = BVAEConfig(layer=args.layer, hidden=args.hidden, heads=args.heads, depth=args.depth, latent=args.latent)
+    train = TrainConfig(epochs=args.epochs, batch=args.batch, lr=args.lr, seed=args.seed, threads=args.threads,
+                        augment=not args.no_augment, levels=args.levels)
+    log = open(args.log, "a", encoding="utf-8") if args.log else None
+    try:
+        meta = train_bvae(arrays, args.output, config, train, resume=args.resume,
+                          progress=silent if args.quiet else TerminalBar(), log=log)
+    finally:
+        if log:
+            log.close()
+    last = meta["history"][-1]
+    _print_table(f"{args.output}: block VAE trained on {', '.join(meta['cities'])}",
+                 {"train_blocks": meta["train_blocks"], "val_blocks": meta["val_blocks"],
+                  "epochs": last["epoch"], "seconds": last["seconds"], "best_val_total": meta["best_val_total"]})
+    return 0
+
+
+def add_bvae_eval(commands) -> None:
+    p = commands.add_parser("bvae-eval", help="reconstruction table (paper Tab. 2) of a block VAE",
+                            description="Encode and decode the held-out blocks with the BVAE, DIM-Q at L = 5, 10, "
+                                        "20, 30 and k-means, and print the six reconstruction metrics of each.")
+    p.add_argument("cities", nargs="+", metavar="CITY.gpkg")
+    p.add_argument("--model", required=True, metavar="MODEL.pt")
+    p.add_argument("--split", choices=("test", "val"), default="test", help="held-out blocks to score")
+    p.add_argument("--seed", type=int, default=0, help="split and sigma sampling seed (as in training)")
+    p.add_argument("--json", metavar="OUT.json")
+    p.set_defaults(run=run_bvae_eval)
+
+
+def run_bvae_eval(args) -> int:
+    from .bvae_data import TEST, VAL
+    from .bvae_eval import evaluate_bvae
+    from .train_bvae import load_model
+    loaded = load_model(args.model)
+    graphs = [read_city_graph(c) for c in args.cities]
+    results = evaluate_bvae(loaded, graphs, seed=args.seed, split=TEST if args.split == "test" else VAL)
+    keys = ("overlap_pct", "out_block_pct", "pos_err_pct", "geom_err_pct", "count_err_pct", "coverage_err_pct")
+    print("| row | " + " | ".join(keys) + " | blocks |")
+    print("|---" * (len(keys) + 2) + "|")
+    for name, row in results.items():
+        print(f"| {name} | " + " | ".join(f"{row[k]:.2f}" for k in keys) + f" | {row['n_test_blocks']} |")
+    if args.json:
+        _write_json(args.json, results)
+    return 0
+
+
+COMMANDS: List[Callable] = [add_prepare, add_codec_eval, add_train_bvae, add_bvae_eval]
 
 
 def parser() -> argparse.ArgumentParser:

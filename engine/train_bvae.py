@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from .bvae import BVAE, BVAEConfig, losses
-from .bvae_data import TRAIN, VAL, BlockArrays, Normaliser, flip, model_inputs
+from .bvae_data import TRAIN, VAL, BlockArrays, Normaliser, flip, model_inputs, nominal_positions
 from .codec import CodecConfig
 from .dimq import DimQ
 from .errors import InputError
@@ -124,7 +124,8 @@ def load_model(path: str) -> LoadedBVAE:
         raise InputError(f"{path}: not a COHO block VAE model (format {found!r}, expected {MODEL_FORMAT!r})")
     config = BVAEConfig(**json.loads(payload["config"]))
     codec = CodecConfig(**json.loads(payload["codec"]))
-    norm = Normaliser(payload["norm_mean"].numpy(), payload["norm_std"].numpy())
+    norm = Normaliser(payload["norm_mean"].numpy(), payload["norm_std"].numpy(),
+                      nominal_positions(codec.rows, codec.cols))
     model = BVAE(config, slot_features=1 + len(norm.mean) + 1 + 6)
     model.load_state_dict(payload["state"])
     model.eval()
@@ -143,7 +144,7 @@ def train_bvae(arrays: BlockArrays, output: str, config: BVAEConfig = BVAEConfig
     if len(train_index) < train.batch:
         raise InputError(f"only {len(train_index)} training blocks: need at least one batch ({train.batch})")
     generator = set_determinism(train.seed, train.threads)
-    norm = Normaliser.fit(arrays.slots[train_index])
+    norm = Normaliser.fit(arrays.slots[train_index], codec.rows, codec.cols)
     model = BVAE(config, slot_features=1 + len(norm.mean) + 1 + 6)
     optimiser = torch.optim.AdamW(model.parameters(), lr=train.lr, weight_decay=train.weight_decay)
     schedule = torch.optim.lr_scheduler.OneCycleLR(optimiser, max_lr=train.lr, total_steps=train.epochs *

@@ -1,0 +1,128 @@
+"""Block VAE data, DIM-Q, model file and a tiny training run on real Queens blocks."""
+
+import numpy as np
+import pytest
+import torch
+
+from engine.bvae import BVAEConfig
+from engine.bvae_data import TEST, TRAIN, VAL, BlockArrays, Normaliser, encode_graphs, flip, model_inputs, \
+    slots_from_outputs, split_of
+from engine.codec import F, CodecConfig, decode_block, encode_block
+from engine.dimq import DimQ, sample_sigma
+from engine.errors import InputError
+from engine.train_bvae import TrainConfig, load_model, train_bvae
+
+
+@pytest.fixture(scope="module")
+def queens_arrays(queens_window_graph):
+    return encode_graphs([queens_window_graph])
+
+
+def test_spatial_split_keeps_cells_whole(queens_window_graph):
+    g = queens_window_graph
+    split = split_of(g.name, g.centroids)
+    cells = np.floor(g.centroids / 1000.0).astype(int)
+    for cell in np.unique(cells, axis=0):
+        inside = np.all(cells == cell, axis=1)
+        assert len(set(split[inside].tolist())) == 1
+    assert np.array_equal(split, split_of(g.name, g.centroids))          # deterministic
+    big = split_of("x", np.random.default_rng(0).uniform(0, 20000, (5000, 2)))
+    shares = np.bincount(big, minlength=3) / len(big)
+    assert shares == pytest.approx([0.7, 0.15, 0.15], abs=0.03)
+
+
+def test_encoded_arrays(queens_arrays, queens_window_graph):
+    a = queens_arrays
+    assert a.slots.shape[1:] == (240, 9) and a.mask.shape[1:] == (16, 16) and a.frame.shape[1] == 13
+    assert len(a) == int((queens_window_graph.known & ~queens_window_graph.at_edge).sum())
+    assert a.mask.mean() > 0.8                                           # the axis frame mostly lies inside
+    assert set(np.unique(a.split)) <= {TRAIN, VAL, TEST}
+
+
+def test_dataset_file_round_trip(tmp_path, queens_arrays):
+    path = str(tmp_path / "blocks.npz")
+    queens_arrays.save(path)
+    back = BlockArrays.load(path)
+    assert np.array_equal(back.slots, queens_arrays.slots, equal_nan=True) and back.cities == queens_arrays.cities
+
+
+def test_model_features_invert(queens_arrays):
+    slots = queens_arrays.slots
+    norm = Normaliser.fit(slots, 6, 40)
+    t = model_inputs(slots, norm)
+    logits = np.where(t["exists"] > 0.5, 10.0, -10.0)
+    shape_logits = np.eye(6)[t["shape"]] * 10
+    back = slots_from_outputs(logits, t["continuous"], shape_logits, t["height"], norm)
+    live = slots[..., F["exists"]] > 0.5
+    for name in ("exists", "pos_x", "pos_y", "size_x", "size_y", "rotation", "fill", "shape"):
+        assert np.allclose(back[..., F[name]][live], slots[..., F[name]][live], atol=1e-4), name
+    known = live & np.isfinite(slots[..., F["height"]])
+    assert np.allclose(back[..., F["height"]][known], slots[..., F["height"]][known], rtol=1e-4)
+
+
+def test_flips_mirror_the_decoded_layout(queens_window_graph):
+    """Flipping a block's slots along / across its straight axis decodes to the mirror image."""
+    g = queens_window_graph
+    occupied = np.flatnonzero(g.n_buildings_per_block > 5)
+    for b in occupied[:10]:
+        members = g.buildings_of(b)
+        encoded = encode_block(g.blocks[b], [g.buildings[i] for i in members], g.heights[members])
+        if len(encoded.frame.axis.points) != 2:
+            continue
+        mask, frame = np.zeros((1, 16, 16), np.float32), np.zeros((1, 13), np.float32)
+
+        def centres(slots):
+            footprints, _, _ = decode_block(encoded.frame, slots)
+            return encoded.frame.to_canonical(np.array([f.centroid.coords[0] for f in footprints]))
+
+        original = centres(encoded.slots)
+        for along, across, sign in ((True, False, (-1, 1)), (False, True, (1, -1)), (True, True, (-1, -1))):
+            flipped, _, _ = flip(encoded.slots[None], mask, frame, 6, 40, along, across)
+            mirrored = centres(flipped[0])
+            expected = np.array(sorted(map(tuple, np.round(original * sign, 3))))
+            assert np.allclose(np.array(sorted(map(tuple, np.round(mirrored, 3)))), expected, atol=0.01)
+        return
+    pytest.skip("no straight-axis block with buildings in the window")
+
+
+def test_dimq_equal_percentile_bins():
+    mu = np.random.default_rng(0).normal(size=(2000, 3)).astype(np.float32)
+    q = DimQ.fit(mu, 20)
+    codes = q.quantise(mu)
+    assert codes.min() == 0 and codes.max() == 19
+    counts = np.stack([np.bincount(codes[:, d], minlength=20) for d in range(3)])
+    assert counts.min() >= 90 and counts.max() <= 110                   # equal shares of the training mu
+    error = np.abs(q.dequantise(codes) - mu).mean()
+    assert error < np.abs(DimQ.fit(mu, 5).dequantise(DimQ.fit(mu, 5).quantise(mu)) - mu).mean()
+    bank = np.abs(mu[:10])
+    assert sample_sigma(bank, 7, np.random.default_rng(1)).shape == (7, 3)
+
+
+def test_tiny_training_run_learns_and_writes_a_loadable_model(tmp_path, queens_arrays):
+    arrays = queens_arrays
+    path = str(tmp_path / "bvae.pt")
+    config = BVAEConfig(hidden=16, heads=2, depth=2, latent=8, cond=16)
+    meta = train_bvae(arrays, path, config, TrainConfig(epochs=4, batch=16, lr=3e-3, threads=1))
+    history = meta["history"]
+    assert history[-1]["train_total"] < history[0]["train_total"]
+    loaded = load_model(path)
+    assert loaded.model.config == config and loaded.dimq.levels == 20
+    assert loaded.sigma_bank.shape == (meta["train_blocks"], 8)
+    # the same seed gives the same weights
+    train_bvae(arrays, str(tmp_path / "again.pt"), config, TrainConfig(epochs=4, batch=16, lr=3e-3, threads=1))
+    again = load_model(str(tmp_path / "again.pt"))
+    for (k, v), (_, w) in zip(loaded.model.state_dict().items(), again.model.state_dict().items()):
+        assert torch.equal(v, w), k
+
+
+def test_bad_model_files(tmp_path):
+    with pytest.raises(InputError, match="no such model"):
+        load_model(str(tmp_path / "missing.pt"))
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes(b"not a model at all")
+    with pytest.raises(InputError, match="not a readable model"):
+        load_model(str(junk))
+    other = tmp_path / "other.pt"
+    torch.save({"format": "something-else"}, other)
+    with pytest.raises(InputError, match="not a COHO block VAE"):
+        load_model(str(other))

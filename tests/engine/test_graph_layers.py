@@ -1,0 +1,55 @@
+"""Graph layers: GAT against a hand-computed case, the grid gather against the index table, GCN / SAGE."""
+
+import numpy as np
+import pytest
+import torch
+
+from engine.graph_layers import (GATLayer, GCNLayer, GridNeighbours, SAGELayer, TableNeighbours, grid_neighbours,
+                                 neighbour_table)
+
+
+def test_gat_matches_hand_computation_on_a_path():
+    # path 0 - 1 - 2 with self loops, one head, 1-d features, W = 2, a_src = 1, a_dst = 0.5
+    table, mask = neighbour_table(3, [(0, 1), (1, 2)])
+    layer = GATLayer(1, 1, heads=1)
+    with torch.no_grad():
+        layer.linear.weight.fill_(2.0)
+        layer.att_src.fill_(1.0)
+        layer.att_dst.fill_(0.5)
+    x = torch.tensor([[[1.0], [2.0], [3.0]]])
+    out = layer(x, TableNeighbours(table, mask))[0, :, 0].tolist()
+    h = np.array([2.0, 4.0, 6.0])
+
+    def node(i, neighbours):
+        e = np.array([h[i] * 1.0 + h[j] * 0.5 for j in neighbours])
+        e = np.where(e > 0, e, 0.2 * e)
+        a = np.exp(e - e.max()) / np.exp(e - e.max()).sum()
+        return float((a * h[neighbours]).sum())
+
+    expected = [node(0, [0, 1]), node(1, [1, 0, 2]), node(2, [2, 1])]
+    assert out == pytest.approx(expected, rel=1e-5)
+
+
+def test_grid_shift_gather_equals_index_table():
+    rows, cols = 3, 4
+    grid = GridNeighbours(rows, cols)
+    table, mask = grid_neighbours(rows, cols)
+    x = torch.randn(2, rows * cols, 3)
+    shifted = grid.gather(x)
+    indexed = x[:, table]
+    # compare as sets per node: the same real neighbours, zeros elsewhere
+    for n in range(rows * cols):
+        a = sorted(map(tuple, shifted[0, n][grid.mask[n]].tolist()))
+        b = sorted(map(tuple, indexed[0, n][mask[n]].tolist()))
+        assert a == b
+    assert torch.all(shifted[:, ~grid.mask] == 0)
+
+
+@pytest.mark.parametrize("layer", [GATLayer(3, 8, heads=2), GCNLayer(3, 8), SAGELayer(3, 8)])
+def test_layers_are_permutation_equivariant_on_a_table_graph(layer):
+    table, mask = neighbour_table(4, [(0, 1), (1, 2), (2, 3)])
+    x = torch.randn(1, 4, 3)
+    out = layer(x, TableNeighbours(table, mask))
+    perm = [3, 2, 1, 0]                                  # the path reversed is the same graph
+    flipped = layer(x[:, perm], TableNeighbours(table, mask))
+    assert torch.allclose(out[:, perm], flipped, atol=1e-5)
