@@ -12,7 +12,7 @@ DEMO_PBF := $(DEMO_DIR)/Helsinki.osm.pbf
 OUT     := out
 export QT_QPA_PLATFORM ?= offscreen
 
-.PHONY: setup system-packages venv demo-data demo test package cities clean
+.PHONY: setup system-packages venv demo-data demo test package cities train clean
 
 setup: system-packages venv demo-data  ## install everything on a fresh Debian 12 (idempotent)
 
@@ -47,6 +47,23 @@ package:  ## dist/coho_qgis-<version>.zip, checked by bandit as plugins.qgis.org
 
 cities:  ## prepare every shared real city into out/cities and print the table
 	$(PY) scripts/prepare_cities.py
+
+TRAIN_CITIES := queens vancouver liechtenstein monaco bayreuth kotka krems helsinki
+TRAIN_EPOCHS ?= 40
+MODELS := resources/models
+# OPENBLAS_CORETYPE=SkylakeX: Debian's OpenBLAS misdetects this Xeon; for this long run only (never in tests)
+train:  ## train the shipped block VAE on the shared cities (about 30 minutes on 2 cores), evaluate it, write its card
+	mkdir -p $(MODELS) out/train
+	$(PY) scripts/prepare_cities.py $(TRAIN_CITIES)
+	OPENBLAS_CORETYPE=SkylakeX $(PY) -m engine train-bvae $(TRAIN_CITIES:%=out/cities/%.gpkg) \
+	    -o $(MODELS)/bvae.pt --epochs $(TRAIN_EPOCHS) --seed 0 --threads 2 \
+	    --dataset out/train/blocks.npz --log out/train/bvae_log.jsonl --checkpoint out/train/bvae.ckpt \
+	    --resume --quiet
+	$(PY) -m engine bvae-eval out/cities/queens.gpkg --model $(MODELS)/bvae.pt --json out/train/bvae_eval_queens.json
+	$(PY) -m engine bvae-eval $(TRAIN_CITIES:%=out/cities/%.gpkg) --model $(MODELS)/bvae.pt \
+	    --json out/train/bvae_eval_all.json
+	$(PY) scripts/model_card.py $(MODELS)/bvae.pt out/train/bvae_eval_queens.json out/train/bvae_eval_all.json \
+	    > $(MODELS)/bvae.md
 
 clean:
 	rm -rf $(OUT) dist .pytest_cache

@@ -28,10 +28,10 @@ class BVAEConfig:
     rows: int = 6
     cols: int = 40
     layer: str = "gat"          # gat | gcn | sage
-    hidden: int = 128
+    hidden: int = 64
     heads: int = 4
     depth: int = 3
-    latent: int = 128
+    latent: int = 256
     cond: int = 64
     # loss weights (per slot means): existence, continuous attributes, shape class, height, KL
     w_exists: float = 4.0
@@ -39,7 +39,7 @@ class BVAEConfig:
     w_shape: float = 0.2
     w_height: float = 1.0
     w_kl: float = 1e-3
-    exists_pos_weight: float = 2.0
+    exists_pos_weight: float = 1.0
 
     @property
     def slots(self) -> int:

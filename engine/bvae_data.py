@@ -136,10 +136,14 @@ def encode_graphs(graphs: Sequence[CityGraph], config: CodecConfig = CodecConfig
 
 # ------------------------------------------------------------------------------------------- model features
 
-def nominal_positions(rows: int, cols: int) -> np.ndarray:
-    """(rows * cols, 2) the (pos_x, pos_y) a slot's grid place stands for: buildings sit near it."""
+def nominal_positions(rows: int, cols: int, columns: str = "packed") -> np.ndarray:
+    """(rows * cols, 2) the (pos_x, pos_y) a slot's grid place stands for: buildings sit near it.
+
+    With packed columns a column says nothing about pos_x (its nominal value is 0); rows always say pos_y.
+    """
     r, c = np.divmod(np.arange(rows * cols), cols)
-    return np.column_stack([-1.0 + 2.0 * c / max(cols - 1, 1), -1.0 + 2.0 * r / max(rows - 1, 1)]).astype(np.float32)
+    x = -1.0 + 2.0 * c / max(cols - 1, 1) if columns == "spread" else np.zeros(rows * cols)
+    return np.column_stack([x, -1.0 + 2.0 * r / max(rows - 1, 1)]).astype(np.float32)
 
 
 @dataclass
@@ -155,8 +159,8 @@ class Normaliser:
     nominal: np.ndarray  # (S, 2)
 
     @classmethod
-    def fit(cls, slots: np.ndarray, rows: int, cols: int) -> "Normaliser":
-        nominal = nominal_positions(rows, cols)
+    def fit(cls, slots: np.ndarray, rows: int, cols: int, columns: str = "packed") -> "Normaliser":
+        nominal = nominal_positions(rows, cols, columns)
         live = slots[..., F["exists"]] > 0.5
         values = continuous_raw(slots, nominal)[live]
         mean, std = np.nanmean(values, axis=0), np.nanstd(values, axis=0)
@@ -214,13 +218,23 @@ FLIP_X_SHAPE = np.array([0, 2, 1, 4, 3, 5])
 FLIP_Y_SHAPE = np.array([0, 4, 3, 2, 1, 5])
 
 
+def pack_rows(grid: np.ndarray) -> np.ndarray:
+    """Move each row's live slots to its first columns, keeping their order: (n, rows, cols, F)."""
+    live = grid[..., F["exists"]] > 0.5
+    order = np.argsort(~live, axis=2, kind="stable")
+    return np.take_along_axis(grid, order[..., None], axis=2)
+
+
 def flip(slots: np.ndarray, mask: np.ndarray, frame: np.ndarray, rows: int, cols: int, along: bool,
-         across: bool):
-    """Mirror blocks in their canonical frame: positions and rotations negated, the grid and mask mirrored."""
+         across: bool, columns: str = "packed"):
+    """Mirror blocks in their canonical frame: positions and rotations negated, the grid and mask mirrored
+    (packed rows are packed again after a flip along the axis)."""
     slots, mask, frame = slots.copy(), mask.copy(), frame.copy()
     grid = slots.reshape(len(slots), rows, cols, -1)
     if along:
         grid = grid[:, :, ::-1]
+        if columns == "packed":
+            grid = pack_rows(grid)
         grid[..., F["pos_x"]] *= -1
         grid[..., F["rotation"]] *= -1
         grid[..., F["shape"]] = FLIP_X_SHAPE[grid[..., F["shape"]].astype(int)]

@@ -172,7 +172,8 @@ def add_train_bvae(commands) -> None:
     p.add_argument("--depth", type=int, default=BVAEConfig.depth)
     p.add_argument("--latent", type=int, default=BVAEConfig.latent)
     p.add_argument("--no-augment", action="store_true", help="no flips in the canonical frame")
-    p.add_argument("--resume", action="store_true", help="continue from MODEL.pt.ckpt")
+    p.add_argument("--resume", action="store_true", help="continue from the checkpoint")
+    p.add_argument("--checkpoint", metavar="CKPT", help="checkpoint file (default MODEL.pt.ckpt)")
     p.add_argument("--log", metavar="LOG.jsonl", help="append one JSON line of losses per epoch")
     p.add_argument("--dataset", metavar="BLOCKS.npz", help="cache of the encoded blocks (made if missing)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -199,7 +200,7 @@ def run_train_bvae(args) -> int:
     log = open(args.log, "a", encoding="utf-8") if args.log else None
     try:
         meta = train_bvae(arrays, args.output, config, train, resume=args.resume,
-                          progress=silent if args.quiet else TerminalBar(), log=log)
+                          progress=silent if args.quiet else TerminalBar(), log=log, checkpoint=args.checkpoint)
     finally:
         if log:
             log.close()

@@ -44,6 +44,8 @@ class CodecConfig:
 
     rows: int = 6
     cols: int = 40
+    columns: str = "packed"         # packed: a row's buildings fill columns 0, 1, ... in order along the axis;
+                                    # spread: each takes the column nearest its position along the axis
     axis_samples: int = 16
     straight_fill: float = 0.9
     rect_fill: float = 0.9          # a footprint this full of its rectangle is a rectangle
@@ -143,7 +145,10 @@ def assign_slots(pos_x: np.ndarray, pos_y: np.ndarray, t: np.ndarray, depth: np.
         if not items:
             continue
         items = sorted(items, key=lambda i: (pos_x[i], t[i]))
-        cols = spread(np.round((pos_x[items] + 1.0) / 2.0 * (config.cols - 1)), config.cols)
+        if config.columns == "packed":
+            cols = np.arange(len(items))
+        else:
+            cols = spread(np.round((pos_x[items] + 1.0) / 2.0 * (config.cols - 1)), config.cols)
         row_of[items], col_of[items] = row, cols
     return row_of, col_of, int(sum(row_of[i] != r for i, r in home.items()))
 

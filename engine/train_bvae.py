@@ -50,7 +50,7 @@ def to_tensors(arrays: BlockArrays, index: np.ndarray, norm: Normaliser, codec: 
     if rng is not None:
         along, across = rng.random() < 0.5, rng.random() < 0.5
         if along or across:
-            slots, mask, frame = flip(slots, mask, frame, codec.rows, codec.cols, along, across)
+            slots, mask, frame = flip(slots, mask, frame, codec.rows, codec.cols, along, across, codec.columns)
     inputs = model_inputs(slots, norm)
     out = {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in inputs.items()}
     out["mask"], out["frame"] = torch.from_numpy(np.ascontiguousarray(mask)), torch.from_numpy(frame)
@@ -125,7 +125,7 @@ def load_model(path: str) -> LoadedBVAE:
     config = BVAEConfig(**json.loads(payload["config"]))
     codec = CodecConfig(**json.loads(payload["codec"]))
     norm = Normaliser(payload["norm_mean"].numpy(), payload["norm_std"].numpy(),
-                      nominal_positions(codec.rows, codec.cols))
+                      nominal_positions(codec.rows, codec.cols, codec.columns))
     model = BVAE(config, slot_features=1 + len(norm.mean) + 1 + 6)
     model.load_state_dict(payload["state"])
     model.eval()
@@ -135,7 +135,8 @@ def load_model(path: str) -> LoadedBVAE:
 
 def train_bvae(arrays: BlockArrays, output: str, config: BVAEConfig = BVAEConfig(),
                train: TrainConfig = TrainConfig(), codec: CodecConfig = CodecConfig(), resume: bool = False,
-               progress: ProgressCallback = silent, log: Optional[TextIO] = None) -> Dict:
+               progress: ProgressCallback = silent, log: Optional[TextIO] = None,
+               checkpoint: Optional[str] = None) -> Dict:
     """Train on the ``split == TRAIN`` blocks, keep the weights of the best validation loss, write the model."""
     if config.rows != codec.rows or config.cols != codec.cols:
         config = replace(config, rows=codec.rows, cols=codec.cols)
@@ -144,12 +145,12 @@ def train_bvae(arrays: BlockArrays, output: str, config: BVAEConfig = BVAEConfig
     if len(train_index) < train.batch:
         raise InputError(f"only {len(train_index)} training blocks: need at least one batch ({train.batch})")
     generator = set_determinism(train.seed, train.threads)
-    norm = Normaliser.fit(arrays.slots[train_index], codec.rows, codec.cols)
+    norm = Normaliser.fit(arrays.slots[train_index], codec.rows, codec.cols, codec.columns)
     model = BVAE(config, slot_features=1 + len(norm.mean) + 1 + 6)
     optimiser = torch.optim.AdamW(model.parameters(), lr=train.lr, weight_decay=train.weight_decay)
     schedule = torch.optim.lr_scheduler.OneCycleLR(optimiser, max_lr=train.lr, total_steps=train.epochs *
                                                    int(np.ceil(len(train_index) / train.batch)))
-    checkpoint = output + ".ckpt"
+    checkpoint = checkpoint or output + ".ckpt"
     start_epoch, best, best_state, history = 0, float("inf"), None, []
     if resume and os.path.exists(checkpoint):
         state = torch.load(checkpoint, map_location="cpu", weights_only=True)
@@ -195,7 +196,7 @@ def train_bvae(arrays: BlockArrays, output: str, config: BVAEConfig = BVAEConfig
     if best_state is not None:
         model.load_state_dict(best_state)
     mu, sigma = encode_all(model, arrays, train_index, norm, codec)
-    meta = {"cities": arrays.cities, "train_blocks": int(len(train_index)), "val_blocks": int(len(val_index)),
+    meta = {"cities": arrays.cities, "seconds": round(time.monotonic() - started, 1), "train_blocks": int(len(train_index)), "val_blocks": int(len(val_index)),
             "train": asdict(train), "history": history, "best_val_total": best}
     save_model(output, model, codec, norm, DimQ.fit(mu, train.levels), sigma, meta)
     return meta
