@@ -12,7 +12,7 @@ DEMO_PBF := $(DEMO_DIR)/Helsinki.osm.pbf
 OUT     := out
 export QT_QPA_PLATFORM ?= offscreen
 
-.PHONY: setup system-packages venv demo-data demo test package cities train clean
+.PHONY: setup system-packages venv demo-data demo test package cities train bench clean
 
 setup: system-packages venv demo-data  ## install everything on a fresh Debian 12 (idempotent)
 
@@ -45,11 +45,14 @@ package:  ## dist/coho_qgis-<version>.zip, checked by bandit as plugins.qgis.org
 	$(PY) scripts/package.py
 	rm -rf dist/check && mkdir -p dist/check && cd dist/check && unzip -q ../coho_qgis-*.zip && bandit -q -r coho_qgis
 
+bench:  ## print the benchmark table (needs out/cities/queens.gpkg from make cities and the shipped model)
+	$(PY) scripts/bench.py
+
 cities:  ## prepare every shared real city into out/cities and print the table
 	$(PY) scripts/prepare_cities.py
 
 TRAIN_CITIES := queens vancouver liechtenstein monaco bayreuth kotka krems helsinki
-TRAIN_EPOCHS ?= 40
+TRAIN_EPOCHS ?= 80
 MODELS := resources/models
 # OPENBLAS_CORETYPE=SkylakeX: Debian's OpenBLAS misdetects this Xeon; for this long run only (never in tests)
 train:  ## train the shipped block VAE on the shared cities (about 30 minutes on 2 cores), evaluate it, write its card

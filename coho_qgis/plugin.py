@@ -11,6 +11,8 @@ class CohoPlugin:
     def __init__(self, iface) -> None:
         self.iface = iface
         self.provider = None
+        self.dock = None
+        self.action = None
 
     def initProcessing(self) -> None:  # noqa: N802
         from .processing.provider import CohoProvider
@@ -20,8 +22,29 @@ class CohoPlugin:
 
     def initGui(self) -> None:  # noqa: N802
         self.initProcessing()
+        from qgis.PyQt.QtCore import Qt
+        from qgis.PyQt.QtWidgets import QAction
+        from .gui.dock import CohoDock
+        self.dock = CohoDock(self.iface.mainWindow())
+        self.dock.hide()
+        self.iface.addDockWidget(Qt.RightDockWidgetArea, self.dock)
+        self.action = QAction("COHO city layouts", self.iface.mainWindow())
+        self.action.setCheckable(True)
+        self.action.toggled.connect(self.dock.setVisible)
+        self.iface.addPluginToMenu("&COHO", self.action)
+        self.iface.addToolBarIcon(self.action)
 
     def unload(self) -> None:
+        if self.action is not None:
+            for name, args in (("removePluginMenu", ("&COHO", self.action)), ("removeToolBarIcon", (self.action,))):
+                if hasattr(self.iface, name):   # a full QGIS interface has both
+                    getattr(self.iface, name)(*args)
+            self.action = None
+        if self.dock is not None:
+            if hasattr(self.iface, "removeDockWidget"):
+                self.iface.removeDockWidget(self.dock)
+            self.dock.deleteLater()
+            self.dock = None
         if self.provider is not None:
             QgsApplication.processingRegistry().removeProvider(self.provider)
             self.provider = None

@@ -148,4 +148,14 @@ class BuildCityGraph(QgsProcessingAlgorithm):
                 continue
             qgis_io.write_records(sink, fields, records, back, feedback)
             results[key] = dest
+        self._buildings_dest = results.get(self.OUTPUT_BUILDINGS)
         return results
+
+    def postProcessAlgorithm(self, context, feedback):  # noqa: N802
+        """Runs on the main thread: style the buildings layer QGIS is about to load."""
+        from ..styles import BuildingStyler
+        dest = getattr(self, "_buildings_dest", None)
+        if dest and context.willLoadLayerOnCompletion(dest):
+            self._styler = BuildingStyler()
+            context.layerToLoadOnCompletionDetails(dest).setPostProcessor(self._styler.post_processor)
+        return {}

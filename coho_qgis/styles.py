@@ -1,0 +1,93 @@
+"""The default look of COHO's building layers: colour by height in 2D, extrusion by height in 3D.
+
+``style_buildings`` applies it to a layer with a ``height`` field (metres); ``resources/styles/`` holds the
+same styles as QML files (``make styles``) for layers made elsewhere: ``buildings_height.qml`` (graduated
+colours and the 3D extrusion) and ``buildings_25d.qml`` (QGIS's 2.5D renderer, for a 3D look in the 2D map).
+"""
+
+from __future__ import annotations
+
+from qgis.core import (QgsClassificationQuantile, QgsFillSymbol, QgsGradientColorRamp, QgsGraduatedSymbolRenderer,
+                       QgsProperty, QgsRendererRange, QgsVectorLayer)
+from qgis.PyQt.QtGui import QColor
+
+HEIGHT_FIELD = "height"
+#: height class limits in metres: garages, houses, low-rise, mid-rise, high-rise
+HEIGHT_BREAKS = (0.0, 4.0, 8.0, 12.0, 20.0, 40.0, 1000.0)
+LOW, HIGH = QColor("#fde9b5"), QColor("#8c1d40")
+
+
+def graduated_by_height(field: str = HEIGHT_FIELD) -> QgsGraduatedSymbolRenderer:
+    ramp = QgsGradientColorRamp(LOW, HIGH)
+    ranges = []
+    steps = len(HEIGHT_BREAKS) - 1
+    for k, (lo, hi) in enumerate(zip(HEIGHT_BREAKS, HEIGHT_BREAKS[1:])):
+        symbol = QgsFillSymbol.createSimple({"color": ramp.color(k / max(steps - 1, 1)).name(),
+                                             "outline_color": "#5a5a5a", "outline_width": "0.1"})
+        label = f"{lo:g} - {hi:g} m" if hi < 1000 else f"over {lo:g} m"
+        ranges.append(QgsRendererRange(lo, hi, symbol, label))
+    renderer = QgsGraduatedSymbolRenderer(field, ranges)
+    renderer.setSourceColorRamp(ramp)
+    renderer.setClassificationMethod(QgsClassificationQuantile())
+    return renderer
+
+
+def extrusion_3d(field: str = HEIGHT_FIELD):
+    """A 3D renderer extruding each footprint by its height (None where the 3D library is missing)."""
+    try:
+        from qgis._3d import QgsPhongMaterialSettings, QgsPolygon3DSymbol, QgsVectorLayer3DRenderer
+    except ImportError:
+        return None
+    symbol = QgsPolygon3DSymbol()
+    properties = symbol.dataDefinedProperties()
+    properties.setProperty(QgsPolygon3DSymbol.PropertyExtrusionHeight, QgsProperty.fromExpression(
+        f'coalesce("{field}", 6)'))
+    symbol.setDataDefinedProperties(properties)
+    material = QgsPhongMaterialSettings()
+    material.setDiffuse(QColor("#d9c8a9"))
+    material.setAmbient(QColor("#6b5e4a"))
+    symbol.setMaterial(material)
+    return QgsVectorLayer3DRenderer(symbol)
+
+
+def style_buildings(layer: QgsVectorLayer) -> None:
+    """Colour by height, extrude by height in the 3D view; a layer without a height field is left alone."""
+    if layer.fields().indexOf(HEIGHT_FIELD) < 0:
+        return
+    layer.setRenderer(graduated_by_height())
+    renderer_3d = extrusion_3d()
+    if renderer_3d is not None:
+        layer.setRenderer3D(renderer_3d)
+    layer.triggerRepaint()
+
+
+def two_and_a_half_d(layer: QgsVectorLayer, angle: float = 70.0) -> None:
+    """QGIS's 2.5D renderer: footprints drawn as blocks of their height in the 2D map.
+
+    The renderer reads the height and the view angle from the layer variables ``qgis_25d_height`` and
+    ``qgis_25d_angle`` (expressions), as its own settings widget writes them.
+    """
+    from qgis.core import Qgs25DRenderer, QgsExpressionContextUtils
+    QgsExpressionContextUtils.setLayerVariable(layer, "qgis_25d_height", f'coalesce("{HEIGHT_FIELD}", 6)')
+    QgsExpressionContextUtils.setLayerVariable(layer, "qgis_25d_angle", str(angle))
+    renderer = Qgs25DRenderer()
+    renderer.setShadowEnabled(True)
+    layer.setRenderer(renderer)
+    layer.triggerRepaint()
+
+
+class BuildingStyler:
+    """A Processing layer post-processor that styles a result layer of buildings when QGIS loads it.
+
+    Create it on the main thread (``postProcessAlgorithm``) and keep a reference while the layer loads.
+    """
+
+    def __init__(self) -> None:
+        from qgis.core import QgsProcessingLayerPostProcessorInterface
+
+        class _Styler(QgsProcessingLayerPostProcessorInterface):
+            def postProcessLayer(self, layer, context, feedback):  # noqa: N802
+                if isinstance(layer, QgsVectorLayer):
+                    style_buildings(layer)
+
+        self.post_processor = _Styler()
