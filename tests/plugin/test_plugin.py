@@ -48,3 +48,20 @@ def test_metadata_declares_processing_provider_and_minimum_version():
                 "repository", "tracker"):
         assert general.get(key), key
     assert general["hasProcessingProvider"] == "yes" and general["qgisMinimumVersion"] == "3.22"
+
+
+def test_missing_package_is_named_not_a_traceback(monkeypatch):
+    import builtins
+    import pytest
+    from coho_qgis.deps import MissingDependency, require
+    real_import = builtins.__import__
+
+    def no_torch(name, *args, **kwargs):
+        if name.split(".")[0] == "torch":
+            raise ImportError("No module named 'torch'")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_torch)
+    monkeypatch.delitem(__import__("sys").modules, "torch", raising=False)
+    with pytest.raises(MissingDependency, match="apt install python3-torch"):
+        require(["numpy", "torch"])
