@@ -51,17 +51,9 @@ def test_metadata_declares_processing_provider_and_minimum_version():
 
 
 def test_missing_package_is_named_not_a_traceback(monkeypatch):
-    import builtins
     import pytest
-    from coho_qgis.deps import MissingDependency, require
-    real_import = builtins.__import__
-
-    def no_torch(name, *args, **kwargs):
-        if name.split(".")[0] == "torch":
-            raise ImportError("No module named 'torch'")
-        return real_import(name, *args, **kwargs)
-
-    monkeypatch.setattr(builtins, "__import__", no_torch)
-    monkeypatch.delitem(__import__("sys").modules, "torch", raising=False)
-    with pytest.raises(MissingDependency, match="apt install python3-torch"):
-        require(["numpy", "torch"])
+    from coho_qgis import deps
+    monkeypatch.setitem(deps.DEBIAN_PACKAGE, "coho_missing_module", "python3-coho-missing")
+    with pytest.raises(deps.MissingDependency, match="apt install python3-coho-missing"):
+        deps.require(["numpy", "coho_missing_module"])
+    deps.require(["numpy", "shapely"])          # present: no error
