@@ -12,7 +12,7 @@ DEMO_PBF := $(DEMO_DIR)/Helsinki.osm.pbf
 OUT     := out
 export QT_QPA_PLATFORM ?= offscreen
 
-.PHONY: setup system-packages venv demo-data demo test package cities train bench clean
+.PHONY: setup system-packages venv demo-data demo test package cities train bench styles clean
 
 setup: system-packages venv demo-data  ## install everything on a fresh Debian 12 (idempotent)
 
@@ -44,6 +44,9 @@ test: $(VPY)  ## the whole suite, headless; pytest's exit 5 (no test collected) 
 package:  ## dist/coho_qgis-<version>.zip, checked by bandit as plugins.qgis.org does
 	$(PY) scripts/package.py
 	rm -rf dist/check && mkdir -p dist/check && cd dist/check && unzip -q ../coho_qgis-*.zip && bandit -q -r coho_qgis
+
+styles:  ## write the default building styles as QML into resources/styles
+	$(PY) scripts/make_styles.py
 
 bench:  ## print the benchmark table (needs out/cities/queens.gpkg from make cities and the shipped model)
 	$(PY) scripts/bench.py
