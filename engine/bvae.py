@@ -40,6 +40,10 @@ class BVAEConfig:
     w_height: float = 1.0
     w_kl: float = 1e-3
     exists_pos_weight: float = 1.0
+    # packed columns only: predict each grid row's building count (0 .. cols) and fill columns below it,
+    # instead of deciding every slot's existence on its own
+    row_counts: bool = False
+    w_counts: float = 1.0
 
     @property
     def slots(self) -> int:
@@ -98,6 +102,9 @@ class BVAE(nn.Module):
         self.shape_head = nn.Linear(config.hidden, SHAPE_CLASSES)
         self.height_head = nn.Sequential(nn.Linear(config.hidden, config.hidden // 2), nn.ReLU(),
                                          nn.Linear(config.hidden // 2, 1))
+        if config.row_counts:
+            self.count_head = nn.Sequential(nn.Linear(2 * config.hidden + config.latent, config.hidden), nn.ReLU(),
+                                            nn.Linear(config.hidden, config.cols + 1))
 
     def encode(self, slots: torch.Tensor, cond: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor]:
         h = self.encode_in(slots) + self.slot_embedding
@@ -109,8 +116,23 @@ class BVAE(nn.Module):
     def decode(self, z: torch.Tensor, cond: torch.Tensor) -> Dict[str, torch.Tensor]:
         h = self.decode_in(torch.cat([z, cond], dim=1)).unsqueeze(1) + self.slot_embedding
         h = self.decoder(h, self.graph)
-        return {"exists": self.exists_head(h).squeeze(-1), "continuous": self.continuous_head(h),
-                "shape": self.shape_head(h), "height": self.height_head(h).squeeze(-1)}
+        out = {"exists": self.exists_head(h).squeeze(-1), "continuous": self.continuous_head(h),
+               "shape": self.shape_head(h), "height": self.height_head(h).squeeze(-1)}
+        if self.config.row_counts:
+            rows = h.view(h.shape[0], self.config.rows, self.config.cols, -1)
+            pooled = torch.cat([rows.mean(2), rows.max(2).values,
+                                z.unsqueeze(1).expand(-1, self.config.rows, -1)], dim=-1)
+            out["row_counts"] = self.count_head(pooled)                          # (B, rows, cols + 1)
+        return out
+
+    def existence(self, out: Dict[str, torch.Tensor]) -> torch.Tensor:
+        """Existence logits per slot; from the row counts where the model predicts them."""
+        if not self.config.row_counts:
+            return out["exists"]
+        count = out["row_counts"].argmax(-1)                                      # (B, rows)
+        columns = torch.arange(self.config.cols)
+        live = columns[None, None, :] < count[..., None]
+        return torch.where(live, 10.0, -10.0).reshape(count.shape[0], -1)
 
     def forward(self, slots, mask, frame, sample: bool = True):
         cond = self.condition(mask, frame)
@@ -136,7 +158,12 @@ def losses(config: BVAEConfig, out: Dict[str, torch.Tensor], target: Dict[str, t
     known = live & target["height_known"]
     parts["height"] = (((out["height"] - target["height"]) ** 2) * known).sum() / known.sum().clamp(min=1)
     parts["kl"] = (0.5 * (mu ** 2 + (2 * log_sigma).exp() - 1.0) - log_sigma).sum(1).mean()
+    if "row_counts" in out:
+        counts = exists.view(exists.shape[0], config.rows, config.cols).sum(-1).long()
+        parts["counts"] = nn.functional.cross_entropy(out["row_counts"].reshape(-1, config.cols + 1), counts.reshape(-1))
+    else:
+        parts["counts"] = torch.zeros(())
     parts["total"] = (config.w_exists * parts["exists"] + config.w_continuous * parts["continuous"]
                       + config.w_shape * parts["shape"] + config.w_height * parts["height"]
-                      + config.w_kl * parts["kl"])
+                      + config.w_kl * parts["kl"] + config.w_counts * parts["counts"])
     return parts

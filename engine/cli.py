@@ -172,6 +172,7 @@ def add_train_bvae(commands) -> None:
     p.add_argument("--depth", type=int, default=BVAEConfig.depth)
     p.add_argument("--latent", type=int, default=BVAEConfig.latent)
     p.add_argument("--no-augment", action="store_true", help="no flips in the canonical frame")
+    p.add_argument("--row-counts", action="store_true", help="predict each row's building count (packed columns)")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint")
     p.add_argument("--checkpoint", metavar="CKPT", help="checkpoint file (default MODEL.pt.ckpt)")
     p.add_argument("--log", metavar="LOG.jsonl", help="append one JSON line of losses per epoch")
@@ -194,7 +195,8 @@ def run_train_bvae(args) -> int:
         arrays = encode_graphs([read_city_graph(c) for c in args.cities], seed=args.seed, progress=progress)
         if args.dataset:
             arrays.save(args.dataset)
-    config = BVAEConfig(layer=args.layer, hidden=args.hidden, heads=args.heads, depth=args.depth, latent=args.latent)
+    config = BVAEConfig(layer=args.layer, hidden=args.hidden, heads=args.heads, depth=args.depth, latent=args.latent,
+                        row_counts=args.row_counts)
     train = TrainConfig(epochs=args.epochs, batch=args.batch, lr=args.lr, seed=args.seed, threads=args.threads,
                         augment=not args.no_augment, levels=args.levels)
     log = open(args.log, "a", encoding="utf-8") if args.log else None

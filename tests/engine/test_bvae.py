@@ -126,3 +126,21 @@ def test_bad_model_files(tmp_path):
     torch.save({"format": "something-else"}, other)
     with pytest.raises(InputError, match="not a COHO block VAE"):
         load_model(str(other))
+
+
+def test_row_count_head_decides_existence(queens_arrays):
+    """With row counts, a row's first n columns exist, n predicted per row; it trains without errors."""
+    import torch
+    from engine.bvae import BVAE, losses
+    from engine.train_bvae import to_tensors
+    config = BVAEConfig(hidden=16, heads=2, depth=1, latent=8, cond=16, row_counts=True)
+    model = BVAE(config, 15)
+    norm = Normaliser.fit(queens_arrays.slots, 6, 40)
+    t = to_tensors(queens_arrays, np.arange(8), norm, CodecConfig())
+    out, mu, log_sigma, _ = model(t["features"], t["mask"], t["frame"])
+    parts = losses(config, out, t, mu, log_sigma)
+    parts["total"].backward()
+    assert float(parts["counts"]) > 0
+    live = model.existence(out).view(8, 6, 40) > 0
+    counts = live.sum(-1)
+    assert torch.equal(live, torch.arange(40)[None, None, :] < counts[..., None])   # a prefix of each row
