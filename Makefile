@@ -12,7 +12,7 @@ DEMO_PBF := $(DEMO_DIR)/Helsinki.osm.pbf
 OUT     := out
 export QT_QPA_PLATFORM ?= offscreen
 
-.PHONY: setup system-packages venv demo-data demo test package cities train bench styles clean
+.PHONY: setup system-packages venv demo-data demo test package cities train bench styles screenshots clean
 
 setup: system-packages venv demo-data  ## install everything on a fresh Debian 12 (idempotent)
 
@@ -44,6 +44,9 @@ test: $(VPY)  ## the whole suite, headless; pytest's exit 5 (no test collected) 
 package:  ## dist/coho_qgis-<version>.zip, checked by bandit as plugins.qgis.org does
 	$(PY) scripts/package.py
 	rm -rf dist/check && mkdir -p dist/check && cd dist/check && unzip -q ../coho_qgis-*.zip && bandit -q -r coho_qgis
+
+screenshots: $(DEMO_PBF)  ## QGIS under Xvfb: the dock and the styled result (2D, 2.5D) into docs/img
+	xvfb-run -a -s "-screen 0 1600x1000x24 +extension GLX" env -u QT_QPA_PLATFORM $(PY) scripts/screenshots.py
 
 styles:  ## write the default building styles as QML into resources/styles
 	$(PY) scripts/make_styles.py

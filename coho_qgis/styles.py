@@ -17,16 +17,21 @@ HEIGHT_BREAKS = (0.0, 4.0, 8.0, 12.0, 20.0, 40.0, 1000.0)
 LOW, HIGH = QColor("#fde9b5"), QColor("#8c1d40")
 
 
+UNKNOWN = -1.0   # where the height is NULL the class expression gives this, drawn grey
+
+
 def graduated_by_height(field: str = HEIGHT_FIELD) -> QgsGraduatedSymbolRenderer:
+    """Height classes (``HEIGHT_BREAKS``) coloured light to dark, plus grey for an unknown height."""
     ramp = QgsGradientColorRamp(LOW, HIGH)
-    ranges = []
+    unknown = QgsFillSymbol.createSimple({"color": "#bdbdbd", "outline_color": "#5a5a5a", "outline_width": "0.1"})
+    ranges = [QgsRendererRange(UNKNOWN - 0.5, UNKNOWN + 0.5, unknown, "height unknown")]
     steps = len(HEIGHT_BREAKS) - 1
     for k, (lo, hi) in enumerate(zip(HEIGHT_BREAKS, HEIGHT_BREAKS[1:])):
         symbol = QgsFillSymbol.createSimple({"color": ramp.color(k / max(steps - 1, 1)).name(),
                                              "outline_color": "#5a5a5a", "outline_width": "0.1"})
         label = f"{lo:g} - {hi:g} m" if hi < 1000 else f"over {lo:g} m"
         ranges.append(QgsRendererRange(lo, hi, symbol, label))
-    renderer = QgsGraduatedSymbolRenderer(field, ranges)
+    renderer = QgsGraduatedSymbolRenderer(f'coalesce("{field}", {UNKNOWN:g})', ranges)
     renderer.setSourceColorRamp(ramp)
     renderer.setClassificationMethod(QgsClassificationQuantile())
     return renderer
@@ -68,7 +73,9 @@ def two_and_a_half_d(layer: QgsVectorLayer, angle: float = 70.0) -> None:
     ``qgis_25d_angle`` (expressions), as its own settings widget writes them.
     """
     from qgis.core import Qgs25DRenderer, QgsExpressionContextUtils
-    QgsExpressionContextUtils.setLayerVariable(layer, "qgis_25d_height", f'coalesce("{HEIGHT_FIELD}", 6)')
+    # the renderer offsets roofs in layer units: metres, or degrees for a geographic layer (1 deg ~ 111 km)
+    per_metre = " / 111320.0" if layer.crs().isGeographic() else ""
+    QgsExpressionContextUtils.setLayerVariable(layer, "qgis_25d_height", f'coalesce("{HEIGHT_FIELD}", 6){per_metre}')
     QgsExpressionContextUtils.setLayerVariable(layer, "qgis_25d_angle", str(angle))
     renderer = Qgs25DRenderer()
     renderer.setShadowEnabled(True)
