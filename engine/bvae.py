@@ -39,7 +39,7 @@ class BVAEConfig:
     w_shape: float = 0.2
     w_height: float = 1.0
     w_kl: float = 1e-3
-    exists_pos_weight: float = 1.0
+    exists_pos_weight: float = 2.0
     # packed columns only: predict each grid row's building count (0 .. cols) and fill columns below it,
     # instead of deciding every slot's existence on its own
     row_counts: bool = False

@@ -136,14 +136,22 @@ def encode_graphs(graphs: Sequence[CityGraph], config: CodecConfig = CodecConfig
 
 # ------------------------------------------------------------------------------------------- model features
 
-def nominal_positions(rows: int, cols: int, columns: str = "packed") -> np.ndarray:
-    """(rows * cols, 2) the (pos_x, pos_y) a slot's grid place stands for: buildings sit near it.
+def nominal_positions(exists: np.ndarray, rows: int, cols: int, columns: str = "packed") -> np.ndarray:
+    """(..., rows * cols, 2) the (pos_x, pos_y) a slot's grid place stands for: buildings sit near it.
 
-    With packed columns a column says nothing about pos_x (its nominal value is 0); rows always say pos_y.
+    A row says pos_y. With spread columns a column says pos_x; with packed columns the k-th of a row's n
+    buildings stands at the k-th of n even places along the axis, -1 + (2 k + 1) / n, so the network
+    learns offsets from an even spacing (``exists``: (..., rows * cols), 1 where a slot holds a building).
     """
     r, c = np.divmod(np.arange(rows * cols), cols)
-    x = -1.0 + 2.0 * c / max(cols - 1, 1) if columns == "spread" else np.zeros(rows * cols)
-    return np.column_stack([x, -1.0 + 2.0 * r / max(rows - 1, 1)]).astype(np.float32)
+    y = np.broadcast_to(-1.0 + 2.0 * r / max(rows - 1, 1), exists.shape)
+    if columns == "spread":
+        x = np.broadcast_to(-1.0 + 2.0 * c / max(cols - 1, 1), exists.shape)
+    else:
+        live = (exists > 0.5).reshape(exists.shape[:-1] + (rows, cols))
+        n = np.maximum(live.sum(-1, keepdims=True), 1)
+        x = np.where(live, -1.0 + (2.0 * np.arange(cols) + 1.0) / n, 0.0).reshape(exists.shape)
+    return np.stack([x, y], axis=-1).astype(np.float32)
 
 
 @dataclass
@@ -156,15 +164,19 @@ class Normaliser:
 
     mean: np.ndarray   # (len(CONTINUOUS) + 1,) continuous features then log height
     std: np.ndarray
-    nominal: np.ndarray  # (S, 2)
+    rows: int
+    cols: int
+    columns: str
 
     @classmethod
     def fit(cls, slots: np.ndarray, rows: int, cols: int, columns: str = "packed") -> "Normaliser":
-        nominal = nominal_positions(rows, cols, columns)
         live = slots[..., F["exists"]] > 0.5
-        values = continuous_raw(slots, nominal)[live]
+        values = continuous_raw(slots, nominal_positions(slots[..., F["exists"]], rows, cols, columns))[live]
         mean, std = np.nanmean(values, axis=0), np.nanstd(values, axis=0)
-        return cls(mean.astype(np.float32), np.maximum(std, 1e-3).astype(np.float32), nominal)
+        return cls(mean.astype(np.float32), np.maximum(std, 1e-3).astype(np.float32), rows, cols, columns)
+
+    def nominal(self, exists: np.ndarray) -> np.ndarray:
+        return nominal_positions(exists, self.rows, self.cols, self.columns)
 
 
 CONTINUOUS_INDEX = [F[k] for k in ("pos_x", "pos_y", "size_x", "size_y", "rotation", "fill")]
@@ -183,7 +195,7 @@ def continuous_raw(slots: np.ndarray, nominal: np.ndarray) -> np.ndarray:
 def model_inputs(slots: np.ndarray, norm: Normaliser) -> Dict[str, np.ndarray]:
     """Network inputs and targets from raw slots: features (.., 15) and the loss targets."""
     exists = (slots[..., F["exists"]] > 0.5).astype(np.float32)
-    raw = (continuous_raw(slots, norm.nominal) - norm.mean) / norm.std
+    raw = (continuous_raw(slots, norm.nominal(exists)) - norm.mean) / norm.std
     height_known = np.isfinite(raw[..., -1]) & (exists > 0.5)
     raw = np.where(np.isfinite(raw), raw, 0.0) * exists[..., None]
     shape = np.clip(np.round(slots[..., F["shape"]]), 0, 5).astype(np.int64)
@@ -200,7 +212,7 @@ def slots_from_outputs(exists_logit: np.ndarray, continuous: np.ndarray, shape_l
     slots = np.zeros((n, s, len(F)), dtype=np.float32)
     slots[..., F["exists"]] = (1.0 / (1.0 + np.exp(-exists_logit)) >= threshold)
     values = np.concatenate([continuous, height[..., None]], -1) * norm.std + norm.mean
-    values[..., :2] += norm.nominal
+    values[..., :2] += norm.nominal(slots[..., F["exists"]])
     slots[..., CONTINUOUS_INDEX] = values[..., :6]
     slots[..., F["fill"]] = np.clip(slots[..., F["fill"]], 0.05, 1.0)
     slots[..., F["rotation"]] = np.clip(slots[..., F["rotation"]], -1.0, 1.0)

@@ -31,7 +31,8 @@ def decode_latents(loaded: LoadedBVAE, arrays: BlockArrays, index: np.ndarray, z
             cond = model.condition(torch.from_numpy(arrays.mask[part]), torch.from_numpy(arrays.frame[part]))
             out = model.decode(torch.from_numpy(z[start:start + batch].astype(np.float32)), cond)
             out_slots.append(slots_from_outputs(model.existence(out).numpy(), out["continuous"].numpy(),
-                                                out["shape"].numpy(), out["height"].numpy(), loaded.norm))
+                                                out["shape"].numpy(), out["height"].numpy(), loaded.norm,
+                                                loaded.exists_threshold))
     return np.concatenate(out_slots) if out_slots else np.zeros((0,) + arrays.slots.shape[1:], np.float32)
 
 

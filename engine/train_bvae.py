@@ -17,13 +17,13 @@ import numpy as np
 import torch
 
 from .bvae import BVAE, BVAEConfig, losses
-from .bvae_data import TRAIN, VAL, BlockArrays, Normaliser, flip, model_inputs, nominal_positions
+from .bvae_data import TRAIN, VAL, BlockArrays, Normaliser, flip, model_inputs
 from .codec import CodecConfig
 from .dimq import DimQ
 from .errors import InputError
 from .progress import ProgressCallback, silent
 
-MODEL_FORMAT = "coho-bvae/1"
+MODEL_FORMAT = "coho-bvae/2"   # 2: packed positions relative to even spacing
 
 
 @dataclass(frozen=True)
@@ -110,6 +110,34 @@ class LoadedBVAE:
     sigma_bank: np.ndarray
     meta: Dict
 
+    @property
+    def exists_threshold(self) -> float:
+        return float(self.meta.get("exists_threshold", 0.5))
+
+
+def calibrate_threshold(model: BVAE, arrays: BlockArrays, index: np.ndarray, norm: Normaliser,
+                        codec: CodecConfig) -> float:
+    """The existence probability threshold that best reproduces the blocks' building counts.
+
+    Decoding mu of the given (validation) blocks, it picks the threshold in 0.05 .. 0.95 with the least
+    sum over blocks of |decoded count - real count|.
+    """
+    if len(index) == 0:
+        return 0.5
+    mu, _ = encode_all(model, arrays, index, norm, codec)
+    probabilities = []
+    with torch.no_grad():
+        for start in range(0, len(index), 256):
+            part = index[start:start + 256]
+            cond = model.condition(torch.from_numpy(arrays.mask[part]), torch.from_numpy(arrays.frame[part]))
+            out = model.decode(torch.from_numpy(mu[start:start + 256]), cond)
+            probabilities.append(torch.sigmoid(model.existence(out)).numpy())
+    p = np.concatenate(probabilities)
+    real = (arrays.slots[index, :, 0] > 0.5).sum(1)
+    grid = np.round(np.arange(0.05, 0.951, 0.025), 3)
+    errors = [np.abs((p >= t).sum(1) - real).sum() for t in grid]
+    return float(grid[int(np.argmin(errors))])
+
 
 def load_model(path: str) -> LoadedBVAE:
     """Load a BVAE model file; a clear error for a missing, corrupt or foreign file."""
@@ -124,8 +152,8 @@ def load_model(path: str) -> LoadedBVAE:
         raise InputError(f"{path}: not a COHO block VAE model (format {found!r}, expected {MODEL_FORMAT!r})")
     config = BVAEConfig(**json.loads(payload["config"]))
     codec = CodecConfig(**json.loads(payload["codec"]))
-    norm = Normaliser(payload["norm_mean"].numpy(), payload["norm_std"].numpy(),
-                      nominal_positions(codec.rows, codec.cols, codec.columns))
+    norm = Normaliser(payload["norm_mean"].numpy(), payload["norm_std"].numpy(), codec.rows, codec.cols,
+                      codec.columns)
     model = BVAE(config, slot_features=1 + len(norm.mean) + 1 + 6)
     model.load_state_dict(payload["state"])
     model.eval()
@@ -196,7 +224,8 @@ def train_bvae(arrays: BlockArrays, output: str, config: BVAEConfig = BVAEConfig
     if best_state is not None:
         model.load_state_dict(best_state)
     mu, sigma = encode_all(model, arrays, train_index, norm, codec)
-    meta = {"cities": arrays.cities, "seconds": round(time.monotonic() - started, 1), "train_blocks": int(len(train_index)), "val_blocks": int(len(val_index)),
+    threshold = calibrate_threshold(model, arrays, val_index if len(val_index) else train_index, norm, codec)
+    meta = {"cities": arrays.cities, "exists_threshold": threshold, "seconds": round(time.monotonic() - started, 1), "train_blocks": int(len(train_index)), "val_blocks": int(len(val_index)),
             "train": asdict(train), "history": history, "best_val_total": best}
     save_model(output, model, codec, norm, DimQ.fit(mu, train.levels), sigma, meta)
     return meta
