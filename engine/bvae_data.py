@@ -6,7 +6,8 @@ occupied, or known to be empty, and not cut by the data extent:
 * ``slots`` (n, S, 9) the codec's slot grid (``codec.SLOT_FEATURES``),
 * ``mask`` (n, 16, 16) which points of the block's axis frame (pos_x, pos_y in [-1, 1]) lie inside it,
 * ``frame`` (n, 13) log L, log W, W / L, block area over its rectangle, and 9 axis offsets over W,
-* ``split`` (n,) 0 train, 1 validation, 2 test; ``city`` (n,) index into ``cities``; ``block`` (n,) block id.
+* ``split`` (n,) 0 train, 1 validation, 2 test; ``city`` (n,) index into ``cities``; ``block`` (n,) block id;
+* ``building`` (n, S) the city's building index each slot encodes (-1 for an empty slot).
 
 **Spatial split**: whole 1 km x 1 km cells of each city go to train (70 %), validation (15 %) or test (15 %),
 drawn from the seed and the cell, so neighbouring blocks never straddle train and test.
@@ -82,21 +83,18 @@ class BlockArrays:
     split: np.ndarray
     city: np.ndarray
     block: np.ndarray
+    building: np.ndarray
     cities: List[str]
 
+    FIELDS = ("slots", "mask", "frame", "split", "city", "block", "building")
+
     def save(self, path: str) -> None:
-        np.savez_compressed(path, slots=self.slots, mask=self.mask, frame=self.frame, split=self.split,
-                            city=self.city, block=self.block, cities=np.array(self.cities))
+        np.savez_compressed(path, cities=np.array(self.cities), **{k: getattr(self, k) for k in self.FIELDS})
 
     @classmethod
     def load(cls, path: str) -> "BlockArrays":
         with np.load(path, allow_pickle=False) as data:
-            return cls(data["slots"], data["mask"], data["frame"], data["split"], data["city"], data["block"],
-                       [str(c) for c in data["cities"]])
-
-    def subset(self, index: np.ndarray) -> "BlockArrays":
-        return BlockArrays(self.slots[index], self.mask[index], self.frame[index], self.split[index],
-                           self.city[index], self.block[index], self.cities)
+            return cls(*(data[k] for k in cls.FIELDS), [str(c) for c in data["cities"]])
 
     def __len__(self) -> int:
         return len(self.slots)
@@ -109,7 +107,7 @@ def trainable_blocks(graph: CityGraph) -> np.ndarray:
 
 def encode_graphs(graphs: Sequence[CityGraph], config: CodecConfig = CodecConfig(), seed: int = 0,
                   progress: ProgressCallback = silent) -> BlockArrays:
-    parts: Dict[str, list] = {k: [] for k in ("slots", "mask", "frame", "split", "city", "block")}
+    parts: Dict[str, list] = {k: [] for k in BlockArrays.FIELDS}
     total = sum(len(trainable_blocks(g)) for g in graphs)
     done = 0
     for c, graph in enumerate(graphs):
@@ -125,13 +123,16 @@ def encode_graphs(graphs: Sequence[CityGraph], config: CodecConfig = CodecConfig
             parts["split"].append(s)
             parts["city"].append(c)
             parts["block"].append(b)
+            lookup = np.append(members, -1)                     # slot index -1 maps to -1
+            parts["building"].append(lookup[encoded.building_of_slot])
             done += 1
             if done % 50 == 0:
                 progress(done / max(total, 1), f"encoding {graph.name}")
     progress(1.0, "encoded")
     return BlockArrays(np.stack(parts["slots"]).astype(np.float32), np.stack(parts["mask"]),
                        np.stack(parts["frame"]), np.array(parts["split"], np.int8), np.array(parts["city"], np.int16),
-                       np.array(parts["block"], np.int32), [g.name for g in graphs])
+                       np.array(parts["block"], np.int32), np.stack(parts["building"]).astype(np.int32),
+                       [g.name for g in graphs])
 
 
 # ------------------------------------------------------------------------------------------- model features

@@ -49,12 +49,9 @@ def layout_metrics(graphs: Sequence[CityGraph], arrays: BlockArrays, index: np.n
         real = [graph.buildings[m] for m in members]
         frame = block_frame(graph.blocks[b], loaded.codec)
         footprints, heights, live = decode_block(frame, slots[k])
-        real_live = arrays.slots[i, live, 0] > 0.5
         # the slot a real building was encoded in says which real building a decoded slot stands for
-        from .codec import encode_block
-        encoded = encode_block(graph.blocks[b], real, graph.heights[members], loaded.codec)
-        pairs = [(int(encoded.building_of_slot[s]), j) for j, s in enumerate(live)
-                 if real_live[j] and encoded.building_of_slot[s] >= 0]
+        position = {int(m): n for n, m in enumerate(members)}
+        pairs = [(position[int(arrays.building[i, s])], j) for j, s in enumerate(live) if arrays.building[i, s] >= 0]
         metrics.add_block(graph.blocks[b], real, graph.heights[members], footprints, heights,
                           np.array(pairs, dtype=np.int64).reshape(-1, 2))
     return metrics.result()

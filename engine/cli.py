@@ -189,9 +189,13 @@ def run_train_bvae(args) -> int:
         if _same_file(city, args.output):
             raise InputError(f"the output {args.output} is one of the inputs; inputs are never overwritten")
     progress = silent if args.quiet else TerminalBar()
+    arrays = None
     if args.dataset and os.path.exists(args.dataset):
-        arrays = BlockArrays.load(args.dataset)
-    else:
+        try:
+            arrays = BlockArrays.load(args.dataset)
+        except (KeyError, ValueError, OSError):   # a cache of an older layout or a broken file: encode again
+            arrays = None
+    if arrays is None:
         arrays = encode_graphs([read_city_graph(c) for c in args.cities], seed=args.seed, progress=progress)
         if args.dataset:
             arrays.save(args.dataset)
