@@ -2,7 +2,8 @@
 
 Rows: ``bvae`` decodes the continuous mu; ``dimq_lL`` decodes the de-quantised mu (L equal-percentile bins
 per dimension) plus a sigma drawn from the training bank times standard normal noise, as COHO samples;
-``kmeans`` replaces mu by the nearest of K cluster centres of the training mu. Each row gives the six codec
+``kmeans`` replaces mu by the nearest of K cluster centres of the training mu; ``vq`` by the nearest entry
+of a codebook trained through the frozen decoder (``vq.py``). Each row gives the six codec
 metrics (``metrics.py``) against the real buildings of the blocks, so codec losses count too.
 """
 
@@ -58,7 +59,7 @@ def layout_metrics(graphs: Sequence[CityGraph], arrays: BlockArrays, index: np.n
 
 
 def evaluate_bvae(loaded: LoadedBVAE, graphs: Sequence[CityGraph], train_arrays: Optional[BlockArrays] = None,
-                  levels: Sequence[int] = (5, 10, 20, 30), kmeans_k: int = 256, seed: int = 0,
+                  levels: Sequence[int] = (5, 10, 20, 30), kmeans_k: int = 256, vq_epochs: int = 5, seed: int = 0,
                   split: int = TEST, progress: Callable[[float, str], None] = lambda f, m: None) -> Dict[str, Dict]:
     """Every row of Tab. 2 on the ``split`` blocks (occupied ones) of ``graphs``."""
     arrays = encode_graphs(graphs, loaded.codec, seed=seed)
@@ -77,6 +78,10 @@ def evaluate_bvae(loaded: LoadedBVAE, graphs: Sequence[CityGraph], train_arrays:
     k = min(kmeans_k, max(2, len(train_mu) // 4))
     kmeans = KMeans(n_clusters=k, n_init=3, random_state=seed).fit(train_mu)
     rows["kmeans"] = kmeans.cluster_centers_[kmeans.predict(mu)] + noise
+    if vq_epochs > 0:
+        from .vq import nearest_code, train_codebook
+        codebook = train_codebook(loaded, train_source, train_index, size=kmeans_k, epochs=vq_epochs, seed=seed)
+        rows["vq"] = codebook[nearest_code(mu, codebook)] + noise
     results = {}
     for n, (name, z) in enumerate(rows.items()):
         slots = decode_latents(loaded, arrays, index, z)

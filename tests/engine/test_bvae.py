@@ -144,3 +144,15 @@ def test_row_count_head_decides_existence(queens_arrays):
     live = model.existence(out).view(8, 6, 40) > 0
     counts = live.sum(-1)
     assert torch.equal(live, torch.arange(40)[None, None, :] < counts[..., None])   # a prefix of each row
+
+
+def test_evaluation_rows_on_a_tiny_model(tmp_path, queens_arrays, queens_window_graph):
+    from engine.bvae_eval import evaluate_bvae
+    path = str(tmp_path / "tiny.pt")
+    train_bvae(queens_arrays, path, BVAEConfig(hidden=16, heads=2, depth=1, latent=8, cond=16),
+               TrainConfig(epochs=2, batch=16, threads=1))
+    results = evaluate_bvae(load_model(path), [queens_window_graph], train_arrays=queens_arrays, levels=(5, 20),
+                            kmeans_k=8, vq_epochs=1, split=TRAIN)
+    assert set(results) == {"bvae", "dimq_l5", "dimq_l20", "kmeans", "vq"}
+    for row in results.values():
+        assert {"pos_err_pct", "count_err_pct", "coverage_err_pct"} <= set(row) and row["n_test_blocks"] > 10
