@@ -7,6 +7,8 @@ import json
 import os
 import sys
 import time
+
+import numpy as np
 from typing import Callable, Dict, List, Optional, Sequence
 
 from .adjacency import AdjacencyOptions
@@ -246,7 +248,92 @@ def run_bvae_eval(args) -> int:
     return 0
 
 
-COMMANDS: List[Callable] = [add_prepare, add_codec_eval, add_train_bvae, add_bvae_eval]
+def add_train_gmae(commands) -> None:
+    from .train_gmae import GMAETrainConfig
+    p = commands.add_parser("train-gmae", help="train the city-scale graph masked autoencoder",
+                            description="Encode every block with the BVAE into DIM-Q codes q_i and train the GMAE "
+                                        "to reconstruct masked codes of 500 m communities of the training cells.")
+    p.add_argument("cities", nargs="+", metavar="CITY.gpkg")
+    p.add_argument("--bvae", required=True, metavar="BVAE.pt")
+    p.add_argument("-o", "--output", required=True, metavar="GMAE.pt")
+    p.add_argument("--steps", type=int, default=GMAETrainConfig.steps)
+    p.add_argument("--batch", type=int, default=GMAETrainConfig.batch, help="communities per step")
+    p.add_argument("--radius", type=float, default=GMAETrainConfig.radius_m, help="community radius, m")
+    p.add_argument("--lr", type=float, default=GMAETrainConfig.lr)
+    p.add_argument("--seed", type=int, default=GMAETrainConfig.seed)
+    p.add_argument("--threads", type=int, default=GMAETrainConfig.threads)
+    p.add_argument("--log", metavar="LOG.jsonl")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(run=run_train_gmae)
+
+
+def run_train_gmae(args) -> int:
+    from .train_bvae import load_model
+    from .train_gmae import GMAETrainConfig, city_codes, train_gmae
+    bvae = load_model(args.bvae)
+    cities = [city_codes(read_city_graph(c), bvae, args.seed) for c in args.cities]
+    train = GMAETrainConfig(steps=args.steps, batch=args.batch, radius_m=args.radius, lr=args.lr, seed=args.seed,
+                            threads=args.threads)
+    log = open(args.log, "a", encoding="utf-8") if args.log else None
+    try:
+        meta = train_gmae(cities, bvae, args.output, train=train, progress=silent if args.quiet else TerminalBar(),
+                          log=log)
+    finally:
+        if log:
+            log.close()
+    _print_table(f"{args.output}: GMAE trained on {', '.join(meta['cities'])}",
+                 {"steps": train.steps, "seconds": meta["seconds"], "best_val_ce": meta["best_val_ce"]})
+    return 0
+
+
+def add_generate(commands) -> None:
+    from .generate import SCHEDULES
+    from .layout import METHODS
+    p = commands.add_parser("generate", help="complete or generate a city's building layout",
+                            description="Keep the priors (blocks with buildings, or a share of them) and generate "
+                                        "every other block by priority-scheduled GMAE generation; write buildings "
+                                        "with heights.")
+    p.add_argument("city", metavar="CITY.gpkg")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.gpkg")
+    p.add_argument("--model", metavar="GMAE.pt", help="GMAE model (default: the shipped one)")
+    p.add_argument("--bvae", metavar="BVAE.pt", help="block VAE model (default: the shipped one)")
+    p.add_argument("--method", choices=METHODS, default="gmae")
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--keep-existing", action="store_true", help="completion: blocks with buildings are priors")
+    group.add_argument("--prior-fraction", type=float, help="keep this share of the blocks with buildings")
+    p.add_argument("--steps", type=int, default=12)
+    p.add_argument("--schedule", choices=SCHEDULES, default="cosine")
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(run=run_generate)
+
+
+def run_generate(args) -> int:
+    from .layout import complete_city, write_layout
+    from .train_bvae import load_model
+    from .train_gmae import load_gmae
+    if _same_file(args.city, args.output):
+        raise InputError(f"the output {args.output} is the input city graph; inputs are never overwritten")
+    if args.steps < 1:
+        raise InputError("--steps must be at least 1")
+    models = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "resources", "models")
+    bvae = load_model(args.bvae or os.path.join(models, "bvae.pt"))
+    gmae = load_gmae(args.model or os.path.join(models, "gmae.pt")) if args.method == "gmae" else None
+    graph = read_city_graph(args.city)
+    start = time.monotonic()
+    # without --prior-fraction this is completion (--keep-existing, the default)
+    layout = complete_city(graph, bvae, gmae, keep_existing=args.prior_fraction is None,
+                           prior_fraction=args.prior_fraction, steps=args.steps,
+                           schedule=args.schedule, method=args.method, seed=args.seed)
+    write_layout(args.output, graph, layout)
+    sources = np.array(layout.source)
+    _print_table(f"{args.output}: {args.method} layout of {graph.name}",
+                 {"blocks_generated": len(layout.generated_blocks), "buildings_prior": int((sources == "prior").sum()),
+                  "buildings_generated": int((sources == "generated").sum()),
+                  "seconds": time.monotonic() - start})
+    return 0
+
+
+COMMANDS: List[Callable] = [add_prepare, add_codec_eval, add_train_bvae, add_bvae_eval, add_train_gmae, add_generate]
 
 
 def parser() -> argparse.ArgumentParser:

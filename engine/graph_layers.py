@@ -106,12 +106,15 @@ class GATLayer(nn.Module):
         nn.init.xavier_uniform_(self.att_src)
         nn.init.xavier_uniform_(self.att_dst)
 
-    def forward(self, x: torch.Tensor, graph) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, graph, edge_bias: torch.Tensor = None) -> torch.Tensor:
+        """``edge_bias`` (optional, (N, K, H) or (B, N, K, H)) is added to the attention logits."""
         b, n, _ = x.shape
         h = self.linear(x).view(b, n, self.heads, self.head_dim)                 # (B, N, H, D)
         score_i = (h * self.att_src).sum(-1)                                     # (B, N, H) the receiving node
         score_j = (h * self.att_dst).sum(-1)                                     # (B, N, H) the sending node
         e = score_i.unsqueeze(2) + graph.gather(score_j)                         # (B, N, K, H)
+        if edge_bias is not None:
+            e = e + edge_bias
         e = nn.functional.leaky_relu(e, self.negative_slope)
         e = e.masked_fill(~graph.mask[None, :, :, None], float("-inf"))
         alpha = torch.softmax(e, dim=2)

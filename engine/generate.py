@@ -1,0 +1,89 @@
+"""Priority-scheduled generation (COHO Sec. 3.3): the most confident blocks first, guiding the rest.
+
+All blocks to generate start masked; priors (blocks whose layout is given) keep their codes and are never
+changed. At each of T steps the GMAE predicts every still-masked block, a code is drawn per latent dimension
+from its distribution, each block's confidence is the mean log-probability of its drawn bins, and the most
+confident blocks are accepted until the schedule's share is reached. The share after step t is, for
+``cosine``, 1 - cos(pi/2 * t / T) (the paper's 1 - cos(t / T), scaled so that it is 1 at t = T: every block is
+accepted at the last step); ``linear`` t / T; ``log`` log(1 + t) / log(1 + T).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+import torch
+
+from .gmae import GMAE
+from .graph_layers import TableNeighbours
+from .train_gmae import graph_tensors
+
+SCHEDULES = ("cosine", "linear", "log")
+
+
+def accepted_share(t: int, steps: int, schedule: str = "cosine") -> float:
+    if schedule == "cosine":
+        return 1.0 - math.cos(math.pi / 2.0 * t / steps)
+    if schedule == "linear":
+        return t / steps
+    if schedule == "log":
+        return math.log1p(t) / math.log1p(steps)
+    raise ValueError(f"unknown schedule {schedule!r}: one of {SCHEDULES}")
+
+
+def accepted_counts(n: int, steps: int, schedule: str = "cosine") -> np.ndarray:
+    """Cumulative number of blocks accepted after each step 1..T: non-decreasing, at least one new block
+    per step while any is left, and all n after step T."""
+    counts = np.array([int(math.floor(n * accepted_share(t, steps, schedule) + 1e-9)) for t in range(1, steps + 1)])
+    counts[-1] = n
+    for t in range(len(counts)):
+        counts[t] = min(n, max(counts[t], (counts[t - 1] if t else 0) + 1))
+    return counts
+
+
+@dataclass
+class Generated:
+    q: np.ndarray            # (n, D) codes of every block (priors included)
+    step: np.ndarray         # (n,) the step a block was accepted at (0 for priors, -1 never)
+    confidence: np.ndarray   # (n,) mean log-probability of its drawn bins (0 for priors)
+
+
+def scheduled_generation(model: GMAE, q: np.ndarray, prior: np.ndarray, generate: np.ndarray, s: np.ndarray,
+                         edges, centroids: np.ndarray, steps: int = 12, schedule: str = "cosine",
+                         seed: int = 0, temperature: float = 1.0) -> Generated:
+    """Generate the blocks ``generate`` (bool) given the ``prior`` (bool) codes in ``q``."""
+    n = len(q)
+    q = q.copy()
+    step = np.where(prior, 0, -1)
+    confidence = np.zeros(n)
+    todo = np.flatnonzero(generate & ~prior)
+    generator = torch.Generator().manual_seed(seed)
+    base = graph_tensors(q, ~prior, s, edges, centroids)
+    graph = TableNeighbours(base["table"], base["mask"])
+    masked = torch.from_numpy(~prior.copy())
+    counts = accepted_counts(len(todo), steps, schedule) if len(todo) else np.zeros(steps, int)
+    done = 0
+    model.eval()
+    with torch.inference_mode():
+        for t in range(1, steps + 1):
+            left = todo[masked.numpy()[todo]]
+            if len(left) == 0:
+                break
+            logits, _ = model(torch.from_numpy(q), masked, base["s"], graph, base["distance"])
+            probabilities = torch.softmax(logits[torch.from_numpy(left)] / temperature, dim=-1)
+            flat = probabilities.reshape(-1, probabilities.shape[-1])
+            drawn = torch.multinomial(flat, 1, generator=generator).view(len(left), -1)
+            logp = torch.log(torch.gather(probabilities, 2, drawn.unsqueeze(-1)).squeeze(-1).clamp(min=1e-12))
+            score = logp.mean(1).numpy()
+            take = counts[t - 1] - done
+            best = np.argsort(-score, kind="stable")[:take]
+            chosen = left[best]
+            q[chosen] = drawn.numpy()[best]
+            confidence[chosen] = score[best]
+            step[chosen] = t
+            masked[torch.from_numpy(chosen)] = False
+            done += len(chosen)
+    return Generated(q, step, confidence)

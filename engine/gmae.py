@@ -1,0 +1,83 @@
+"""The graph masked autoencoder (GMAE) of COHO Sec. 3.2, in one file.
+
+Every node is a block: its quantised layout code q_i (the DIM-Q bins of its BVAE mu, one of L per latent
+dimension) or a learned mask token, plus its shape features s_i. A GAT encoder of depth D = 3 runs over the
+city graph, its attention biased by each edge's centroid distance d_ij, and gives the context features F;
+an MLP decoder turns F into logits over the L bins of every latent dimension.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Dict, Tuple
+
+import numpy as np
+import torch
+from torch import nn
+
+from .graph_layers import GATLayer, TableNeighbours
+
+
+@dataclass(frozen=True)
+class GMAEConfig:
+    dims: int = 256          # latent dimensions of the BVAE (the length of q_i)
+    levels: int = 20         # DIM-Q bins per dimension (L)
+    hidden: int = 128
+    heads: int = 4
+    depth: int = 3           # D in the paper
+    features: int = 4        # s_i
+
+    def as_dict(self) -> Dict:
+        return asdict(self)
+
+
+def shape_inputs(features: np.ndarray) -> np.ndarray:
+    """s_i scaled for the network: log aspect, log area / 10^4 m2, convexity, centroid distance."""
+    f = np.asarray(features, dtype=np.float64)
+    return np.column_stack([np.log(np.maximum(f[:, 0], 1.0)), np.log(np.maximum(f[:, 1], 1.0) / 1e4),
+                            f[:, 2], f[:, 3]]).astype(np.float32)
+
+
+class GMAE(nn.Module):
+    def __init__(self, config: GMAEConfig, centres: torch.Tensor) -> None:
+        """``centres`` (dims, levels): the DIM-Q bin representatives, used to embed q as a latent vector."""
+        super().__init__()
+        self.config = config
+        self.register_buffer("centres", centres.float(), persistent=True)
+        self.embed_q = nn.Linear(config.dims, config.hidden)
+        self.mask_token = nn.Parameter(torch.zeros(config.hidden))
+        self.embed_s = nn.Sequential(nn.Linear(config.features, config.hidden), nn.ReLU(),
+                                     nn.Linear(config.hidden, config.hidden))
+        self.distance_bias = nn.Sequential(nn.Linear(1, 16), nn.ReLU(), nn.Linear(16, config.heads))
+        self.layers = nn.ModuleList(GATLayer(config.hidden, config.hidden, config.heads) for _ in range(config.depth))
+        self.norms = nn.ModuleList(nn.LayerNorm(config.hidden) for _ in range(config.depth))
+        self.decoder = nn.Sequential(nn.Linear(config.hidden, 2 * config.hidden), nn.ReLU(),
+                                     nn.Linear(2 * config.hidden, config.dims * config.levels))
+
+    def embed(self, q: torch.Tensor, masked: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
+        """(N, hidden) node inputs: the embedded code (or the mask token where ``masked``) plus s_i."""
+        value = self.centres[torch.arange(self.config.dims)[None, :], q.clamp(min=0)]        # (N, dims)
+        code = torch.where(masked[:, None], self.mask_token[None, :], self.embed_q(value))
+        return code + self.embed_s(s)
+
+    def encode(self, q, masked, s, graph: TableNeighbours, distance: torch.Tensor) -> torch.Tensor:
+        """The context features F (N, hidden); ``distance`` (N, K) in km per neighbour entry."""
+        bias = self.distance_bias(distance.unsqueeze(-1))                                   # (N, K, heads)
+        h = self.embed(q, masked, s).unsqueeze(0)
+        for layer, norm in zip(self.layers, self.norms):
+            h = h + torch.relu(norm(layer(h, graph, bias)))
+        return h[0]
+
+    def forward(self, q, masked, s, graph, distance) -> Tuple[torch.Tensor, torch.Tensor]:
+        features = self.encode(q, masked, s, graph, distance)
+        logits = self.decoder(features).view(-1, self.config.dims, self.config.levels)
+        return logits, features
+
+
+def mask_ratio(rng: np.random.Generator, mean: float = 0.55, std: float = 0.25, low: float = 0.5,
+               high: float = 1.0) -> float:
+    """A mask ratio from N(mean, std) truncated to [low, high] (MAGE's prior, as COHO uses it)."""
+    while True:
+        r = rng.normal(mean, std)
+        if low <= r <= high:
+            return float(r)

@@ -1,0 +1,130 @@
+"""Completion and generation of a city's layout, decoded to footprints, and its GeoPackage.
+
+``complete_city`` picks the priors (``keep_existing``: every block with buildings; or a random
+``prior_fraction`` of them), generates codes for every other block (GMAE scheduled generation, or the
+``random`` baseline: bins drawn from the per-dimension marginals, uniform by construction of DIM-Q), and
+decodes each generated code with the BVAE into footprints with heights. Priors keep their real buildings.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import List, Optional
+
+import numpy as np
+from osgeo import ogr
+from shapely.geometry import Polygon
+
+from .bvae_data import BlockArrays, axis_frame_mask, frame_vector
+from .bvae_eval import decode_latents
+from .citygraph import CityGraph
+from .codec import block_frame, decode_block
+from .crs import srs_from_user
+from .dimq import sample_sigma
+from .errors import InputError
+from .generate import scheduled_generation
+from .gpkg import add_layer, write_geopackage, write_records
+from .train_bvae import LoadedBVAE
+from .train_gmae import city_codes
+
+METHODS = ("gmae", "random")
+
+
+@dataclass
+class Layout:
+    footprints: List[Polygon] = field(default_factory=list)
+    block: List[int] = field(default_factory=list)
+    height: List[float] = field(default_factory=list)
+    source: List[str] = field(default_factory=list)
+    confidence: List[float] = field(default_factory=list)
+    step: List[int] = field(default_factory=list)
+    generated_blocks: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    block_step: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    block_confidence: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+
+def choose_priors(graph: CityGraph, has_code: np.ndarray, keep_existing: bool, prior_fraction: Optional[float],
+                  rng: np.random.Generator) -> np.ndarray:
+    occupied = (graph.n_buildings_per_block > 0) & has_code
+    if keep_existing:
+        return occupied
+    fraction = 0.0 if prior_fraction is None else prior_fraction
+    if not 0.0 <= fraction <= 1.0:
+        raise InputError(f"--prior-fraction must be between 0 and 1, not {fraction}")
+    candidates = np.flatnonzero(occupied)
+    prior = np.zeros(graph.n_blocks, dtype=bool)
+    prior[rng.choice(candidates, size=int(round(fraction * len(candidates))), replace=False)] = True
+    return prior
+
+
+def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: bool = True,
+                  prior_fraction: Optional[float] = None, steps: int = 12, schedule: str = "cosine",
+                  method: str = "gmae", seed: int = 0) -> Layout:
+    if method not in METHODS:
+        raise InputError(f"unknown method {method!r}: one of {', '.join(METHODS)}")
+    if method == "gmae" and gmae is None:
+        raise InputError("the gmae method needs a GMAE model (--model)")
+    rng = np.random.default_rng(seed)
+    codes = city_codes(graph, bvae, seed)
+    prior = choose_priors(graph, codes.has_code, keep_existing, prior_fraction, rng)
+    generate = ~prior
+    if method == "gmae":
+        result = scheduled_generation(gmae, codes.q, prior, generate, codes.s, [tuple(e) for e in graph.edges],
+                                      graph.centroids, steps, schedule, seed)
+        q, block_step, block_confidence = result.q, result.step, result.confidence
+    else:
+        q = codes.q.copy()
+        q[generate] = rng.integers(0, bvae.dimq.levels, size=(int(generate.sum()), q.shape[1]))
+        block_step, block_confidence = np.where(prior, 0, 1), np.zeros(graph.n_blocks)
+    todo = np.flatnonzero(generate)
+    z = bvae.dimq.dequantise(np.clip(q[todo], 0, bvae.dimq.levels - 1))
+    z = z + sample_sigma(bvae.sigma_bank, len(todo), rng) * rng.standard_normal(z.shape)
+    frames = [block_frame(graph.blocks[b], bvae.codec) for b in todo]
+    arrays = BlockArrays(np.zeros((len(todo), bvae.codec.slots, 9), np.float32),
+                         np.stack([axis_frame_mask(graph.blocks[b], f) for b, f in zip(todo, frames)])
+                         if len(todo) else np.zeros((0, 16, 16), np.float32),
+                         np.stack([frame_vector(graph.blocks[b], f) for b, f in zip(todo, frames)])
+                         if len(todo) else np.zeros((0, 13), np.float32),
+                         np.zeros(len(todo), np.int8), np.zeros(len(todo), np.int16), todo.astype(np.int32),
+                         np.full((len(todo), bvae.codec.slots), -1, np.int32), [graph.name])
+    slots = decode_latents(bvae, arrays, np.arange(len(todo)), z)
+    layout = Layout(generated_blocks=todo, block_step=block_step, block_confidence=block_confidence)
+    for b in np.flatnonzero(prior):
+        for i in graph.buildings_of(b):
+            layout.footprints.append(graph.buildings[i])
+            layout.block.append(int(b))
+            layout.height.append(float(graph.heights[i]))
+            layout.source.append("prior")
+            layout.confidence.append(0.0)
+            layout.step.append(0)
+    for k, b in enumerate(todo):
+        footprints, heights, _ = decode_block(frames[k], slots[k])
+        for footprint, height in zip(footprints, heights):
+            layout.footprints.append(footprint)
+            layout.block.append(int(b))
+            layout.height.append(float(height))
+            layout.source.append("generated")
+            layout.confidence.append(float(block_confidence[b]))
+            layout.step.append(int(block_step[b]))
+    return layout
+
+
+def write_layout(path: str, graph: CityGraph, layout: Layout) -> None:
+    """``buildings`` (building_id, block_id, height, source, confidence, step) and ``blocks``."""
+    generated = np.zeros(graph.n_blocks, dtype=bool)
+    generated[layout.generated_blocks] = True
+
+    def fill(dataset: ogr.DataSource) -> None:
+        srs = srs_from_user(graph.crs)
+        buildings = add_layer(dataset, "buildings", srs, ogr.wkbPolygon, [
+            ("building_id", "int"), ("block_id", "int"), ("height", "real"), ("source", "str"),
+            ("confidence", "real"), ("step", "int")])
+        write_records(buildings, ((f, [i, layout.block[i], layout.height[i], layout.source[i],
+                                       layout.confidence[i], layout.step[i]])
+                                  for i, f in enumerate(layout.footprints)))
+        blocks = add_layer(dataset, "blocks", srs, ogr.wkbPolygon, [
+            ("block_id", "int"), ("generated", "int"), ("step", "int"), ("confidence", "real")])
+        write_records(blocks, ((graph.blocks[b], [b, int(generated[b]), int(layout.block_step[b]),
+                                                  float(layout.block_confidence[b])]) for b in range(graph.n_blocks)))
+
+    write_geopackage(path, fill)

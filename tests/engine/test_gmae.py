@@ -1,0 +1,101 @@
+"""GMAE: mask ratios, the schedule, community batches, a tiny training run and scheduled generation."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from engine.generate import accepted_counts, accepted_share, scheduled_generation
+from engine.gmae import GMAE, GMAEConfig, mask_ratio
+
+
+def test_mask_ratio_is_truncated_normal():
+    rng = np.random.default_rng(0)
+    r = np.array([mask_ratio(rng) for _ in range(4000)])
+    assert r.min() >= 0.5 and r.max() <= 1.0
+    assert 0.65 < r.mean() < 0.72          # N(0.55, 0.25) cut to [0.5, 1] has mean ~0.69
+
+
+@pytest.mark.parametrize("schedule", ["cosine", "linear", "log"])
+def test_schedules_accept_everything_at_the_last_step(schedule):
+    assert accepted_share(12, 12, schedule) == pytest.approx(1.0)
+    counts = accepted_counts(100, 12, schedule)
+    assert counts[-1] == 100 and np.all(np.diff(counts) >= 1)
+    if schedule == "cosine":                 # few early, many late: the most confident go first
+        assert counts[0] < 100 / 12 and counts[5] < 50
+
+
+def test_cosine_share_matches_the_formula():
+    assert accepted_share(6, 12) == pytest.approx(1 - math.cos(math.pi / 4))
+
+
+def tiny_city(n=30, dims=4, levels=5, seed=0):
+    rng = np.random.default_rng(seed)
+    xy = np.column_stack([np.arange(n) % 6 * 120.0, np.arange(n) // 6 * 120.0])
+    edges = [(i, i + 1) for i in range(n - 1) if (i + 1) % 6] + [(i, i + 6) for i in range(n - 6)]
+    q = rng.integers(0, levels, size=(n, dims))
+    s = rng.normal(size=(n, 4)).astype(np.float32)
+    return q, s, xy, edges
+
+
+def test_generation_keeps_priors_and_fills_every_block():
+    q, s, xy, edges = tiny_city()
+    centres = torch.linspace(-1, 1, 5).repeat(4, 1)
+    model = GMAE(GMAEConfig(dims=4, levels=5, hidden=16, heads=2, depth=2), centres)
+    prior = np.zeros(len(q), dtype=bool)
+    prior[::3] = True
+    out = scheduled_generation(model, q, prior, ~prior, s, edges, xy, steps=12, seed=1)
+    assert np.array_equal(out.q[prior], q[prior]) and np.all(out.step[prior] == 0)
+    assert np.all(out.step[~prior] >= 1) and np.all(out.step[~prior] <= 12)
+    again = scheduled_generation(model, q, prior, ~prior, s, edges, xy, steps=12, seed=1)
+    assert np.array_equal(out.q, again.q)                   # deterministic under a seed
+    one = scheduled_generation(model, q, prior, ~prior, s, edges, xy, steps=1, seed=1)
+    assert np.all(one.step[~prior] == 1)
+
+
+@pytest.fixture(scope="module")
+def tiny_models(tmp_path_factory, queens_window_graph):
+    from engine.bvae import BVAEConfig
+    from engine.bvae_data import encode_graphs
+    from engine.train_bvae import TrainConfig, load_model, train_bvae
+    from engine.train_gmae import GMAETrainConfig, city_codes, load_gmae, train_gmae
+    folder = tmp_path_factory.mktemp("models")
+    train_bvae(encode_graphs([queens_window_graph]), str(folder / "bvae.pt"),
+               BVAEConfig(hidden=16, heads=2, depth=1, latent=8, cond=16), TrainConfig(epochs=2, batch=16, threads=1))
+    bvae = load_model(str(folder / "bvae.pt"))
+    codes = city_codes(queens_window_graph, bvae)
+    meta = train_gmae([codes], bvae, str(folder / "gmae.pt"),
+                      train=GMAETrainConfig(steps=30, batch=4, eval_every=10, threads=1))
+    return bvae, load_gmae(str(folder / "gmae.pt")), codes, meta
+
+
+def test_city_codes_and_communities(tiny_models, queens_window_graph):
+    from engine.train_gmae import batch_of_communities
+    bvae, _, codes, _ = tiny_models
+    assert codes.q.shape == (queens_window_graph.n_blocks, 8)
+    assert np.all(codes.q[codes.has_code] >= 0) and np.all(codes.q[~codes.has_code] == -1)
+    batch = batch_of_communities([codes], np.random.default_rng(0), 3, 500.0)
+    assert batch["targets"].any() and torch.all(batch["masked"][batch["targets"]])
+    no_code = torch.from_numpy(batch["q"].numpy()[:, 0] < 0)
+    assert torch.all(batch["masked"][no_code]) and not torch.any(batch["targets"][no_code])
+
+
+def test_gmae_trains_and_completes_a_city(tmp_path, tiny_models, queens_window_graph):
+    from osgeo import ogr
+    from engine.layout import complete_city, write_layout
+    bvae, gmae, codes, meta = tiny_models
+    assert meta["history"] and meta["history"][-1]["step"] == 30
+    layout = complete_city(queens_window_graph, bvae, gmae, keep_existing=True, seed=0)
+    sources = np.array(layout.source)
+    occupied = (queens_window_graph.n_buildings_per_block > 0) & codes.has_code
+    assert int((sources == "prior").sum()) == int(queens_window_graph.n_buildings_per_block[occupied].sum())
+    assert set(layout.generated_blocks.tolist()) == set(np.flatnonzero(~occupied).tolist())
+    path = str(tmp_path / "out.gpkg")
+    write_layout(path, queens_window_graph, layout)
+    data = ogr.Open(path)
+    layer = data.GetLayerByName("buildings")
+    names = {layer.GetLayerDefn().GetFieldDefn(i).GetName() for i in range(layer.GetLayerDefn().GetFieldCount())}
+    assert {"building_id", "block_id", "height", "source", "confidence", "step"} <= names
+    generation = complete_city(queens_window_graph, bvae, gmae, keep_existing=False, prior_fraction=0.0, seed=0)
+    assert set(generation.source) <= {"generated"} and len(generation.generated_blocks) == queens_window_graph.n_blocks
