@@ -333,7 +333,29 @@ def run_generate(args) -> int:
     return 0
 
 
-COMMANDS: List[Callable] = [add_prepare, add_codec_eval, add_train_bvae, add_bvae_eval, add_train_gmae, add_generate]
+def add_evaluate(commands) -> None:
+    p = commands.add_parser("evaluate", help="score a generated layout against the real city (paper Tab. 1)",
+                            description="CTS, CT, WD-5D, WD-CO, Overlap and Out-Blk of the generated blocks that "
+                                        "are known in the real city (docs/metrics.md).")
+    p.add_argument("--real", required=True, metavar="CITY.gpkg", help="the city graph file")
+    p.add_argument("--generated", required=True, metavar="OUT.gpkg", help="the output of 'generate'")
+    p.add_argument("--json", metavar="OUT.json")
+    p.set_defaults(run=run_evaluate)
+
+
+def run_evaluate(args) -> int:
+    from .evaluate import evaluate_layout, read_layout_file
+    graph = read_city_graph(args.real)
+    buildings, generated = read_layout_file(args.generated)
+    result = evaluate_layout(graph, buildings, generated)
+    _print_table(f"{args.generated} against {args.real}", result)
+    if args.json:
+        _write_json(args.json, result)
+    return 0
+
+
+COMMANDS: List[Callable] = [add_prepare, add_codec_eval, add_train_bvae, add_bvae_eval, add_train_gmae, add_generate,
+                            add_evaluate]
 
 
 def parser() -> argparse.ArgumentParser:
