@@ -12,7 +12,7 @@ DEMO_PBF := $(DEMO_DIR)/Helsinki.osm.pbf
 OUT     := out
 export QT_QPA_PLATFORM ?= offscreen
 
-.PHONY: setup system-packages venv demo-data demo test package cities train bench styles screenshots clean
+.PHONY: setup system-packages venv demo-data demo test package cities train train-gmae bench styles screenshots clean
 
 setup: system-packages venv demo-data  ## install everything on a fresh Debian 12 (idempotent)
 
@@ -73,6 +73,19 @@ train:  ## train the shipped block VAE on the shared cities (about 30 minutes on
 	    --json out/train/bvae_eval_all.json
 	$(PY) scripts/model_card.py $(MODELS)/bvae.pt out/train/bvae_eval_queens.json out/train/bvae_eval_all.json \
 	    > $(MODELS)/bvae.md
+	$(MAKE) train-gmae
+
+GMAE_STEPS ?= 3000
+train-gmae:  ## train the shipped GMAE on the block VAE's codes, then complete and generate Queens and score it
+	OPENBLAS_CORETYPE=SkylakeX $(PY) -m engine train-gmae $(TRAIN_CITIES:%=out/cities/%.gpkg) \
+	    --bvae $(MODELS)/bvae.pt -o $(MODELS)/gmae.pt --steps $(GMAE_STEPS) --seed 0 --threads 2 \
+	    --log out/train/gmae_log.jsonl --quiet
+	for method in gmae random; do for f in 0.0 0.5; do \
+	  $(PY) -m engine generate out/cities/queens.gpkg -o out/train/queens_$${method}_$$f.gpkg --method $$method \
+	      --prior-fraction $$f --bvae $(MODELS)/bvae.pt --model $(MODELS)/gmae.pt --seed 0 && \
+	  $(PY) -m engine evaluate --real out/cities/queens.gpkg --generated out/train/queens_$${method}_$$f.gpkg \
+	      --json out/train/eval_queens_$${method}_$$f.json || exit 1; done; done
+	$(PY) scripts/gmae_card.py $(MODELS)/gmae.pt out/train > $(MODELS)/gmae.md
 
 clean:
 	rm -rf $(OUT) dist .pytest_cache
