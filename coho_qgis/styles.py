@@ -98,3 +98,10 @@ class BuildingStyler:
                     style_buildings(layer)
 
         self.post_processor = _Styler()
+
+
+def attach_building_style(algorithm, context, dest) -> None:
+    """From an algorithm's ``postProcessAlgorithm`` (main thread): style ``dest`` when QGIS loads it."""
+    if dest and context.willLoadLayerOnCompletion(dest):
+        algorithm._styler = BuildingStyler()      # kept on the algorithm while the layer loads
+        context.layerToLoadOnCompletionDetails(dest).setPostProcessor(algorithm._styler.post_processor)

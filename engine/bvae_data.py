@@ -129,6 +129,11 @@ def encode_graphs(graphs: Sequence[CityGraph], config: CodecConfig = CodecConfig
             if done % 50 == 0:
                 progress(done / max(total, 1), f"encoding {graph.name}")
     progress(1.0, "encoded")
+    if not parts["slots"]:                      # nothing to learn from (e.g. roads only): empty arrays
+        return BlockArrays(np.zeros((0, config.slots, len(F)), np.float32), np.zeros((0, MASK_SIDE, MASK_SIDE),
+                           np.float32), np.zeros((0, 4 + AXIS_SAMPLES), np.float32), np.zeros(0, np.int8),
+                           np.zeros(0, np.int16), np.zeros(0, np.int32), np.zeros((0, config.slots), np.int32),
+                           [g.name for g in graphs])
     return BlockArrays(np.stack(parts["slots"]).astype(np.float32), np.stack(parts["mask"]),
                        np.stack(parts["frame"]), np.array(parts["split"], np.int8), np.array(parts["city"], np.int16),
                        np.array(parts["block"], np.int32), np.stack(parts["building"]).astype(np.int32),

@@ -54,9 +54,13 @@ class Generated:
 def scheduled_generation(model: GMAE, q: np.ndarray, prior: np.ndarray, generate: np.ndarray, s: np.ndarray,
                          edges, centroids: np.ndarray, steps: int = 12, schedule: str = "cosine",
                          seed: int = 0, temperature: float = 1.0) -> Generated:
-    """Generate the blocks ``generate`` (bool) given the ``prior`` (bool) codes in ``q``."""
+    """Generate the blocks ``generate`` (bool) given the ``prior`` (bool) codes in ``q``.
+
+    Blocks that are neither priors nor generated (no code: unknown, cut by the extent) stay masked context.
+    """
     n = len(q)
     q = q.copy()
+    prior = prior & (q[:, 0] >= 0)
     step = np.where(prior, 0, -1)
     confidence = np.zeros(n)
     todo = np.flatnonzero(generate & ~prior)

@@ -45,9 +45,10 @@ class Layout:
 
 def choose_priors(graph: CityGraph, has_code: np.ndarray, keep_existing: bool, prior_fraction: Optional[float],
                   rng: np.random.Generator) -> np.ndarray:
-    occupied = (graph.n_buildings_per_block > 0) & has_code
+    """Blocks whose real buildings are kept: all occupied ones (completion) or a share of the coded ones."""
     if keep_existing:
-        return occupied
+        return graph.n_buildings_per_block > 0
+    occupied = (graph.n_buildings_per_block > 0) & has_code
     fraction = 0.0 if prior_fraction is None else prior_fraction
     if not 0.0 <= fraction <= 1.0:
         raise InputError(f"--prior-fraction must be between 0 and 1, not {fraction}")
@@ -67,7 +68,7 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
     rng = np.random.default_rng(seed)
     codes = city_codes(graph, bvae, seed)
     prior = choose_priors(graph, codes.has_code, keep_existing, prior_fraction, rng)
-    generate = ~prior
+    generate = ~prior                        # priors without a code (at the extent's edge) are context only
     if method == "gmae":
         result = scheduled_generation(gmae, codes.q, prior, generate, codes.s, [tuple(e) for e in graph.edges],
                                       graph.centroids, steps, schedule, seed)

@@ -74,6 +74,8 @@ def evaluate_loss(model: BVAE, arrays: BlockArrays, index: np.ndarray, norm: Nor
 def encode_all(model: BVAE, arrays: BlockArrays, index: np.ndarray, norm: Normaliser, codec: CodecConfig,
                batch: int = 256):
     """mu and sigma of the given blocks, (n, D) each."""
+    if len(index) == 0:
+        return np.zeros((0, model.config.latent), np.float32), np.zeros((0, model.config.latent), np.float32)
     model.eval()
     mus, sigmas = [], []
     with torch.no_grad():

@@ -66,6 +66,7 @@ def main() -> int:
     render([buildings, blocks], extent, OUT / "map_25d.png")
     style_buildings(buildings)
     dock = CohoDock()
+    dock.tool.setCurrentIndex(dock.tool.findData("coho:buildcitygraph"))
     dock.roads.setLayer(roads)
     dock.buildings.setLayer(polygons)
     dock.log.appendPlainText("Running Build city graph ...")

@@ -20,6 +20,8 @@ from ..styles import style_buildings
 
 #: the tools the dock offers: algorithm id -> (label, output parameters to load)
 TOOLS: Dict[str, tuple] = {
+    "coho:completelayout": ("Complete layout", ("OUTPUT",)),
+    "coho:generatelayout": ("Generate layout", ("OUTPUT",)),
     "coho:buildcitygraph": ("Build city graph", ("OUTPUT_BLOCKS", "OUTPUT_BUILDINGS", "OUTPUT_EDGES")),
 }
 
@@ -130,7 +132,7 @@ class CohoDock(QDockWidget):
             layer = context.takeResultLayer(results.get(output, "")) if output in results else None
             if layer is None:
                 continue
-            layer.setName(output.replace("OUTPUT_", "").lower())
+            layer.setName("layout" if output == "OUTPUT" else output.replace("OUTPUT_", "").lower())
             style_buildings(layer)
             QgsProject.instance().addMapLayer(layer)
             self.log.appendPlainText(f"Added {layer.name()}: {layer.featureCount()} features")

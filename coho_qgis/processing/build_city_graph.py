@@ -2,19 +2,13 @@
 
 from __future__ import annotations
 
-from qgis.core import (QgsFeatureRequest, QgsProcessing, QgsProcessingAlgorithm, QgsProcessingException,
-                       QgsProcessingParameterEnum, QgsProcessingParameterFeatureSink,
-                       QgsProcessingParameterFeatureSource, QgsProcessingParameterField,
-                       QgsProcessingParameterNumber, QgsProcessingParameterString, QgsWkbTypes)
+from qgis.core import QgsProcessing, QgsProcessingAlgorithm, QgsProcessingParameterFeatureSink, QgsWkbTypes
 
-from ..deps import MissingDependency, require
+from . import city_inputs
 
 
 class BuildCityGraph(QgsProcessingAlgorithm):
-    ROADS, BUILDINGS, BLOCKS = "ROADS", "BUILDINGS", "BLOCKS"
-    ROAD_FIELD, ROAD_CLASSES, MIN_AREA, EMPTY_BLOCKS = "ROAD_FIELD", "ROAD_CLASSES", "MIN_AREA", "EMPTY_BLOCKS"
     OUTPUT_BLOCKS, OUTPUT_BUILDINGS, OUTPUT_EDGES = "OUTPUT_BLOCKS", "OUTPUT_BUILDINGS", "OUTPUT_EDGES"
-    EMPTY_CHOICES = ("auto", "known", "unknown")
 
     def name(self) -> str:
         return "buildcitygraph"
@@ -46,23 +40,7 @@ class BuildCityGraph(QgsProcessingAlgorithm):
             "roads' CRS. Input layers are never changed.")
 
     def initAlgorithm(self, config=None) -> None:  # noqa: N802
-        self.addParameter(QgsProcessingParameterFeatureSource(
-            self.ROADS, "Roads (centrelines)", [QgsProcessing.TypeVectorLine], optional=True))
-        self.addParameter(QgsProcessingParameterFeatureSource(
-            self.BUILDINGS, "Buildings", [QgsProcessing.TypeVectorPolygon], optional=True))
-        self.addParameter(QgsProcessingParameterFeatureSource(
-            self.BLOCKS, "Blocks (instead of roads, e.g. census blocks)", [QgsProcessing.TypeVectorPolygon],
-            optional=True))
-        self.addParameter(QgsProcessingParameterField(
-            self.ROAD_FIELD, "Road class field", "highway", self.ROADS, optional=True))
-        from ..engine.sources import DEFAULT_ROAD_CLASSES
-        self.addParameter(QgsProcessingParameterString(
-            self.ROAD_CLASSES, "Road classes that bound blocks (comma-separated)", ",".join(DEFAULT_ROAD_CLASSES)))
-        self.addParameter(QgsProcessingParameterNumber(
-            self.MIN_AREA, "Smallest block (m2)", QgsProcessingParameterNumber.Double, 500.0, minValue=0.0))
-        self.addParameter(QgsProcessingParameterEnum(
-            self.EMPTY_BLOCKS, "Empty blocks are", ["decided from land use and neighbours", "known to be empty",
-                                                    "unmapped (unknown)"], defaultValue=0))
+        city_inputs.add_city_parameters(self)
         self.addParameter(QgsProcessingParameterFeatureSink(self.OUTPUT_BLOCKS, "Blocks", QgsProcessing.TypeVectorPolygon))
         self.addParameter(QgsProcessingParameterFeatureSink(
             self.OUTPUT_BUILDINGS, "Buildings with blocks", QgsProcessing.TypeVectorPolygon, optional=True))
@@ -70,72 +48,13 @@ class BuildCityGraph(QgsProcessingAlgorithm):
             self.OUTPUT_EDGES, "Block edges", QgsProcessing.TypeVectorLine, optional=True))
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
-        try:
-            require(["numpy", "shapely", "osgeo"])
-        except MissingDependency as err:
-            raise QgsProcessingException(str(err)) from err
         from .. import qgis_io
-        from ..engine.adjacency import AdjacencyOptions
-        from ..engine.assign import KnownOptions
-        from ..engine.blocks import BlockOptions
-        from ..engine.citygraph import (BLOCK_FIELDS, BUILDING_FIELDS, EDGE_FIELDS, PrepareOptions, block_records,
-                                        build_city_graph, building_records, edge_records)
-        from ..engine.errors import InputError
-        from ..engine.progress import Cancelled
-        from ..engine.sources import SourceData
-
-        # the engine repairs invalid geometries itself (make_valid) and counts them; OSM has many
-        check = context.invalidGeometryCheck()
-        context.setInvalidGeometryCheck(QgsFeatureRequest.GeometryNoCheck)
-        try:
-            roads = self.parameterAsSource(parameters, self.ROADS, context)
-            buildings = self.parameterAsSource(parameters, self.BUILDINGS, context)
-            blocks = self.parameterAsSource(parameters, self.BLOCKS, context)
-        finally:
-            context.setInvalidGeometryCheck(check)
-        if roads is None and blocks is None:
-            raise QgsProcessingException("Give a roads layer (or a blocks layer instead)")
-        base, label = (blocks, "The blocks layer") if blocks is not None else (roads, "The roads layer")
-        working = qgis_io.working_crs(base, label)
-        output_crs = base.sourceCrs()
-        data = SourceData(source_crs=output_crs.authid() or output_crs.toWkt(), working_crs=working.toWkt())
-        classes = [c.strip() for c in self.parameterAsString(parameters, self.ROAD_CLASSES, context).split(",")
-                   if c.strip()]
-        road_field = self.parameterAsString(parameters, self.ROAD_FIELD, context)
-        if blocks is not None:
-            qgis_io.read_features(data, blocks, "blocks", qgis_io.transform(blocks.sourceCrs(), working), feedback)
-        else:
-            qgis_io.read_features(data, roads, "roads", qgis_io.transform(roads.sourceCrs(), working), feedback,
-                                  road_field=road_field, road_classes=classes)
-            if not data.road_wkb:
-                raise QgsProcessingException(
-                    f"The roads layer has no line of the classes {', '.join(classes)} in field {road_field!r}")
-        if buildings is not None:
-            qgis_io.require_crs(buildings, "The buildings layer")
-            qgis_io.read_features(data, buildings, "buildings", qgis_io.transform(buildings.sourceCrs(), working),
-                                  feedback)
-        if feedback.isCanceled():
+        from ..engine.citygraph import (BLOCK_FIELDS, BUILDING_FIELDS, EDGE_FIELDS, block_records, building_records,
+                                        edge_records)
+        made = city_inputs.city_graph(self, parameters, context, feedback)
+        if made is None:
             return {}
-        empty = self.EMPTY_CHOICES[self.parameterAsEnum(parameters, self.EMPTY_BLOCKS, context)]
-        options = PrepareOptions(blocks=BlockOptions(min_area_m2=self.parameterAsDouble(parameters, self.MIN_AREA,
-                                                                                        context)),
-                                 adjacency=AdjacencyOptions(), known=KnownOptions(policy=empty))
-
-        def progress(fraction: float, message: str) -> None:
-            if feedback.isCanceled():
-                raise Cancelled()
-            feedback.setProgress(100.0 * fraction)
-            feedback.setProgressText(message)
-
-        try:
-            graph = build_city_graph(data, "city", options, progress)
-        except Cancelled:
-            return {}
-        except InputError as err:
-            raise QgsProcessingException(str(err)) from err
-        summary = graph.summary()
-        feedback.pushInfo(", ".join(f"{k}: {v:.1f}" if isinstance(v, float) else f"{k}: {v}"
-                                    for k, v in summary.items()))
+        graph, working, output_crs = made
         back = qgis_io.transform(working, output_crs)
         results = {}
         for key, schema, kind, records in (
@@ -153,9 +72,6 @@ class BuildCityGraph(QgsProcessingAlgorithm):
 
     def postProcessAlgorithm(self, context, feedback):  # noqa: N802
         """Runs on the main thread: style the buildings layer QGIS is about to load."""
-        from ..styles import BuildingStyler
-        dest = getattr(self, "_buildings_dest", None)
-        if dest and context.willLoadLayerOnCompletion(dest):
-            self._styler = BuildingStyler()
-            context.layerToLoadOnCompletionDetails(dest).setPostProcessor(self._styler.post_processor)
+        from ..styles import attach_building_style
+        attach_building_style(self, context, getattr(self, "_buildings_dest", None))
         return {}

@@ -8,13 +8,15 @@ from qgis.core import QgsProcessingProvider
 from qgis.PyQt.QtGui import QIcon
 
 from .build_city_graph import BuildCityGraph
+from .complete_layout import CompleteLayout
+from .generate_layout import GenerateLayout
 
 ICON = os.path.join(os.path.dirname(os.path.dirname(__file__)), "icon.svg")
 
 
 class CohoProvider(QgsProcessingProvider):
     def loadAlgorithms(self) -> None:  # noqa: N802
-        for algorithm in (BuildCityGraph(),):
+        for algorithm in (BuildCityGraph(), CompleteLayout(), GenerateLayout()):
             self.addAlgorithm(algorithm)
 
     def id(self) -> str:

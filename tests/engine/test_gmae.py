@@ -54,25 +54,9 @@ def test_generation_keeps_priors_and_fills_every_block():
     assert np.all(one.step[~prior] == 1)
 
 
-@pytest.fixture(scope="module")
-def tiny_models(tmp_path_factory, queens_window_graph):
-    from engine.bvae import BVAEConfig
-    from engine.bvae_data import encode_graphs
-    from engine.train_bvae import TrainConfig, load_model, train_bvae
-    from engine.train_gmae import GMAETrainConfig, city_codes, load_gmae, train_gmae
-    folder = tmp_path_factory.mktemp("models")
-    train_bvae(encode_graphs([queens_window_graph]), str(folder / "bvae.pt"),
-               BVAEConfig(hidden=16, heads=2, depth=1, latent=8, cond=16), TrainConfig(epochs=2, batch=16, threads=1))
-    bvae = load_model(str(folder / "bvae.pt"))
-    codes = city_codes(queens_window_graph, bvae)
-    meta = train_gmae([codes], bvae, str(folder / "gmae.pt"),
-                      train=GMAETrainConfig(steps=30, batch=4, eval_every=10, threads=1))
-    return bvae, load_gmae(str(folder / "gmae.pt")), codes, meta
-
-
 def test_city_codes_and_communities(tiny_models, queens_window_graph):
     from engine.train_gmae import batch_of_communities
-    bvae, _, codes, _ = tiny_models
+    bvae, _, codes, _, _ = tiny_models
     assert codes.q.shape == (queens_window_graph.n_blocks, 8)
     assert np.all(codes.q[codes.has_code] >= 0) and np.all(codes.q[~codes.has_code] == -1)
     batch = batch_of_communities([codes], np.random.default_rng(0), 3, 500.0)
@@ -84,11 +68,11 @@ def test_city_codes_and_communities(tiny_models, queens_window_graph):
 def test_gmae_trains_and_completes_a_city(tmp_path, tiny_models, queens_window_graph):
     from osgeo import ogr
     from engine.layout import complete_city, write_layout
-    bvae, gmae, codes, meta = tiny_models
+    bvae, gmae, codes, meta, _ = tiny_models
     assert meta["history"] and meta["history"][-1]["step"] == 30
     layout = complete_city(queens_window_graph, bvae, gmae, keep_existing=True, seed=0)
     sources = np.array(layout.source)
-    occupied = (queens_window_graph.n_buildings_per_block > 0) & codes.has_code
+    occupied = queens_window_graph.n_buildings_per_block > 0         # completion keeps every existing building
     assert int((sources == "prior").sum()) == int(queens_window_graph.n_buildings_per_block[occupied].sum())
     assert set(layout.generated_blocks.tolist()) == set(np.flatnonzero(~occupied).tolist())
     path = str(tmp_path / "out.gpkg")

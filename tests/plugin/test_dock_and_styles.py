@@ -26,6 +26,7 @@ def test_dock_runs_the_tool_in_a_task_and_adds_layers(coho_provider, qgis_iface,
     QgsProject.instance().addMapLayers([roads, polygons])
     try:
         dock = CohoDock()
+        dock.tool.setCurrentIndex(dock.tool.findData("coho:buildcitygraph"))
         dock.roads.setLayer(roads)
         dock.buildings.setLayer(polygons)
         task = dock.run()

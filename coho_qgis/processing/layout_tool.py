@@ -1,0 +1,88 @@
+"""What *Complete layout* and *Generate layout* share: models, schedule, the buildings output."""
+
+from __future__ import annotations
+
+import os
+
+from qgis.core import (QgsProcessing, QgsProcessingAlgorithm, QgsProcessingException, QgsProcessingParameterEnum,
+                       QgsProcessingParameterFeatureSink, QgsProcessingParameterFile, QgsProcessingParameterNumber,
+                       QgsWkbTypes)
+
+from . import city_inputs
+
+MODELS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "resources", "models")
+BUILDING_FIELDS = [("building_id", "int"), ("block_id", "int"), ("height", "real"), ("source", "str"),
+                   ("confidence", "real"), ("step", "int")]
+
+
+class LayoutTool(QgsProcessingAlgorithm):
+    BVAE_MODEL, GMAE_MODEL, STEPS, SCHEDULE, SEED, OUTPUT = "BVAE_MODEL", "GMAE_MODEL", "STEPS", "SCHEDULE", "SEED", \
+        "OUTPUT"
+    SCHEDULES = ("cosine", "linear", "log")
+
+    def group(self) -> str:
+        return "Layouts"
+
+    def groupId(self) -> str:  # noqa: N802
+        return "layouts"
+
+    def add_layout_parameters(self) -> None:
+        self.addParameter(QgsProcessingParameterFile(
+            self.BVAE_MODEL, "Block VAE model (empty: the shipped one)", extension="pt", optional=True))
+        self.addParameter(QgsProcessingParameterFile(
+            self.GMAE_MODEL, "GMAE model (empty: the shipped one)", extension="pt", optional=True))
+        self.addParameter(QgsProcessingParameterNumber(self.STEPS, "Generation steps T", defaultValue=12, minValue=1,
+                                                       maxValue=100))
+        self.addParameter(QgsProcessingParameterEnum(self.SCHEDULE, "Schedule", list(self.SCHEDULES), defaultValue=0))
+        self.addParameter(QgsProcessingParameterNumber(self.SEED, "Random seed", defaultValue=0, minValue=0))
+        self.addParameter(QgsProcessingParameterFeatureSink(self.OUTPUT, "Buildings", QgsProcessing.TypeVectorPolygon))
+
+    def models(self, parameters, context):
+        from ..deps import MissingDependency, require
+        try:
+            require(["torch", "sklearn", "scipy"])
+        except MissingDependency as err:
+            raise QgsProcessingException(str(err)) from err
+        from ..engine.errors import InputError
+        from ..engine.train_bvae import load_model
+        from ..engine.train_gmae import load_gmae
+        bvae = self.parameterAsFile(parameters, self.BVAE_MODEL, context) or os.path.join(MODELS, "bvae.pt")
+        gmae = self.parameterAsFile(parameters, self.GMAE_MODEL, context) or os.path.join(MODELS, "gmae.pt")
+        try:
+            return load_model(bvae), load_gmae(gmae)
+        except InputError as err:
+            raise QgsProcessingException(str(err)) from err
+
+    def run_layout(self, parameters, context, feedback, keep_existing: bool, prior_fraction):
+        from .. import qgis_io
+        from ..engine.errors import InputError
+        from ..engine.layout import complete_city
+        bvae, gmae = self.models(parameters, context)
+        made = city_inputs.city_graph(self, parameters, context, feedback, progress_end=40.0)
+        if made is None:
+            return {}
+        graph, working, output_crs = made
+        feedback.setProgressText("generating")
+        try:
+            layout = complete_city(graph, bvae, gmae, keep_existing=keep_existing, prior_fraction=prior_fraction,
+                                   steps=self.parameterAsInt(parameters, self.STEPS, context),
+                                   schedule=self.SCHEDULES[self.parameterAsEnum(parameters, self.SCHEDULE, context)],
+                                   seed=self.parameterAsInt(parameters, self.SEED, context))
+        except InputError as err:
+            raise QgsProcessingException(str(err)) from err
+        if feedback.isCanceled():
+            return {}
+        feedback.setProgress(90.0)
+        fields = qgis_io.qgs_fields(BUILDING_FIELDS)
+        sink, dest = self.parameterAsSink(parameters, self.OUTPUT, context, fields, QgsWkbTypes.Polygon, output_crs)
+        records = ((f, [i, layout.block[i], layout.height[i], layout.source[i], layout.confidence[i], layout.step[i]])
+                   for i, f in enumerate(layout.footprints))
+        qgis_io.write_records(sink, fields, records, qgis_io.transform(working, output_crs), feedback)
+        feedback.pushInfo(f"{len(layout.generated_blocks)} blocks generated, {len(layout.footprints)} buildings")
+        self._buildings_dest = dest
+        return {self.OUTPUT: dest}
+
+    def postProcessAlgorithm(self, context, feedback):  # noqa: N802
+        from ..styles import attach_building_style
+        attach_building_style(self, context, getattr(self, "_buildings_dest", None))
+        return {}

@@ -1,0 +1,43 @@
+"""Processing: coho:completelayout and coho:generatelayout on real OSM layers, with small trained models."""
+
+import pytest
+from qgis.core import QgsProcessingException
+
+from tests.plugin.test_build_city_graph import osm_layer, run
+
+
+def run_tool(name, params):
+    from qgis import processing
+    return processing.run(name, params)
+
+
+def test_complete_layout_keeps_existing_and_generates_the_rest(coho_provider, helsinki_pbf, tiny_models):
+    folder = tiny_models[4]
+    roads, polygons = osm_layer(helsinki_pbf, "lines"), osm_layer(helsinki_pbf, "multipolygons")
+    result = run_tool("coho:completelayout", {
+        "ROADS": roads, "BUILDINGS": polygons, "BVAE_MODEL": str(folder / "bvae.pt"),
+        "GMAE_MODEL": str(folder / "gmae.pt"), "STEPS": 4, "OUTPUT": "memory:"})
+    layer = result["OUTPUT"]
+    assert layer.crs().authid() == "EPSG:4326"
+    assert {"building_id", "block_id", "height", "source", "confidence", "step"} <= set(layer.fields().names())
+    sources = [f["source"] for f in layer.getFeatures()]
+    assert sources.count("prior") > 300                         # Helsinki's mapped buildings are kept
+    steps = [f["step"] for f in layer.getFeatures() if f["source"] == "generated"]
+    assert all(1 <= s <= 4 for s in steps)
+
+
+def test_generate_layout_from_roads_alone(coho_provider, helsinki_pbf, tiny_models):
+    folder = tiny_models[4]
+    result = run_tool("coho:generatelayout", {
+        "ROADS": osm_layer(helsinki_pbf, "lines"), "BVAE_MODEL": str(folder / "bvae.pt"),
+        "GMAE_MODEL": str(folder / "gmae.pt"), "STEPS": 3, "OUTPUT": "memory:"})
+    sources = {f["source"] for f in result["OUTPUT"].getFeatures()}
+    assert sources <= {"generated"}
+
+
+def test_a_corrupt_model_file_is_refused(coho_provider, helsinki_pbf, tmp_path):
+    junk = tmp_path / "bvae.pt"
+    junk.write_bytes(b"this is not a model")
+    with pytest.raises(QgsProcessingException, match="not a readable model"):
+        run_tool("coho:completelayout", {"ROADS": osm_layer(helsinki_pbf, "lines"), "BVAE_MODEL": str(junk),
+                                         "GMAE_MODEL": str(junk), "OUTPUT": "memory:"})
