@@ -51,6 +51,19 @@ def engine_progress(feedback, start: float = 0.0, end: float = 100.0):
     return progress
 
 
+def unchecked_source(algorithm, parameters, name: str, context):
+    """A feature source read without Processing's invalid-geometry stop: the engine repairs geometries
+    itself (make_valid) and counts them, and OSM has many invalid ones."""
+    if name not in parameters:
+        return None
+    check = context.invalidGeometryCheck()
+    context.setInvalidGeometryCheck(QgsFeatureRequest.GeometryNoCheck)
+    try:
+        return algorithm.parameterAsSource(parameters, name, context)
+    finally:
+        context.setInvalidGeometryCheck(check)
+
+
 def city_graph(algorithm, parameters, context, feedback, progress_end: float = 100.0) -> Optional[Tuple]:
     """(graph, working CRS, output CRS), or None when cancelled."""
     from .. import qgis_io
@@ -65,15 +78,8 @@ def city_graph(algorithm, parameters, context, feedback, progress_end: float = 1
     from ..engine.errors import InputError
     from ..engine.progress import Cancelled
     from ..engine.sources import SourceData
-    # the engine repairs invalid geometries itself (make_valid) and counts them; OSM has many
-    check = context.invalidGeometryCheck()
-    context.setInvalidGeometryCheck(QgsFeatureRequest.GeometryNoCheck)
-    try:
-        roads = algorithm.parameterAsSource(parameters, ROADS, context)
-        buildings = algorithm.parameterAsSource(parameters, BUILDINGS, context)
-        blocks = algorithm.parameterAsSource(parameters, BLOCKS, context) if BLOCKS in parameters else None
-    finally:
-        context.setInvalidGeometryCheck(check)
+    roads, buildings, blocks = (unchecked_source(algorithm, parameters, name, context)
+                                for name in (ROADS, BUILDINGS, BLOCKS))
     if roads is None and blocks is None:
         raise QgsProcessingException("Give a roads layer (or a blocks layer instead)")
     base, label = (blocks, "The blocks layer") if blocks is not None else (roads, "The roads layer")

@@ -9,6 +9,7 @@ from qgis.PyQt.QtGui import QIcon
 
 from .build_city_graph import BuildCityGraph
 from .complete_layout import CompleteLayout
+from .evaluate_layout import EvaluateLayout
 from .generate_layout import GenerateLayout
 
 ICON = os.path.join(os.path.dirname(os.path.dirname(__file__)), "icon.svg")
@@ -16,7 +17,7 @@ ICON = os.path.join(os.path.dirname(os.path.dirname(__file__)), "icon.svg")
 
 class CohoProvider(QgsProcessingProvider):
     def loadAlgorithms(self) -> None:  # noqa: N802
-        for algorithm in (BuildCityGraph(), CompleteLayout(), GenerateLayout()):
+        for algorithm in (BuildCityGraph(), CompleteLayout(), GenerateLayout(), EvaluateLayout()):
             self.addAlgorithm(algorithm)
 
     def id(self) -> str:

@@ -41,3 +41,12 @@ def test_a_corrupt_model_file_is_refused(coho_provider, helsinki_pbf, tmp_path):
     with pytest.raises(QgsProcessingException, match="not a readable model"):
         run_tool("coho:completelayout", {"ROADS": osm_layer(helsinki_pbf, "lines"), "BVAE_MODEL": str(junk),
                                          "GMAE_MODEL": str(junk), "OUTPUT": "memory:"})
+
+
+def test_evaluate_layout_scores_the_real_buildings_as_perfect(coho_provider, helsinki_pbf, tmp_path):
+    polygons = osm_layer(helsinki_pbf, "multipolygons")
+    report = tmp_path / "report.html"
+    result = run_tool("coho:evaluatelayout", {"ROADS": osm_layer(helsinki_pbf, "lines"), "BUILDINGS": polygons,
+                                              "GENERATED": polygons, "REPORT": str(report)})
+    assert result["CTS"] == pytest.approx(0.0, abs=1e-9) and result["WD_CO"] == 0.0
+    assert result["N_BLOCKS_SCORED"] > 30 and "cts" in report.read_text()
