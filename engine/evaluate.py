@@ -8,7 +8,8 @@ footprint's minimum-area rectangle, height.
   d = |centre difference| + |dl| + |dw|; each match scores sqrt(min(a_i, a_j)) * 2^-(|dc| + 2 (|dl| + |dw|))
   (READ's DocSim form), the sum over matches divided by sum(sqrt(a)) of the layout with more area: identical
   layouts score 1, two empty blocks 1, an empty and a built block 0.
-* ``CT`` of a set of blocks: the mean over the blocks of the mean LayoutSim with their graph neighbours.
+* ``CT`` of a set of blocks: the mean over the blocks of the mean LayoutSim with their graph neighbours whose
+  real building data is known (the same neighbours in both cities; priors count with their buildings).
   ``CTS = CT_gen - CT_real`` on the same blocks (> 0 over-similar, < 0 over-diverse).
 * ``WD-5D``: the mean of the 1-D Wasserstein distances between generated and real buildings of the scored
   blocks in x, y, l, w (block units) and height / 10 m. ``WD-CO``: the 1-D Wasserstein distance between their
@@ -110,13 +111,11 @@ def evaluate_layout(real: CityGraph, buildings, generated: Dict[int, bool]) -> D
         by_block.setdefault(int(block), []).append((geometry, height))
     gen_layouts, real_layouts = {}, {}
     metrics = ReconstructionMetrics()
-    for b in range(real.n_blocks):
+    for b in np.flatnonzero(real.known):     # both cities' contexts over the same, known blocks
         members = real.buildings_of(b)
-        if real.known[b]:
-            real_layouts[b] = block_layout(real.blocks[b], [real.buildings[i] for i in members], real.heights[members])
-        items = by_block.get(b, [])
-        if b in generated and (generated[b] or real.known[b]):
-            gen_layouts[b] = block_layout(real.blocks[b], [g for g, _ in items], np.array([h for _, h in items]))
+        real_layouts[b] = block_layout(real.blocks[b], [real.buildings[i] for i in members], real.heights[members])
+        items = by_block.get(int(b), [])
+        gen_layouts[b] = block_layout(real.blocks[b], [g for g, _ in items], np.array([h for _, h in items]))
     for b in scored:
         items = by_block.get(b, [])
         members = real.buildings_of(b)

@@ -47,11 +47,10 @@ class EvaluateLayout(QgsProcessingAlgorithm):
             self.addOutput(QgsProcessingOutputNumber(key.upper(), key))
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
-        import numpy as np
         from .. import qgis_io
         from ..engine.errors import InputError
         from ..engine.evaluate import evaluate_layout
-        from ..engine.geometry import points_in_polygons
+        from ..engine.assign import assign_to_faces, building_centroids
         from ..engine.sources import SourceData
         made = city_inputs.city_graph(self, parameters, context, feedback, progress_end=50.0)
         if made is None:
@@ -64,8 +63,7 @@ class EvaluateLayout(QgsProcessingAlgorithm):
         data = SourceData()
         qgis_io.read_features(data, generated_source, "buildings",
                               qgis_io.transform(generated_source.sourceCrs(), working), feedback)
-        centres = np.array([[b.centroid.x, b.centroid.y] for b in data.buildings]).reshape(-1, 2)
-        owner = points_in_polygons(graph.blocks, centres[:, 0], centres[:, 1])
+        owner = assign_to_faces(graph.blocks, building_centroids(data.buildings))   # the engine's own rule
         buildings = [(b, int(o), h) for b, o, h in zip(data.buildings, owner, data.heights) if o >= 0]
         generated = {b: True for b in range(graph.n_blocks)}     # the layer covers the city: no building = empty
         try:
