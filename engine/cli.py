@@ -304,6 +304,7 @@ def add_generate(commands) -> None:
     p.add_argument("--steps", type=int, default=12)
     p.add_argument("--schedule", choices=SCHEDULES, default="cosine")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--png", metavar="OUT.png", help="also draw the layout (the blocks nearest the centre)")
     p.set_defaults(run=run_generate)
 
 
@@ -325,6 +326,11 @@ def run_generate(args) -> int:
                            prior_fraction=args.prior_fraction, steps=args.steps,
                            schedule=args.schedule, method=args.method, seed=args.seed)
     write_layout(args.output, graph, layout)
+    if args.png:
+        from .plots import plot_layout
+        os.makedirs(os.path.dirname(os.path.abspath(args.png)), exist_ok=True)
+        plot_layout(graph, layout.footprints, layout.height, layout.source, args.png,
+                    f"{graph.name}: {args.method} layout, {args.steps} steps")
     sources = np.array(layout.source)
     _print_table(f"{args.output}: {args.method} layout of {graph.name}",
                  {"blocks_generated": len(layout.generated_blocks), "buildings_prior": int((sources == "prior").sum()),
