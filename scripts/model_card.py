@@ -16,12 +16,15 @@ PAPER = {  # COHO Tab. 2, all in %
     "bvae": (0.17, 0.28, 1.00, 0.71, 0.006, 0.04), "dimq_l5": (0.28, 0.62, 7.71, 16.20, 25.0, 14.68),
     "dimq_l10": (0.56, 0.28, 5.73, 4.48, 8.33, 4.58), "dimq_l20": (0.11, 0.01, 3.50, 0.89, 0.006, 0.12),
     "dimq_l30": (0.17, 0.01, 2.68, 0.78, 0.005, 0.15), "kmeans": (2.90, 0.02, 20.98, 17.85, 50.01, 16.23),
+    "vq": (3.02, 0.55, 3.75, 5.78, 0.07, 0.60),
 }
+ORDER = ("bvae", "dimq_l5", "dimq_l10", "dimq_l20", "dimq_l30", "kmeans", "vq")
 
 
 def table(results: dict) -> str:
     lines = ["| row | " + " | ".join(KEYS) + " | blocks | paper (same columns) |", "|---" * (len(KEYS) + 3) + "|"]
-    for name, row in results.items():
+    for name in sorted(results, key=lambda n: ORDER.index(n) if n in ORDER else len(ORDER)):
+        row = results[name]
         paper = " / ".join(f"{v:g}" for v in PAPER.get(name, ())) or "-"
         lines.append(f"| {name} | " + " | ".join(f"{row[k]:.2f}" for k in KEYS) + f" | {row['n_test_blocks']} | {paper} |")
     return "\n".join(lines)
