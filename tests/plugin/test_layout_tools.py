@@ -38,9 +38,12 @@ def test_generate_layout_from_roads_alone(coho_provider, helsinki_pbf, tiny_mode
 def test_a_corrupt_model_file_is_refused(coho_provider, helsinki_pbf, tmp_path):
     junk = tmp_path / "bvae.pt"
     junk.write_bytes(b"this is not a model")
+    # a layer source as a URI, not a layer object: a layer held by the exception's traceback outlives QGIS
+    # at exit and crashes the interpreter there
+    roads = f"{helsinki_pbf}|layername=lines"
     with pytest.raises(QgsProcessingException, match="not a readable model"):
-        run_tool("coho:completelayout", {"ROADS": osm_layer(helsinki_pbf, "lines"), "BVAE_MODEL": str(junk),
-                                         "GMAE_MODEL": str(junk), "OUTPUT": "memory:"})
+        run_tool("coho:completelayout", {"ROADS": roads, "BVAE_MODEL": str(junk), "GMAE_MODEL": str(junk),
+                                         "OUTPUT": "memory:"})
 
 
 def test_evaluate_layout_scores_the_real_buildings_as_perfect(coho_provider, helsinki_pbf, tmp_path):
