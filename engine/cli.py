@@ -360,8 +360,51 @@ def run_evaluate(args) -> int:
     return 0
 
 
+def add_probe(commands) -> None:
+    from .probe import CLASSIFIERS
+    p = commands.add_parser("probe", help="socio-economic probe of the GMAE features (supplement Sec. 5)",
+                            description="Label blocks from polygons (e.g. census tracts) by quantiles of a field and "
+                                        "score a classifier on the GMAE features, the shape features and building "
+                                        "statistics under cross-validation grouped by label polygon.")
+    p.add_argument("city", metavar="CITY.gpkg")
+    p.add_argument("--labels", required=True, metavar="POLYGONS", help="label polygons (any OGR source)")
+    p.add_argument("--field", required=True, help="numeric field of the label polygons")
+    p.add_argument("--low", type=float, default=1 / 3, help="quantile below which a block is one class (1/3)")
+    p.add_argument("--high", type=float, default=2 / 3, help="quantile above which it is the other (2/3)")
+    p.add_argument("--higher-is-disadvantaged", action="store_true",
+                   help="high values are the disadvantaged class (e.g. poverty); default: low values (income)")
+    p.add_argument("--classifier", choices=CLASSIFIERS, default="svm")
+    p.add_argument("--model", metavar="GMAE.pt")
+    p.add_argument("--bvae", metavar="BVAE.pt")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("-o", "--output", required=True, metavar="PROBE.gpkg")
+    p.add_argument("--json", metavar="OUT.json")
+    p.set_defaults(run=run_probe)
+
+
+def run_probe(args) -> int:
+    from .probe import label_blocks, probe_city, read_labels, write_probe
+    from .train_bvae import load_model
+    from .train_gmae import load_gmae
+    if _same_file(args.city, args.output) or _same_file(args.labels, args.output):
+        raise InputError(f"the output {args.output} is an input; inputs are never overwritten")
+    models = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "resources", "models")
+    bvae = load_model(args.bvae or os.path.join(models, "bvae.pt"))
+    gmae = load_gmae(args.model or os.path.join(models, "gmae.pt"))
+    graph = read_city_graph(args.city)
+    polygons, values = read_labels(args.labels, args.field, graph.crs)
+    labels = label_blocks(graph, polygons, values, args.low, args.high, args.higher_is_disadvantaged)
+    result = probe_city(graph, labels, bvae, gmae, args.classifier, args.seed)
+    write_probe(args.output, graph, labels, result)
+    for name, scores in result["scores"].items():
+        _print_table(f"{name} ({args.classifier}, grouped by label polygon)", scores)
+    if args.json:
+        _write_json(args.json, result["scores"])
+    return 0
+
+
 COMMANDS: List[Callable] = [add_prepare, add_codec_eval, add_train_bvae, add_bvae_eval, add_train_gmae, add_generate,
-                            add_evaluate]
+                            add_evaluate, add_probe]
 
 
 def parser() -> argparse.ArgumentParser:
