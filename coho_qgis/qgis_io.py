@@ -110,6 +110,26 @@ def _read(data: SourceData, source: QgsFeatureSource, role: str, to_working: Qgs
             feedback.setProgress(30.0 * n / total)
 
 
+def polygons_with_values(source: QgsFeatureSource, field: str, to_working: QgsCoordinateTransform):
+    """(shapely polygons in the working CRS, float values of ``field``; NaN where NULL) of a polygon source."""
+    polygons, values = [], []
+    with quiet_geometry_messages():
+        for feature in source.getFeatures():
+            geometry = QgsGeometry(feature.geometry())
+            if geometry.isEmpty() or geometry.transform(to_working) != 0:
+                continue
+            shape = _shapely(geometry)
+            if shape is None:
+                continue
+            polygons.append(shape if shape.is_valid else shape.buffer(0))
+            value = _text(feature, field)
+            try:
+                values.append(float(value) if value is not None else float("nan"))
+            except ValueError:
+                values.append(float("nan"))
+    return polygons, values
+
+
 def _text(feature: QgsFeature, field: Optional[str]) -> Optional[str]:
     """A field's value as text, None where the field is absent or NULL."""
     if field is None:

@@ -83,25 +83,45 @@ def two_and_a_half_d(layer: QgsVectorLayer, angle: float = 70.0) -> None:
     layer.triggerRepaint()
 
 
-class BuildingStyler:
-    """A Processing layer post-processor that styles a result layer of buildings when QGIS loads it.
+def probability_style(layer: QgsVectorLayer, field: str = "p_disadvantaged") -> None:
+    """Blocks graduated from blue (0) to red (1) by a probability field; NULL drawn grey."""
+    if layer.fields().indexOf(field) < 0:
+        return
+    ramp = QgsGradientColorRamp(QColor("#2c7bb6"), QColor("#d7191c"))
+    ranges = [QgsRendererRange(-1.5, -0.5, QgsFillSymbol.createSimple({"color": "#d9d9d9", "outline_width": "0.1"}),
+                               "not scored")]
+    for k in range(5):
+        lo, hi = k / 5, (k + 1) / 5
+        symbol = QgsFillSymbol.createSimple({"color": ramp.color(k / 4).name(), "outline_color": "#ffffff",
+                                             "outline_width": "0.1"})
+        ranges.append(QgsRendererRange(lo, hi + (1e-9 if k == 4 else 0.0), symbol, f"{lo:.1f} - {hi:.1f}"))
+    layer.setRenderer(QgsGraduatedSymbolRenderer(f'coalesce("{field}", -1)', ranges))
+    layer.triggerRepaint()
+
+
+class LayerStyler:
+    """A Processing layer post-processor applying ``style`` (a function of the layer) when QGIS loads it.
 
     Create it on the main thread (``postProcessAlgorithm``) and keep a reference while the layer loads.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, style) -> None:
         from qgis.core import QgsProcessingLayerPostProcessorInterface
 
         class _Styler(QgsProcessingLayerPostProcessorInterface):
             def postProcessLayer(self, layer, context, feedback):  # noqa: N802
                 if isinstance(layer, QgsVectorLayer):
-                    style_buildings(layer)
+                    style(layer)
 
         self.post_processor = _Styler()
 
 
-def attach_building_style(algorithm, context, dest) -> None:
-    """From an algorithm's ``postProcessAlgorithm`` (main thread): style ``dest`` when QGIS loads it."""
+def attach_style(algorithm, context, dest, style) -> None:
+    """From an algorithm's ``postProcessAlgorithm`` (main thread): apply ``style`` to ``dest`` when it loads."""
     if dest and context.willLoadLayerOnCompletion(dest):
-        algorithm._styler = BuildingStyler()      # kept on the algorithm while the layer loads
+        algorithm._styler = LayerStyler(style)     # kept on the algorithm while the layer loads
         context.layerToLoadOnCompletionDetails(dest).setPostProcessor(algorithm._styler.post_processor)
+
+
+def attach_building_style(algorithm, context, dest) -> None:
+    attach_style(algorithm, context, dest, style_buildings)

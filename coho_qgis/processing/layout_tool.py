@@ -26,11 +26,14 @@ class LayoutTool(QgsProcessingAlgorithm):
     def groupId(self) -> str:  # noqa: N802
         return "layouts"
 
-    def add_layout_parameters(self) -> None:
+    def add_model_parameters(self) -> None:
         self.addParameter(QgsProcessingParameterFile(
             self.BVAE_MODEL, "Block VAE model (empty: the shipped one)", extension="pt", optional=True))
         self.addParameter(QgsProcessingParameterFile(
             self.GMAE_MODEL, "GMAE model (empty: the shipped one)", extension="pt", optional=True))
+
+    def add_layout_parameters(self) -> None:
+        self.add_model_parameters()
         self.addParameter(QgsProcessingParameterNumber(self.STEPS, "Generation steps T", defaultValue=12, minValue=1,
                                                        maxValue=100))
         self.addParameter(QgsProcessingParameterEnum(self.SCHEDULE, "Schedule", list(self.SCHEDULES), defaultValue=0))

@@ -11,13 +11,14 @@ from .build_city_graph import BuildCityGraph
 from .complete_layout import CompleteLayout
 from .evaluate_layout import EvaluateLayout
 from .generate_layout import GenerateLayout
+from .socio_probe import SocioProbe
 
 ICON = os.path.join(os.path.dirname(os.path.dirname(__file__)), "icon.svg")
 
 
 class CohoProvider(QgsProcessingProvider):
     def loadAlgorithms(self) -> None:  # noqa: N802
-        for algorithm in (BuildCityGraph(), CompleteLayout(), GenerateLayout(), EvaluateLayout()):
+        for algorithm in (BuildCityGraph(), CompleteLayout(), GenerateLayout(), EvaluateLayout(), SocioProbe()):
             self.addAlgorithm(algorithm)
 
     def id(self) -> str:

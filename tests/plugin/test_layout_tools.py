@@ -53,3 +53,18 @@ def test_evaluate_layout_scores_the_real_buildings_as_perfect(coho_provider, hel
                                               "GENERATED": polygons, "REPORT": str(report)})
     assert result["CTS"] == pytest.approx(0.0, abs=1e-9) and result["WD_CO"] == 0.0
     assert result["N_BLOCKS_SCORED"] > 30 and "cts" in report.read_text()
+
+
+def test_socio_probe_tool_on_queens_tracts(coho_provider, tiny_models, queens_pbf):
+    from tests.conftest import raw_file
+    folder = tiny_models[4]
+    tracts = raw_file("socio/nycgeo/queens_tracts2010_acs2013_2017.geojson")
+    result = run_tool("coho:socioprobe", {
+        "ROADS": f"{queens_pbf}|layername=lines", "BUILDINGS": f"{queens_pbf}|layername=multipolygons",
+        "LABELS": tracts, "FIELD": "med_hhinc_est", "BVAE_MODEL": str(folder / "bvae.pt"),
+        "GMAE_MODEL": str(folder / "gmae.pt"), "OUTPUT": "memory:"})
+    layer = result["OUTPUT"]
+    assert {"p_disadvantaged", "predicted", "label", "fold"} <= set(layer.fields().names())
+    assert 0.0 <= result["GMAE_BALANCED_ACCURACY"] <= 1.0
+    scored = [f["p_disadvantaged"] for f in layer.getFeatures() if f["p_disadvantaged"] not in (None,)]
+    assert len(scored) > 300
