@@ -89,6 +89,12 @@ train-gmae:  ## train the shipped GMAE on the block VAE's codes, then complete a
 	      --prior-fraction $$f --bvae $(MODELS)/bvae.pt --model $(MODELS)/gmae.pt --seed 0 && \
 	  $(PY) -m engine evaluate --real out/cities/queens.gpkg --generated out/train/queens_$${method}_$$f.gpkg \
 	      --json out/train/eval_queens_$${method}_$$f.json || exit 1; done; done
+	for v in 1:cosine 12:linear 12:log; do steps=$${v%%:*}; schedule=$${v##*:}; \
+	  $(PY) -m engine generate out/cities/queens.gpkg -o out/train/queens_gmae_T$${steps}_$$schedule.gpkg \
+	      --prior-fraction 0.0 --steps $$steps --schedule $$schedule --bvae $(MODELS)/bvae.pt \
+	      --model $(MODELS)/gmae.pt --seed 0 && \
+	  $(PY) -m engine evaluate --real out/cities/queens.gpkg --generated out/train/queens_gmae_T$${steps}_$$schedule.gpkg \
+	      --json out/train/eval_queens_gmae_T$${steps}_$$schedule.json || exit 1; done
 	$(PY) scripts/gmae_card.py $(MODELS)/gmae.pt out/train > $(MODELS)/gmae.md
 
 clean:

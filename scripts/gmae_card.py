@@ -28,6 +28,14 @@ def main() -> int:
                 r = json.load(open(path))
                 rows.append(f"| {method} | {fraction} | " + " | ".join(
                     f"{r[k]:.3f}" if isinstance(r[k], float) else str(r[k]) for k in KEYS) + " |")
+    ablation = []
+    for label, name in (("T = 12, cosine", "gmae_0.0"), ("T = 1", "gmae_T1_cosine"), ("T = 12, linear", "gmae_T12_linear"),
+                        ("T = 12, log", "gmae_T12_log")):
+        path = os.path.join(folder, f"eval_queens_{name}.json")
+        if os.path.exists(path):
+            r = json.load(open(path))
+            ablation.append(f"| {label} | " + " | ".join(
+                f"{r[k]:.3f}" if isinstance(r[k], float) else str(r[k]) for k in KEYS) + " |")
     last = meta["history"][-1]
     print(f"""# Model card: GMAE `{os.path.basename(model_path)}`
 
@@ -54,6 +62,16 @@ fit, not generalisation.
 | method | prior fraction | {" | ".join(KEYS)} |
 |---|---|{"---|" * len(KEYS)}
 {chr(10).join(rows)}
+
+## Schedule ablation (Queens from roads alone, F = 0)
+
+| schedule | {" | ".join(KEYS)} |
+|---|{"---|" * len(KEYS)}
+{chr(10).join(ablation)}
+
+With this first model the schedule does not pay off: one step gives a CTS nearer 0 and a smaller WD-CO
+than twelve. A likely reason, not tested: the predictions are weak (validation cross-entropy 2.81 against
+3.00 for guessing), so later blocks are conditioned on poor early guesses.
 """)
     return 0
 
