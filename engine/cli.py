@@ -305,6 +305,9 @@ def add_generate(commands) -> None:
     p.add_argument("--schedule", choices=SCHEDULES, default="cosine")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--png", metavar="OUT.png", help="also draw the layout (the blocks nearest the centre)")
+    p.add_argument("--style-from", metavar="OTHER.gpkg", help="steer generation towards this city's blocks")
+    p.add_argument("--style-blocks", metavar="IDS", help="comma-separated block ids of the style city to use")
+    p.add_argument("--style-strength", type=int, default=4, help="super nodes per generated block (default 4)")
     p.set_defaults(run=run_generate)
 
 
@@ -321,10 +324,18 @@ def run_generate(args) -> int:
     gmae = load_gmae(args.model or os.path.join(models, "gmae.pt")) if args.method == "gmae" else None
     graph = read_city_graph(args.city)
     start = time.monotonic()
+    style = None
+    if args.style_from:
+        from .style import StyleSource
+        from .train_gmae import city_codes
+        other = read_city_graph(args.style_from)
+        ids = [int(v) for v in args.style_blocks.split(",")] if args.style_blocks else None
+        style = StyleSource.from_codes(city_codes(other, bvae, args.seed), ids, other.n_buildings_per_block > 0)
     # without --prior-fraction this is completion (--keep-existing, the default)
     layout = complete_city(graph, bvae, gmae, keep_existing=args.prior_fraction is None,
                            prior_fraction=args.prior_fraction, steps=args.steps,
-                           schedule=args.schedule, method=args.method, seed=args.seed)
+                           schedule=args.schedule, method=args.method, seed=args.seed, style=style,
+                           style_strength=args.style_strength if style is not None else 0)
     write_layout(args.output, graph, layout)
     if args.png:
         from .plots import plot_layout

@@ -60,7 +60,8 @@ def choose_priors(graph: CityGraph, has_code: np.ndarray, keep_existing: bool, p
 
 def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: bool = True,
                   prior_fraction: Optional[float] = None, steps: int = 12, schedule: str = "cosine",
-                  method: str = "gmae", seed: int = 0) -> Layout:
+                  method: str = "gmae", seed: int = 0, style=None, style_strength: int = 0) -> Layout:
+    """``style`` (a ``style.StyleSource``) with ``style_strength`` > 0 steers the GMAE by super nodes."""
     if method not in METHODS:
         raise InputError(f"unknown method {method!r}: one of {', '.join(METHODS)}")
     if method == "gmae" and gmae is None:
@@ -70,9 +71,13 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
     prior = choose_priors(graph, codes.has_code, keep_existing, prior_fraction, rng)
     generate = ~prior                        # priors without a code (at the extent's edge) are context only
     if method == "gmae":
-        result = scheduled_generation(gmae, codes.q, prior, generate, codes.s, [tuple(e) for e in graph.edges],
-                                      graph.centroids, steps, schedule, seed)
-        q, block_step, block_confidence = result.q, result.step, result.confidence
+        inputs = (codes.q, prior & codes.has_code, generate, codes.s, [tuple(e) for e in graph.edges], graph.centroids)
+        if style is not None and style_strength > 0:
+            from .style import with_super_nodes
+            inputs = with_super_nodes(*inputs, style, style_strength, rng)
+        result = scheduled_generation(gmae, *inputs, steps, schedule, seed)
+        n = graph.n_blocks                       # super nodes (beyond n) are dropped here
+        q, block_step, block_confidence = result.q[:n], result.step[:n], result.confidence[:n]
     else:
         q = codes.q.copy()
         q[generate] = rng.integers(0, bvae.dimq.levels, size=(int(generate.sum()), q.shape[1]))

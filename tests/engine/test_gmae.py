@@ -83,3 +83,20 @@ def test_gmae_trains_and_completes_a_city(tmp_path, tiny_models, queens_window_g
     assert {"building_id", "block_id", "height", "source", "confidence", "step"} <= names
     generation = complete_city(queens_window_graph, bvae, gmae, keep_existing=False, prior_fraction=0.0, seed=0)
     assert set(generation.source) <= {"generated"} and len(generation.generated_blocks) == queens_window_graph.n_blocks
+
+
+def test_super_nodes_steer_but_never_appear(tiny_models, queens_window_graph):
+    from engine.layout import complete_city
+    from engine.style import StyleSource, with_super_nodes
+    bvae, gmae, codes, _, _ = tiny_models
+    source = StyleSource.from_codes(codes, occupied=queens_window_graph.n_buildings_per_block > 0)
+    prior = np.zeros(queens_window_graph.n_blocks, bool)
+    generate = ~prior
+    q, p, g, s, edges, xy = with_super_nodes(codes.q, prior, generate, codes.s, [tuple(e) for e in codes.edges],
+                                             codes.centroids, source, 3, np.random.default_rng(0))
+    n = queens_window_graph.n_blocks
+    assert len(q) == n + 3 * n and p[n:].all() and not g[n:].any()
+    assert all(i < n <= j for i, j in edges[len(codes.edges):])          # each super node joins one block
+    layout = complete_city(queens_window_graph, bvae, gmae, keep_existing=False, prior_fraction=0.0,
+                           style=source, style_strength=3)
+    assert max(layout.block) < n and len(layout.generated_blocks) == n
