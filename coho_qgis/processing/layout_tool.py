@@ -56,7 +56,8 @@ class LayoutTool(QgsProcessingAlgorithm):
         except InputError as err:
             raise QgsProcessingException(str(err)) from err
 
-    def run_layout(self, parameters, context, feedback, keep_existing: bool, prior_fraction):
+    def run_layout(self, parameters, context, feedback, keep_existing: bool, prior_fraction, style=None,
+                   style_strength: int = 0):
         from .. import qgis_io
         from ..engine.errors import InputError
         from ..engine.layout import complete_city
@@ -70,7 +71,8 @@ class LayoutTool(QgsProcessingAlgorithm):
             layout = complete_city(graph, bvae, gmae, keep_existing=keep_existing, prior_fraction=prior_fraction,
                                    steps=self.parameterAsInt(parameters, self.STEPS, context),
                                    schedule=self.SCHEDULES[self.parameterAsEnum(parameters, self.SCHEDULE, context)],
-                                   seed=self.parameterAsInt(parameters, self.SEED, context))
+                                   seed=self.parameterAsInt(parameters, self.SEED, context), style=style,
+                                   style_strength=style_strength if style is not None else 0)
         except InputError as err:
             raise QgsProcessingException(str(err)) from err
         if feedback.isCanceled():

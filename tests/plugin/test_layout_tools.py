@@ -68,3 +68,16 @@ def test_socio_probe_tool_on_queens_tracts(coho_provider, tiny_models, queens_pb
     assert 0.0 <= result["GMAE_BALANCED_ACCURACY"] <= 1.0
     scored = [f["p_disadvantaged"] for f in layer.getFeatures() if f["p_disadvantaged"] not in (None,)]
     assert len(scored) > 300
+
+
+def test_generate_layout_with_a_style_city(coho_provider, helsinki_pbf, tiny_models, tmp_path, helsinki_graph):
+    from engine.citygraph import write_city_graph
+    folder = tiny_models[4]
+    style_city = tmp_path / "style.gpkg"
+    write_city_graph(helsinki_graph, str(style_city))
+    result = run_tool("coho:generatelayout", {
+        "ROADS": f"{helsinki_pbf}|layername=lines", "BVAE_MODEL": str(folder / "bvae.pt"),
+        "GMAE_MODEL": str(folder / "gmae.pt"), "STEPS": 2, "STYLE_CITY": str(style_city), "STYLE_STRENGTH": 2,
+        "OUTPUT": "memory:"})
+    blocks = {f["block_id"] for f in result["OUTPUT"].getFeatures()}
+    assert blocks and max(blocks) < helsinki_graph.n_blocks          # no super node in the output
