@@ -2,15 +2,24 @@
 
 The package reads as its pipeline, one module a stage:
 
-1. ``sources``   read roads, buildings and land use from any OGR source
-2. ``crs``       choose the local metric working CRS
-3. ``blocks``    polygonise roads into city blocks and clean the faces
-4. ``assign``    assign buildings to blocks, decide known / unknown blocks
-5. ``features``  the paper's block shape features s_i
-6. ``adjacency`` block edges with centroid distance d_ij, community sampling
-7. ``citygraph`` the whole ``prepare`` stage and its GeoPackage file
-8. ``codec``     canonical block frame, medial axis and slot grid, both ways
-9. ``metrics``   the reconstruction metrics of the paper's Tab. 2
+1. ``sources``     read roads, buildings and land use from any OGR source
+2. ``crs``         choose the local metric working CRS
+3. ``blocks``      polygonise roads into city blocks and clean the faces
+4. ``assign``      assign buildings to blocks, decide known / unknown blocks
+5. ``features``    the paper's block shape features s_i
+6. ``adjacency``   block edges with centroid distance d_ij, community sampling
+7. ``citygraph``   the whole ``prepare`` stage and its GeoPackage file
+8. ``codec``       canonical block frame, medial axis (``medial_axis``) and slot grid, both ways
+9. ``metrics``     the reconstruction metrics of the paper's Tab. 2 (``codec_eval`` for the codec)
+10. ``bvae``       the block VAE (``bvae_data`` its arrays, ``train_bvae`` its training, ``bvae_eval`` Tab. 2)
+11. ``dimq``       dimensional quantisation of the latent (``vq`` the codebook baseline)
+12. ``gmae``       the graph masked autoencoder (``train_gmae`` its codes, communities and training)
+13. ``generate``   priority-scheduled generation (``layout`` completion / generation to footprints)
+14. ``evaluate``   the generation metrics of Tab. 1
+15. ``probe``      the socio-economic probe; ``style`` semantic manipulation by super nodes
+
+Shared pieces: ``geometry`` (numpy kernels), ``graph_layers`` (GAT / GCN / SAGE), ``gpkg`` (writing),
+``progress``, ``errors``, ``plots``, ``cli``.
 """
 
 __version__ = "0.1.0"
