@@ -70,7 +70,7 @@ def scheduled_generation(model: GMAE, q: np.ndarray, prior: np.ndarray, generate
     masked = torch.from_numpy(~prior.copy())
     counts = accepted_counts(len(todo), steps, schedule) if len(todo) else np.zeros(steps, int)
     done = 0
-    model.eval()
+    model.train(False)
     with torch.inference_mode():
         for t in range(1, steps + 1):
             left = todo[masked.numpy()[todo]]

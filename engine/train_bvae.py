@@ -59,7 +59,7 @@ def to_tensors(arrays: BlockArrays, index: np.ndarray, norm: Normaliser, codec: 
 
 def evaluate_loss(model: BVAE, arrays: BlockArrays, index: np.ndarray, norm: Normaliser, codec: CodecConfig,
                   batch: int = 256) -> Dict[str, float]:
-    model.eval()
+    model.train(False)
     sums: Dict[str, float] = {}
     with torch.no_grad():
         for start in range(0, len(index), batch):
@@ -76,7 +76,7 @@ def encode_all(model: BVAE, arrays: BlockArrays, index: np.ndarray, norm: Normal
     """mu and sigma of the given blocks, (n, D) each."""
     if len(index) == 0:
         return np.zeros((0, model.config.latent), np.float32), np.zeros((0, model.config.latent), np.float32)
-    model.eval()
+    model.train(False)
     mus, sigmas = [], []
     with torch.no_grad():
         for start in range(0, len(index), batch):
@@ -158,7 +158,7 @@ def load_model(path: str) -> LoadedBVAE:
                       codec.columns)
     model = BVAE(config, slot_features=1 + len(norm.mean) + 1 + 6)
     model.load_state_dict(payload["state"])
-    model.eval()
+    model.train(False)
     return LoadedBVAE(model, codec, norm, DimQ(payload["dimq_edges"].numpy(), payload["dimq_centres"].numpy()),
                       payload["sigma_bank"].numpy(), json.loads(payload["meta"]))
 

@@ -136,7 +136,7 @@ def load_gmae(path: str) -> GMAE:
     config = GMAEConfig(**json.loads(payload["config"]))
     model = GMAE(config, payload["state"]["centres"])
     model.load_state_dict(payload["state"])
-    model.eval()
+    model.train(False)
     model.meta = json.loads(payload["meta"])
     return model
 
@@ -167,7 +167,7 @@ def train_gmae(cities: List[CityCodes], bvae: LoadedBVAE, output: str, config: O
         running += float(loss)
         progress(step / train.steps, f"step {step}/{train.steps} loss {float(loss):.3f}")
         if step % train.eval_every == 0 or step == train.steps:
-            model.eval()
+            model.train(False)
             with torch.no_grad():
                 val = float(np.mean([float(masked_loss(model, b)) for b in val_batches])) if val_batches else running
             record = {"step": step, "seconds": round(time.monotonic() - started, 1),
