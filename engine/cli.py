@@ -19,6 +19,7 @@ from .codec import CodecConfig
 from .crs import label as crs_label
 from .errors import InputError
 from .progress import TerminalBar, silent
+from .resources import shipped_model
 from .sources import DEFAULT_ROAD_CLASSES, ReadOptions, split_uri
 
 
@@ -319,9 +320,8 @@ def run_generate(args) -> int:
         raise InputError(f"the output {args.output} is the input city graph; inputs are never overwritten")
     if args.steps < 1:
         raise InputError("--steps must be at least 1")
-    models = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "resources", "models")
-    bvae = load_model(args.bvae or os.path.join(models, "bvae.pt"))
-    gmae = load_gmae(args.model or os.path.join(models, "gmae.pt")) if args.method == "gmae" else None
+    bvae = load_model(args.bvae or shipped_model("bvae.pt"))
+    gmae = load_gmae(args.model or shipped_model("gmae.pt")) if args.method == "gmae" else None
     graph = read_city_graph(args.city)
     start = time.monotonic()
     style = None
@@ -399,9 +399,8 @@ def run_probe(args) -> int:
     from .train_gmae import load_gmae
     if _same_file(args.city, args.output) or _same_file(args.labels, args.output):
         raise InputError(f"the output {args.output} is an input; inputs are never overwritten")
-    models = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "resources", "models")
-    bvae = load_model(args.bvae or os.path.join(models, "bvae.pt"))
-    gmae = load_gmae(args.model or os.path.join(models, "gmae.pt"))
+    bvae = load_model(args.bvae or shipped_model("bvae.pt"))
+    gmae = load_gmae(args.model or shipped_model("gmae.pt"))
     graph = read_city_graph(args.city)
     polygons, values = read_labels(args.labels, args.field, graph.crs)
     labels = label_blocks(graph, polygons, values, args.low, args.high, args.higher_is_disadvantaged)

@@ -2,15 +2,12 @@
 
 from __future__ import annotations
 
-import os
-
 from qgis.core import (QgsProcessing, QgsProcessingAlgorithm, QgsProcessingException, QgsProcessingParameterEnum,
                        QgsProcessingParameterFeatureSink, QgsProcessingParameterFile, QgsProcessingParameterNumber,
                        QgsWkbTypes)
 
 from . import city_inputs
 
-MODELS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "resources", "models")
 BUILDING_FIELDS = [("building_id", "int"), ("block_id", "int"), ("height", "real"), ("source", "str"),
                    ("confidence", "real"), ("step", "int")]
 
@@ -49,8 +46,9 @@ class LayoutTool(QgsProcessingAlgorithm):
         from ..engine.errors import InputError
         from ..engine.train_bvae import load_model
         from ..engine.train_gmae import load_gmae
-        bvae = self.parameterAsFile(parameters, self.BVAE_MODEL, context) or os.path.join(MODELS, "bvae.pt")
-        gmae = self.parameterAsFile(parameters, self.GMAE_MODEL, context) or os.path.join(MODELS, "gmae.pt")
+        from ..engine.resources import shipped_model
+        bvae = self.parameterAsFile(parameters, self.BVAE_MODEL, context) or shipped_model("bvae.pt")
+        gmae = self.parameterAsFile(parameters, self.GMAE_MODEL, context) or shipped_model("gmae.pt")
         try:
             return load_model(bvae), load_gmae(gmae)
         except InputError as err:

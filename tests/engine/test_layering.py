@@ -42,3 +42,12 @@ def test_running_the_pipeline_loads_no_qt(tmp_path):
             "print(bad); raise SystemExit(1 if bad else 0)\n")
     result = subprocess.run([sys.executable, "-c", code], cwd=ENGINE.parent, capture_output=True, text=True)
     assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_shipped_models_are_found_and_load():
+    """The models `make train` committed are where the engine looks for them, and they load."""
+    from engine.resources import shipped_model
+    from engine.train_bvae import load_model
+    from engine.train_gmae import load_gmae
+    bvae, gmae = load_model(shipped_model("bvae.pt")), load_gmae(shipped_model("gmae.pt"))
+    assert gmae.config.dims == bvae.model.config.latent and gmae.config.levels == bvae.dimq.levels

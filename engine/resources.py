@@ -1,0 +1,13 @@
+"""Where the shipped models live: ``resources/models`` beside the engine package (in the repository and in
+the plugin zip alike, where the engine sits in ``coho_qgis/`` next to ``coho_qgis/resources``)."""
+
+from __future__ import annotations
+
+import os
+
+MODELS_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "resources", "models")
+
+
+def shipped_model(name: str) -> str:
+    """Path of a shipped model file, e.g. ``shipped_model("bvae.pt")``."""
+    return os.path.join(MODELS_DIR, name)
