@@ -9,12 +9,12 @@ metrics (``metrics.py``) against the real buildings of the blocks, so codec loss
 
 from __future__ import annotations
 
-from typing import Callable, Dict, List, Optional, Sequence
+from typing import Callable, Dict, Optional, Sequence
 
 import numpy as np
 import torch
 
-from .bvae_data import TEST, TRAIN, BlockArrays, encode_graphs, model_inputs, slots_from_outputs
+from .bvae_data import TEST, TRAIN, BlockArrays, encode_graphs, slots_from_outputs
 from .citygraph import CityGraph
 from .codec import block_frame, decode_block
 from .dimq import DimQ, sample_sigma

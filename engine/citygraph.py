@@ -18,7 +18,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Dict, Iterator, List, Optional, Sequence, Tuple
 
 import numpy as np
-from osgeo import ogr, osr
+from osgeo import ogr
 from shapely import wkb
 from shapely.geometry import Polygon
 

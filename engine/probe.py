@@ -11,7 +11,7 @@ features F, the shape features s_i alone, and per-block building statistics (cou
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Dict, List, Optional
+from typing import Dict
 
 import numpy as np
 from osgeo import ogr, osr

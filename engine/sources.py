@@ -25,7 +25,7 @@ import numpy as np
 from osgeo import gdal, ogr, osr
 from shapely import wkb
 from shapely.errors import ShapelyError
-from shapely.geometry import LineString, MultiLineString, MultiPolygon, Polygon
+from shapely.geometry import LineString, MultiLineString, Polygon
 from shapely.geometry.base import BaseGeometry
 from shapely.validation import make_valid
 

@@ -21,6 +21,7 @@ from .bvae_data import TRAIN, VAL, BlockArrays, Normaliser, flip, model_inputs
 from .codec import CodecConfig
 from .dimq import DimQ
 from .errors import InputError
+from .model_file import load_payload, load_state, save_payload
 from .progress import ProgressCallback, silent
 
 MODEL_FORMAT = "coho-bvae/2"   # 2: packed positions relative to even spacing
@@ -98,9 +99,7 @@ def save_model(path: str, model: BVAE, codec: CodecConfig, norm: Normaliser, dim
         "dimq_edges": torch.from_numpy(dimq.edges), "dimq_centres": torch.from_numpy(dimq.centres),
         "sigma_bank": torch.from_numpy(sigma_bank.astype(np.float32)), "meta": json.dumps(meta),
     }
-    temporary = path + ".partial"
-    torch.save(payload, temporary)
-    os.replace(temporary, path)
+    save_payload(path, payload)
 
 
 @dataclass
@@ -143,22 +142,13 @@ def calibrate_threshold(model: BVAE, arrays: BlockArrays, index: np.ndarray, nor
 
 def load_model(path: str) -> LoadedBVAE:
     """Load a BVAE model file; a clear error for a missing, corrupt or foreign file."""
-    if not os.path.exists(path):
-        raise InputError(f"{path}: no such model file")
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # torch raises many kinds for a corrupt file
-        raise InputError(f"{path}: not a readable model file ({type(err).__name__}: {err})") from err
-    if not isinstance(payload, dict) or payload.get("format") != MODEL_FORMAT:
-        found = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
-        raise InputError(f"{path}: not a COHO block VAE model (format {found!r}, expected {MODEL_FORMAT!r})")
+    payload = load_payload(path, MODEL_FORMAT, "block VAE")
     config = BVAEConfig(**json.loads(payload["config"]))
     codec = CodecConfig(**json.loads(payload["codec"]))
     norm = Normaliser(payload["norm_mean"].numpy(), payload["norm_std"].numpy(), codec.rows, codec.cols,
                       codec.columns)
     model = BVAE(config, slot_features=1 + len(norm.mean) + 1 + 6)
-    model.load_state_dict(payload["state"])
-    model.train(False)
+    load_state(model, payload["state"], path)
     return LoadedBVAE(model, codec, norm, DimQ(payload["dimq_edges"].numpy(), payload["dimq_centres"].numpy()),
                       payload["sigma_bank"].numpy(), json.loads(payload["meta"]))
 

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import time
 from dataclasses import asdict, dataclass
 from typing import Dict, List, Optional, Sequence, TextIO
@@ -18,9 +17,10 @@ import numpy as np
 import torch
 
 from .adjacency import community
-from .bvae_data import TRAIN, VAL, encode_graphs, split_of, trainable_blocks
+from .bvae_data import TRAIN, VAL, encode_graphs, split_of
 from .citygraph import CityGraph
 from .errors import InputError
+from .model_file import load_payload, load_state, save_payload
 from .gmae import GMAE, GMAEConfig, mask_ratio, shape_inputs
 from .graph_layers import TableNeighbours, neighbour_table
 from .progress import ProgressCallback, silent
@@ -120,23 +120,14 @@ class GMAETrainConfig:
 def save_gmae(path: str, model: GMAE, meta: Dict) -> None:
     payload = {"format": MODEL_FORMAT, "config": json.dumps(model.config.as_dict()), "state": model.state_dict(),
                "meta": json.dumps(meta)}
-    torch.save(payload, path + ".partial")
-    os.replace(path + ".partial", path)
+    save_payload(path, payload)
 
 
 def load_gmae(path: str) -> GMAE:
-    if not os.path.exists(path):
-        raise InputError(f"{path}: no such model file")
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # torch raises many kinds for a corrupt file
-        raise InputError(f"{path}: not a readable model file ({type(err).__name__}: {err})") from err
-    if not isinstance(payload, dict) or payload.get("format") != MODEL_FORMAT:
-        raise InputError(f"{path}: not a COHO GMAE model (expected format {MODEL_FORMAT!r})")
+    payload = load_payload(path, MODEL_FORMAT, "GMAE")
     config = GMAEConfig(**json.loads(payload["config"]))
     model = GMAE(config, payload["state"]["centres"])
-    model.load_state_dict(payload["state"])
-    model.train(False)
+    load_state(model, payload["state"], path)
     model.meta = json.loads(payload["meta"])
     return model
 

@@ -3,7 +3,7 @@
 import pytest
 from qgis.core import QgsProcessingException
 
-from tests.plugin.test_build_city_graph import osm_layer, run
+from tests.plugin.test_build_city_graph import osm_layer
 
 
 def run_tool(name, params):
