@@ -287,6 +287,19 @@ def run_train_gmae(args) -> int:
     return 0
 
 
+def _add_model_arguments(p) -> None:
+    p.add_argument("--model", metavar="GMAE.pt", help="GMAE model (default: the shipped one)")
+    p.add_argument("--bvae", metavar="BVAE.pt", help="block VAE model (default: the shipped one)")
+
+
+def _load_models(args, gmae_needed: bool = True):
+    """The (block VAE, GMAE) of ``--bvae`` / ``--model``, the shipped ones by default; GMAE None if not needed."""
+    from .train_bvae import load_model
+    from .train_gmae import load_gmae
+    bvae = load_model(args.bvae or shipped_model("bvae.pt"))
+    return bvae, load_gmae(args.model or shipped_model("gmae.pt")) if gmae_needed else None
+
+
 def add_generate(commands) -> None:
     from .generate import SCHEDULES
     from .layout import METHODS
@@ -296,8 +309,7 @@ def add_generate(commands) -> None:
                                         "with heights.")
     p.add_argument("city", metavar="CITY.gpkg")
     p.add_argument("-o", "--output", required=True, metavar="OUT.gpkg")
-    p.add_argument("--model", metavar="GMAE.pt", help="GMAE model (default: the shipped one)")
-    p.add_argument("--bvae", metavar="BVAE.pt", help="block VAE model (default: the shipped one)")
+    _add_model_arguments(p)
     p.add_argument("--method", choices=METHODS, default="gmae")
     group = p.add_mutually_exclusive_group()
     group.add_argument("--keep-existing", action="store_true", help="completion: blocks with buildings are priors")
@@ -314,14 +326,11 @@ def add_generate(commands) -> None:
 
 def run_generate(args) -> int:
     from .layout import complete_city, write_layout
-    from .train_bvae import load_model
-    from .train_gmae import load_gmae
     if _same_file(args.city, args.output):
         raise InputError(f"the output {args.output} is the input city graph; inputs are never overwritten")
     if args.steps < 1:
         raise InputError("--steps must be at least 1")
-    bvae = load_model(args.bvae or shipped_model("bvae.pt"))
-    gmae = load_gmae(args.model or shipped_model("gmae.pt")) if args.method == "gmae" else None
+    bvae, gmae = _load_models(args, gmae_needed=args.method == "gmae")
     graph = read_city_graph(args.city)
     start = time.monotonic()
     style = None
@@ -385,8 +394,7 @@ def add_probe(commands) -> None:
     p.add_argument("--higher-is-disadvantaged", action="store_true",
                    help="high values are the disadvantaged class (e.g. poverty); default: low values (income)")
     p.add_argument("--classifier", choices=CLASSIFIERS, default="svm")
-    p.add_argument("--model", metavar="GMAE.pt")
-    p.add_argument("--bvae", metavar="BVAE.pt")
+    _add_model_arguments(p)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("-o", "--output", required=True, metavar="PROBE.gpkg")
     p.add_argument("--json", metavar="OUT.json")
@@ -395,12 +403,9 @@ def add_probe(commands) -> None:
 
 def run_probe(args) -> int:
     from .probe import label_blocks, probe_city, read_labels, write_probe
-    from .train_bvae import load_model
-    from .train_gmae import load_gmae
     if _same_file(args.city, args.output) or _same_file(args.labels, args.output):
         raise InputError(f"the output {args.output} is an input; inputs are never overwritten")
-    bvae = load_model(args.bvae or shipped_model("bvae.pt"))
-    gmae = load_gmae(args.model or shipped_model("gmae.pt"))
+    bvae, gmae = _load_models(args)
     graph = read_city_graph(args.city)
     polygons, values = read_labels(args.labels, args.field, graph.crs)
     labels = label_blocks(graph, polygons, values, args.low, args.high, args.higher_is_disadvantaged)

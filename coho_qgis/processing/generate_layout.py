@@ -42,17 +42,18 @@ class GenerateLayout(LayoutTool):
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
         fraction = self.parameterAsDouble(parameters, self.PRIOR_FRACTION, context)
         style_city = self.parameterAsFile(parameters, self.STYLE_CITY, context)
-        style = None
+        style, models = None, None
         if style_city:
             from ..engine.citygraph import read_city_graph
             from ..engine.errors import InputError
             from ..engine.style import StyleSource
             from ..engine.train_gmae import city_codes
-            bvae, _ = self.models(parameters, context)
+            models = self.models(parameters, context)
             try:
                 other = read_city_graph(style_city)
-                style = StyleSource.from_codes(city_codes(other, bvae), occupied=other.n_buildings_per_block > 0)
+                style = StyleSource.from_codes(city_codes(other, models[0]), occupied=other.n_buildings_per_block > 0)
             except InputError as err:
                 raise QgsProcessingException(str(err)) from err
         return self.run_layout(parameters, context, feedback, keep_existing=False, prior_fraction=fraction,
-                               style=style, style_strength=self.parameterAsInt(parameters, self.STYLE_STRENGTH, context))
+                               style=style, style_strength=self.parameterAsInt(parameters, self.STYLE_STRENGTH, context),
+                               models=models)

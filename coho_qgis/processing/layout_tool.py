@@ -55,11 +55,12 @@ class LayoutTool(QgsProcessingAlgorithm):
             raise QgsProcessingException(str(err)) from err
 
     def run_layout(self, parameters, context, feedback, keep_existing: bool, prior_fraction, style=None,
-                   style_strength: int = 0):
+                   style_strength: int = 0, models=None):
+        """``models``: the (bvae, gmae) pair where the caller loaded it already."""
         from .. import qgis_io
         from ..engine.errors import InputError
         from ..engine.layout import complete_city
-        bvae, gmae = self.models(parameters, context)
+        bvae, gmae = models or self.models(parameters, context)
         made = city_inputs.city_graph(self, parameters, context, feedback, progress_end=40.0)
         if made is None:
             return {}
