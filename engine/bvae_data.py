@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import zlib
 from dataclasses import dataclass
-from typing import Dict, List, Sequence
+from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 from shapely import vectorized
@@ -105,14 +105,26 @@ def trainable_blocks(graph: CityGraph) -> np.ndarray:
     return np.flatnonzero(graph.known & ~graph.at_edge)
 
 
+def block_split(graph: CityGraph, seed: int = 0) -> np.ndarray:
+    """The split of every block of ``graph``: dealt over its trainable blocks, -1 for the others."""
+    split = np.full(graph.n_blocks, -1, dtype=np.int64)
+    chosen = trainable_blocks(graph)
+    split[chosen] = split_of(graph.name, graph.centroids[chosen], seed)
+    return split
+
+
 def encode_graphs(graphs: Sequence[CityGraph], config: CodecConfig = CodecConfig(), seed: int = 0,
-                  progress: ProgressCallback = silent) -> BlockArrays:
+                  progress: ProgressCallback = silent,
+                  blocks: Optional[Sequence[np.ndarray]] = None) -> BlockArrays:
+    """The codec's arrays of every trainable block of each graph (or of the given ``blocks`` per graph)."""
     parts: Dict[str, list] = {k: [] for k in BlockArrays.FIELDS}
-    total = sum(len(trainable_blocks(g)) for g in graphs)
+    chosen_per_graph = [trainable_blocks(g) if blocks is None else np.asarray(blocks[k], dtype=int)
+                        for k, g in enumerate(graphs)]
+    total = sum(len(c) for c in chosen_per_graph)
     done = 0
     for c, graph in enumerate(graphs):
-        chosen = trainable_blocks(graph)
-        split = split_of(graph.name, graph.centroids[chosen], seed)
+        chosen = chosen_per_graph[c]
+        split = block_split(graph, seed)[chosen]
         for b, s in zip(chosen, split):
             members = graph.buildings_of(b)
             encoded = encode_block(graph.blocks[b], [graph.buildings[i] for i in members],

@@ -228,18 +228,32 @@ def write_city_graph(graph: CityGraph, path: str) -> None:
     write_geopackage(path, fill)
 
 
-def _read_layer(dataset, name: str, path: str):
+def _read_layer(dataset, name: str, path: str) -> Tuple[Dict[str, np.ndarray], List]:
+    """The columns (numpy arrays, text decoded, NULL as ``None`` / NaN) and shapely geometries of a layer,
+    read in batches through GDAL's Arrow stream (no Python work per field)."""
     layer = dataset.GetLayerByName(name)
     if layer is None:
         raise InputError(f"{path}: not a COHO city graph file (no {name!r} layer); make one with 'prepare'")
+    geometry_name = layer.GetGeometryColumn() or None
+    parts: Dict[str, list] = {}
+    for batch in layer.GetArrowStreamAsNumPy():
+        for key, values in batch.items():
+            parts.setdefault(key, []).append(values)
     definition = layer.GetLayerDefn()
     names = [definition.GetFieldDefn(i).GetName() for i in range(definition.GetFieldCount())]
-    geometries, rows = [], []
-    for feature in layer:
-        geometry = feature.GetGeometryRef()
-        geometries.append(wkb.loads(bytes(geometry.ExportToWkb())) if geometry is not None else None)
-        rows.append([feature.GetField(i) for i in range(len(names))])
-    return names, geometries, rows
+    columns: Dict[str, np.ndarray] = {}
+    for key in names:
+        values = np.ma.concatenate(parts[key]) if parts.get(key) else np.zeros(0)
+        mask = np.ma.getmaskarray(values)
+        data = np.ma.getdata(values)
+        if data.dtype.kind == "S":
+            data = np.array([None if m else v.decode("utf-8") for v, m in zip(data, mask)], dtype=object)
+        elif mask.any():
+            data = np.where(mask, np.nan, data.astype(float))
+        columns[key] = data
+    geometries = [wkb.loads(bytes(g)) if g is not None else None
+                  for chunk in parts.get(geometry_name, []) for g in chunk] if geometry_name else []
+    return columns, geometries
 
 
 def read_city_graph(path: str) -> CityGraph:
@@ -252,40 +266,39 @@ def read_city_graph(path: str) -> CityGraph:
         raise InputError(f"{path}: not a GeoPackage GDAL can read ({err})") from err
     if dataset is None:
         raise InputError(f"{path}: not a GeoPackage GDAL can read")
-    names, _, rows = _read_layer(dataset, "metadata", path)
-    metadata = {row[names.index("key")]: row[names.index("value")] for row in rows}
+    meta, _ = _read_layer(dataset, "metadata", path)
+    metadata = dict(zip(meta.get("key", []), meta.get("value", [])))
     if metadata.get("format_version") != FORMAT_VERSION:
         raise InputError(f"{path}: city graph format {metadata.get('format_version')!r}, "
                          f"this engine reads {FORMAT_VERSION!r}; prepare the city again")
-    names, blocks, rows = _read_layer(dataset, "blocks", path)
-    col = {n: i for i, n in enumerate(names)}
-    order = np.argsort([r[col["block_id"]] for r in rows])
-    rows, blocks = [rows[i] for i in order], [blocks[i] for i in order]
-    features = np.array([[r[col[n]] for n in FEATURE_NAMES] for r in rows], dtype=float).reshape(-1, 4)
-    bnames, buildings, brows = _read_layer(dataset, "buildings", path)
-    bcol = {n: i for i, n in enumerate(bnames)}
-    border = np.argsort([r[bcol["building_id"]] for r in brows])
-    brows, buildings = [brows[i] for i in border], [buildings[i] for i in border]
-    enames, _, erows = _read_layer(dataset, "block_edges", path)
-    ecol = {n: i for i, n in enumerate(enames)}
-    edges = np.array([[r[ecol["src"]], r[ecol["dst"]]] for r in erows], dtype=np.int64).reshape(-1, 2)
+    block, blocks = _read_layer(dataset, "blocks", path)
+    order = np.argsort(block["block_id"], kind="stable")
+    block = {k: v[order] for k, v in block.items()}
+    blocks = [blocks[i] for i in order]
+    features = np.column_stack([block[n].astype(float) for n in FEATURE_NAMES]).reshape(-1, 4)
+    building, buildings = _read_layer(dataset, "buildings", path)
+    order = np.argsort(building["building_id"], kind="stable")
+    building = {k: v[order] for k, v in building.items()}
+    buildings = [buildings[i] for i in order]
+    edge, _ = _read_layer(dataset, "block_edges", path)
+    edges = np.column_stack([edge["src"], edge["dst"]]).astype(np.int64).reshape(-1, 2)
     srs = dataset.GetLayerByName("blocks").GetSpatialRef()
     crs = metadata.get("working_crs") or (srs.ExportToWkt() if srs else "")
 
-    def value(row, name, default):
-        v = row[bcol[name]]
-        return default if v is None else v
+    def numbers(column: np.ndarray, default: float, dtype) -> np.ndarray:
+        values = column.astype(float)
+        return np.where(np.isnan(values), default, values).astype(dtype)
+
+    def texts(column: np.ndarray, default: str) -> List[str]:
+        return [default if v is None else v for v in column]
 
     return CityGraph(
         name=metadata.get("name", ""), crs=crs, blocks=blocks, centroids=block_centroids(blocks), features=features,
-        at_edge=np.array([bool(r[col["at_edge"]]) for r in rows], dtype=bool),
-        known=np.array([bool(r[col["known"]]) for r in rows], dtype=bool),
-        known_reason=[r[col["known_reason"]] or "" for r in rows],
-        green_share=np.array([r[col["green_share"]] or 0.0 for r in rows], dtype=float),
-        buildings=buildings,
-        building_block=np.array([value(r, "block_id", -1) for r in brows], dtype=np.int64),
-        heights=np.array([value(r, "height", np.nan) for r in brows], dtype=float),
-        height_sources=[value(r, "height_source", "missing") for r in brows],
-        building_source_ids=[value(r, "source_id", "") for r in brows],
-        inside_share=np.array([value(r, "inside_share", 1.0) for r in brows], dtype=float),
-        edges=edges, edge_kind=np.array([r[ecol["kind"]] for r in erows], dtype=str), metadata=metadata)
+        at_edge=numbers(block["at_edge"], 0, bool), known=numbers(block["known"], 0, bool),
+        known_reason=texts(block["known_reason"], ""), green_share=numbers(block["green_share"], 0.0, float),
+        buildings=buildings, building_block=numbers(building["block_id"], -1, np.int64),
+        heights=numbers(building["height"], np.nan, float),
+        height_sources=texts(building["height_source"], "missing"),
+        building_source_ids=texts(building["source_id"], ""),
+        inside_share=numbers(building["inside_share"], 1.0, float),
+        edges=edges, edge_kind=np.array(texts(edge["kind"], ""), dtype=str).reshape(-1), metadata=metadata)

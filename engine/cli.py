@@ -261,9 +261,15 @@ def add_train_gmae(commands) -> None:
     p.add_argument("--batch", type=int, default=GMAETrainConfig.batch, help="communities per step")
     p.add_argument("--radius", type=float, default=GMAETrainConfig.radius_m, help="community radius, m")
     p.add_argument("--lr", type=float, default=GMAETrainConfig.lr)
+    p.add_argument("--weight-decay", type=float, default=GMAETrainConfig.weight_decay)
+    p.add_argument("--isolate", type=float, default=GMAETrainConfig.isolate,
+                   help="share of training blocks whose edges are dropped in each batch")
+    p.add_argument("--eval-every", type=int, default=GMAETrainConfig.eval_every, help="steps between evaluations")
     p.add_argument("--seed", type=int, default=GMAETrainConfig.seed)
     p.add_argument("--threads", type=int, default=GMAETrainConfig.threads)
     p.add_argument("--log", metavar="LOG.jsonl")
+    p.add_argument("--checkpoint", metavar="CKPT", help="checkpoint file (default: OUTPUT.ckpt)")
+    p.add_argument("--resume", action="store_true", help="continue from the checkpoint if there is one")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(run=run_train_gmae)
 
@@ -273,12 +279,13 @@ def run_train_gmae(args) -> int:
     from .train_gmae import GMAETrainConfig, city_codes, train_gmae
     bvae = load_model(args.bvae)
     cities = [city_codes(read_city_graph(c), bvae, args.seed) for c in args.cities]
-    train = GMAETrainConfig(steps=args.steps, batch=args.batch, radius_m=args.radius, lr=args.lr, seed=args.seed,
-                            threads=args.threads)
+    train = GMAETrainConfig(steps=args.steps, batch=args.batch, radius_m=args.radius, lr=args.lr,
+                            weight_decay=args.weight_decay, seed=args.seed, threads=args.threads,
+                            eval_every=args.eval_every, isolate=args.isolate)
     log = open(args.log, "a", encoding="utf-8") if args.log else None
     try:
         meta = train_gmae(cities, bvae, args.output, train=train, progress=silent if args.quiet else TerminalBar(),
-                          log=log)
+                          log=log, checkpoint=args.checkpoint, resume=args.resume)
     finally:
         if log:
             log.close()
@@ -330,7 +337,7 @@ def run_generate(args) -> int:
         raise InputError(f"the output {args.output} is the input city graph; inputs are never overwritten")
     if args.steps < 1:
         raise InputError("--steps must be at least 1")
-    bvae, gmae = _load_models(args, gmae_needed=args.method == "gmae")
+    bvae, gmae = _load_models(args, gmae_needed=args.method != "random")
     graph = read_city_graph(args.city)
     start = time.monotonic()
     style = None
@@ -418,8 +425,42 @@ def run_probe(args) -> int:
     return 0
 
 
+def add_plot(commands) -> None:
+    p = commands.add_parser("plot", help="draw the real city and layouts side by side (PNG)",
+                            description="The central blocks of the real city and of each layout written by "
+                                        "'generate', one height colour scale, and a histogram of buildings per "
+                                        "block.")
+    p.add_argument("city", metavar="CITY.gpkg")
+    p.add_argument("layouts", nargs="+", metavar="LAYOUT.gpkg")
+    p.add_argument("--titles", help="comma-separated panel titles for the layouts (default: file names)")
+    p.add_argument("--blocks", type=int, default=60, help="how many central blocks to draw (60)")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.png")
+    p.set_defaults(run=run_plot)
+
+
+def run_plot(args) -> int:
+    from .evaluate import read_layout_file
+    from .plots import Panel, plot_panels, real_panel
+    graph = read_city_graph(args.city)
+    titles = args.titles.split(",") if args.titles else [os.path.basename(p) for p in args.layouts]
+    if len(titles) != len(args.layouts):
+        raise InputError(f"--titles names {len(titles)} panels for {len(args.layouts)} layouts")
+    panels = [real_panel(graph)]
+    for title, path in zip(titles, args.layouts):
+        buildings, _ = read_layout_file(path)
+        panels.append(Panel(title, [b[0] for b in buildings], [b[2] for b in buildings], [b[3] for b in buildings]))
+    os.makedirs(os.path.dirname(os.path.abspath(args.output)), exist_ok=True)
+    plot_panels(graph, panels, args.output, graph.name, args.blocks, counts=True)
+    print(args.output)
+    return 0
+
+
 COMMANDS: List[Callable] = [add_prepare, add_codec_eval, add_train_bvae, add_bvae_eval, add_train_gmae, add_generate,
-                            add_evaluate, add_probe]
+                            add_evaluate, add_plot, add_probe]
+
+
+#: commands that run the models without training them: torch gets every available core
+INFERENCE_COMMANDS = ("codec-eval", "bvae-eval", "generate", "evaluate", "probe")
 
 
 def parser() -> argparse.ArgumentParser:
@@ -432,6 +473,9 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     args = parser().parse_args(argv)
+    if args.command in INFERENCE_COMMANDS:
+        from .runtime import use_threads
+        use_threads()
     try:
         return args.run(args)
     except InputError as err:

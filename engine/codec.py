@@ -245,6 +245,38 @@ def encode_block(block: Polygon, buildings: Sequence[Polygon], heights: np.ndarr
     return EncodedBlock(frame, slots, of_slot, dropped, spilled)
 
 
+def templates(shapes: np.ndarray, fills: np.ndarray) -> List[Tuple[np.ndarray, np.ndarray]]:
+    """``template`` for many footprints at once: groups (indices, (k, vertices, 2) outlines) of equal vertex
+    count, each outline the same as ``template(shape, fill)`` gives."""
+    fills = np.clip(np.asarray(fills, dtype=float), 0.05, 1.0)
+    shapes = np.asarray(shapes, dtype=int)
+    groups = []
+    rect = np.flatnonzero(((shapes < 1) | (shapes > 5)) & (fills >= 0.5))
+    if len(rect):
+        a = np.sqrt((1.0 - fills[rect]) / 2.0)
+        lo, hi, m, p = -0.5 + a, 0.5 - a, np.full_like(a, -0.5), np.full_like(a, 0.5)
+        outline = np.stack([np.column_stack(xy) for xy in ((lo, m), (hi, m), (p, lo), (p, hi), (hi, p), (lo, p),
+                                                             (m, hi), (m, lo))], 1)
+        groups.append((rect, outline))
+    diamond = np.flatnonzero(((shapes < 1) | (shapes > 5)) & (fills < 0.5))
+    if len(diamond):
+        unit = np.array([(0, -0.5), (0.5, 0), (0, 0.5), (-0.5, 0)])
+        groups.append((diamond, unit[None] * np.sqrt(fills[diamond] / 0.5)[:, None, None]))
+    for k in range(4):                                   # L: corner k cut out by a c x c notch
+        chosen = np.flatnonzero(shapes == k + 1)
+        if len(chosen):
+            c = np.minimum(np.sqrt(1.0 - fills[chosen]), 0.95)[:, None]
+            corner, before, after = UNIT_SQUARE[k], UNIT_SQUARE[k - 1], UNIT_SQUARE[(k + 1) % 4]
+            notch = np.stack([corner + (before - corner) * c, corner + (before - corner) * c + (after - corner) * c,
+                              corner + (after - corner) * c], 1)
+            keep = np.broadcast_to(UNIT_SQUARE[None], (len(chosen), 4, 2))
+            groups.append((chosen, np.concatenate([keep[:, :k], notch, keep[:, k + 1:]], 1)))
+    court = np.flatnonzero(shapes == 5)
+    if len(court):
+        groups.append((court, np.broadcast_to(UNIT_SQUARE[None], (len(court), 4, 2)).copy()))
+    return groups
+
+
 def decode_block(frame: BlockFrame, slots: np.ndarray) -> Tuple[List[Polygon], np.ndarray, np.ndarray]:
     """World footprints, heights and slot indices of the existing slots (``exists`` > 0.5)."""
     live = np.flatnonzero(slots[:, F["exists"]] > 0.5)
@@ -258,12 +290,27 @@ def decode_block(frame: BlockFrame, slots: np.ndarray) -> Tuple[List[Polygon], n
     centre, tangent = axis.from_axis(s, t)
     angle = tangent + v[:, F["rotation"]] * QUARTER
     sx, sy = v[:, F["size_x"]] * length, v[:, F["size_y"]] * width
-    footprints = []
-    for j in range(len(live)):
-        shape = int(round(v[j, F["shape"]]))
-        c, sn = np.cos(angle[j]), np.sin(angle[j])
-        rotate = np.array([[c, -sn], [sn, c]]) * np.array([sx[j], sy[j]])
-        outer = frame.to_world(template(shape, v[j, F["fill"]]) @ rotate.T + centre[j])
-        holes = [frame.to_world(courtyard_hole(v[j, F["fill"]]) @ rotate.T + centre[j])] if shape == 5 else []
-        footprints.append(Polygon(outer, holes))
+    c, sn = np.cos(angle), np.sin(angle)
+    wc, ws = np.cos(frame.angle), np.sin(frame.angle)
+    shapes = np.rint(v[:, F["shape"]]).astype(int)
+
+    def place(index: np.ndarray, unit: np.ndarray) -> np.ndarray:
+        """(k, vertices, 2) unit outlines scaled, rotated and moved to their slots, then to the world."""
+        x, y = unit[..., 0] * sx[index, None], unit[..., 1] * sy[index, None]
+        cx = x * c[index, None] - y * sn[index, None] + centre[index, 0, None]
+        cy = x * sn[index, None] + y * c[index, None] + centre[index, 1, None]
+        return np.stack([cx * wc - cy * ws + frame.cx, cx * ws + cy * wc + frame.cy], -1)
+
+    outers: List[np.ndarray] = [np.zeros((0, 2))] * len(live)
+    for index, unit in templates(shapes, v[:, F["fill"]]):
+        for j, ring in zip(index, place(index, unit)):
+            outers[j] = ring
+    holes: dict = {}
+    court = np.flatnonzero(shapes == 5)
+    if len(court):
+        h = np.minimum(np.sqrt(np.maximum(1.0 - np.clip(v[court, F["fill"]], 0.05, 1.0), 0.0)), 0.9)[:, None] / 2.0
+        unit = np.stack([np.column_stack([-h, -h]), np.column_stack([-h, h]), np.column_stack([h, h]),
+                         np.column_stack([h, -h])], 1)
+        holes = {j: [ring] for j, ring in zip(court, place(court, unit))}
+    footprints = [Polygon(outers[j], holes.get(j, [])) for j in range(len(live))]
     return footprints, v[:, F["height"]], live

@@ -88,7 +88,7 @@ def context(layouts: Dict[int, BlockLayout], scored: Sequence[int], edges: np.nd
 
 
 def read_layout_file(path: str):
-    """Buildings (geometry, block_id, height) and the generated flag per block from a ``generate`` output."""
+    """Buildings (geometry, block_id, height, source) and the generated flag per block of a ``generate`` output."""
     try:
         data = ogr.Open(path)
     except RuntimeError as err:
@@ -96,7 +96,7 @@ def read_layout_file(path: str):
     if data is None or data.GetLayerByName("buildings") is None or data.GetLayerByName("blocks") is None:
         raise InputError(f"{path}: not a layout written by 'generate' (needs layers buildings and blocks)")
     buildings = [(wkb.loads(bytes(f.GetGeometryRef().ExportToWkb())), f.GetField("block_id"),
-                  f.GetField("height") if f.GetField("height") is not None else np.nan)
+                  f.GetField("height") if f.GetField("height") is not None else np.nan, f.GetField("source"))
                  for f in data.GetLayerByName("buildings")]
     generated = {f.GetField("block_id"): bool(f.GetField("generated")) for f in data.GetLayerByName("blocks")}
     return buildings, generated
@@ -107,7 +107,7 @@ def evaluate_layout(real: CityGraph, buildings, generated: Dict[int, bool]) -> D
     if not scored:
         raise InputError("no generated block is known in the real city: nothing to score")
     by_block: Dict[int, list] = {}
-    for geometry, block, height in buildings:
+    for geometry, block, height, *_ in buildings:        # (geometry, block, height[, source])
         by_block.setdefault(int(block), []).append((geometry, height))
     gen_layouts, real_layouts = {}, {}
     metrics = ReconstructionMetrics()

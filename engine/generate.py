@@ -42,6 +42,14 @@ def accepted_counts(n: int, steps: int, schedule: str = "cosine") -> np.ndarray:
     return counts
 
 
+def draw_bins(probabilities: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
+    """One bin per (block, dimension) from (n, D, L) probabilities, by inverting the cumulative sum at a
+    uniform draw (the same distribution as ``torch.multinomial``, several times faster here)."""
+    cumulative = probabilities.cumsum(-1)
+    u = torch.rand(probabilities.shape[:-1] + (1,), generator=generator) * cumulative[..., -1:]
+    return (cumulative < u).sum(-1).clamp(max=probabilities.shape[-1] - 1)
+
+
 @dataclass
 class Generated:
     q: np.ndarray            # (n, D) codes of every block (priors included)
@@ -74,10 +82,10 @@ def scheduled_generation(model: GMAE, q: np.ndarray, prior: np.ndarray, generate
             left = todo[masked.numpy()[todo]]
             if len(left) == 0:
                 break
-            logits, _ = model(torch.from_numpy(q), masked, base["s"], graph, base["distance"])
-            probabilities = torch.softmax(logits[torch.from_numpy(left)] / temperature, dim=-1)
-            flat = probabilities.reshape(-1, probabilities.shape[-1])
-            drawn = torch.multinomial(flat, 1, generator=generator).view(len(left), -1)
+            features = model.encode(torch.from_numpy(q), masked, base["s"], graph, base["distance"])
+            logits = model.logits(features[torch.from_numpy(left)])        # only blocks still to generate
+            probabilities = torch.softmax(logits / temperature, dim=-1)
+            drawn = draw_bins(probabilities, generator)
             logp = torch.log(torch.gather(probabilities, 2, drawn.unsqueeze(-1)).squeeze(-1).clamp(min=1e-12))
             score = logp.mean(1).numpy()
             take = counts[t - 1] - done

@@ -26,6 +26,7 @@ class GMAEConfig:
     heads: int = 4
     depth: int = 3           # D in the paper
     features: int = 4        # s_i
+    dropout: float = 0.1     # on the node features after each layer, in training only
 
     def as_dict(self) -> Dict:
         return asdict(self)
@@ -65,13 +66,16 @@ class GMAE(nn.Module):
         bias = self.distance_bias(distance.unsqueeze(-1))                                   # (N, K, heads)
         h = self.embed(q, masked, s).unsqueeze(0)
         for layer, norm in zip(self.layers, self.norms):
-            h = h + torch.relu(norm(layer(h, graph, bias)))
+            h = h + nn.functional.dropout(torch.relu(norm(layer(h, graph, bias))), self.config.dropout, self.training)
         return h[0]
+
+    def logits(self, features: torch.Tensor) -> torch.Tensor:
+        """(N, dims, levels) logits of the DIM-Q bins from context features."""
+        return self.decoder(features).view(-1, self.config.dims, self.config.levels)
 
     def forward(self, q, masked, s, graph, distance) -> Tuple[torch.Tensor, torch.Tensor]:
         features = self.encode(q, masked, s, graph, distance)
-        logits = self.decoder(features).view(-1, self.config.dims, self.config.levels)
-        return logits, features
+        return self.logits(features), features
 
 
 def mask_ratio(rng: np.random.Generator, mean: float = 0.55, std: float = 0.25, low: float = 0.5,

@@ -1,9 +1,15 @@
 """Completion and generation of a city's layout, decoded to footprints, and its GeoPackage.
 
 ``complete_city`` picks the priors (``keep_existing``: every block with buildings; or a random
-``prior_fraction`` of them), generates codes for every other block (GMAE scheduled generation, or the
-``random`` baseline: bins drawn from the per-dimension marginals, uniform by construction of DIM-Q), and
-decodes each generated code with the BVAE into footprints with heights. Priors keep their real buildings.
+``prior_fraction`` of them), gives every other block a code by one of ``METHODS`` and decodes each
+generated code with the BVAE into footprints with heights. Priors keep their real buildings.
+
+* ``gmae``: priority-scheduled GMAE generation (COHO).
+* ``random``: bins drawn from the per-dimension marginals (uniform, by construction of DIM-Q).
+* ``copy``: the code of the most similar known block by s_i alone (standardised Euclidean distance over the
+  GMAE's training blocks and this city's priors).
+* ``independent``: each block on its own, from its shape alone (GlobalMapper-like): the GMAE's prediction for
+  the block with every edge removed, so no neighbour informs it; one step.
 """
 
 from __future__ import annotations
@@ -15,7 +21,7 @@ import numpy as np
 from osgeo import ogr
 from shapely.geometry import Polygon
 
-from .bvae_data import BlockArrays, axis_frame_mask, frame_vector
+from .bvae_data import BlockArrays, axis_frame_mask, frame_vector, trainable_blocks
 from .bvae_eval import decode_latents
 from .citygraph import CityGraph
 from .codec import block_frame, decode_block
@@ -27,7 +33,7 @@ from .gpkg import add_layer, write_geopackage, write_records
 from .train_bvae import LoadedBVAE
 from .train_gmae import city_codes
 
-METHODS = ("gmae", "random")
+METHODS = ("gmae", "random", "copy", "independent")
 
 
 @dataclass
@@ -60,29 +66,44 @@ def choose_priors(graph: CityGraph, has_code: np.ndarray, keep_existing: bool, p
 
 def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: bool = True,
                   prior_fraction: Optional[float] = None, steps: int = 12, schedule: str = "cosine",
-                  method: str = "gmae", seed: int = 0, style=None, style_strength: int = 0) -> Layout:
-    """``style`` (a ``style.StyleSource``) with ``style_strength`` > 0 steers the GMAE by super nodes."""
+                  method: str = "gmae", seed: int = 0, style=None, style_strength: int = 0,
+                  decode: Optional[np.ndarray] = None) -> Layout:
+    """``style`` (a ``style.StyleSource``) with ``style_strength`` > 0 steers the GMAE by super nodes.
+
+    ``decode`` (bool per block): decode only these generated blocks to footprints (an evaluation of part of
+    a city); every block is still generated, so the schedule and the codes do not change.
+    """
     if method not in METHODS:
         raise InputError(f"unknown method {method!r}: one of {', '.join(METHODS)}")
-    if method == "gmae" and gmae is None:
-        raise InputError("the gmae method needs a GMAE model (--model)")
+    if method != "random" and gmae is None:
+        raise InputError(f"the {method} method needs a GMAE model (--model)")
     rng = np.random.default_rng(seed)
-    codes = city_codes(graph, bvae, seed)
-    prior = choose_priors(graph, codes.has_code, keep_existing, prior_fraction, rng)
+    has_code = np.zeros(graph.n_blocks, dtype=bool)
+    has_code[trainable_blocks(graph)] = True
+    prior = choose_priors(graph, has_code, keep_existing, prior_fraction, rng)
+    codes = city_codes(graph, bvae, seed, only=prior)       # only the priors' codes are ever read
     generate = ~prior                        # priors without a code (at the extent's edge) are context only
+    known = prior & codes.has_code
+    block_step, block_confidence = np.where(prior, 0, 1), np.zeros(graph.n_blocks)
     if method == "gmae":
-        inputs = (codes.q, prior & codes.has_code, generate, codes.s, [tuple(e) for e in graph.edges], graph.centroids)
+        inputs = (codes.q, known, generate, codes.s, [tuple(e) for e in graph.edges], graph.centroids)
         if style is not None and style_strength > 0:
             from .style import with_super_nodes
             inputs = with_super_nodes(*inputs, style, style_strength, rng)
         result = scheduled_generation(gmae, *inputs, steps, schedule, seed)
         n = graph.n_blocks                       # super nodes (beyond n) are dropped here
         q, block_step, block_confidence = result.q[:n], result.step[:n], result.confidence[:n]
+    elif method == "independent":
+        result = scheduled_generation(gmae, codes.q, known, generate, codes.s, [], graph.centroids, 1, schedule, seed)
+        q, block_confidence = result.q, result.confidence
+    elif method == "copy":
+        q = codes.q.copy()
+        q[generate] = nearest_codes(codes.s[generate], np.concatenate([gmae.bank.s, codes.s[known]]),
+                                    np.concatenate([gmae.bank.q, codes.q[known]]))
     else:
         q = codes.q.copy()
         q[generate] = rng.integers(0, bvae.dimq.levels, size=(int(generate.sum()), q.shape[1]))
-        block_step, block_confidence = np.where(prior, 0, 1), np.zeros(graph.n_blocks)
-    todo = np.flatnonzero(generate)
+    todo = np.flatnonzero(generate & (True if decode is None else decode))
     z = bvae.dimq.dequantise(np.clip(q[todo], 0, bvae.dimq.levels - 1))
     z = z + sample_sigma(bvae.sigma_bank, len(todo), rng) * rng.standard_normal(z.shape)
     frames = [block_frame(graph.blocks[b], bvae.codec) for b in todo]
@@ -113,6 +134,20 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
             layout.confidence.append(float(block_confidence[b]))
             layout.step.append(int(block_step[b]))
     return layout
+
+
+def nearest_codes(s: np.ndarray, pool_s: np.ndarray, pool_q: np.ndarray) -> np.ndarray:
+    """For each row of ``s``, the code of the pool block with the nearest standardised shape inputs."""
+    if len(pool_s) == 0:
+        raise InputError("the copy method has no known block to copy from")
+    scale = pool_s.std(0) + 1e-6
+    pool, wanted = pool_s / scale, s / scale
+    nearest = np.empty(len(s), dtype=int)
+    for start in range(0, len(s), 1024):          # chunks keep the distance matrix small
+        part = wanted[start:start + 1024]
+        d = ((part[:, None, :] - pool[None, :, :]) ** 2).sum(-1)
+        nearest[start:start + 1024] = d.argmin(1)
+    return pool_q[nearest]
 
 
 def write_layout(path: str, graph: CityGraph, layout: Layout) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import List, Sequence
 
 import matplotlib
@@ -54,31 +55,77 @@ def plot_round_trip(graph: CityGraph, decoded: List[DecodedBuilding], path: str,
     plt.close(fig)
 
 
+@dataclass
+class Panel:
+    """One map of a figure: footprints with heights and their source ("prior" grey, others by height)."""
+
+    title: str
+    footprints: Sequence
+    heights: Sequence[float]
+    sources: Sequence[str]
+
+
+def central_blocks(graph: CityGraph, max_blocks: int = 60) -> np.ndarray:
+    centre = graph.centroids.mean(axis=0)
+    return np.argsort(np.hypot(*(graph.centroids - centre).T))[:max_blocks]
+
+
+def real_panel(graph: CityGraph, title: str = "real") -> Panel:
+    """The city's real buildings, coloured by height like generated ones."""
+    return Panel(title, graph.buildings, graph.heights, ["real"] * len(graph.buildings))
+
+
+def plot_panels(graph: CityGraph, panels: Sequence[Panel], path, title: str, max_blocks: int = 60,
+                counts: bool = False) -> None:
+    """Maps of the same central blocks side by side, one colour scale of height; ``counts`` adds a histogram
+    of buildings per block of each panel. ``path``: a file name or a binary file object (PNG)."""
+    from matplotlib import cm, colors
+    near = central_blocks(graph, max_blocks)
+    bounds = np.array([graph.blocks[b].bounds for b in near])
+    x0, y0, x1, y1 = bounds[:, 0].min(), bounds[:, 1].min(), bounds[:, 2].max(), bounds[:, 3].max()
+    coloured = [h for p in panels for h, src in zip(p.heights, p.sources) if src != "prior" and np.isfinite(h)]
+    norm = colors.Normalize(vmin=0.0, vmax=max(20.0, float(np.percentile(coloured, 95))) if coloured else 20.0)
+    ramp = cm.get_cmap("YlOrRd")
+    width = len(panels) + (1 if counts else 0)
+    fig, axes = plt.subplots(1, width, figsize=(7 * width, 7.6), dpi=100, squeeze=False)
+    for ax, panel in zip(axes[0], panels):
+        ax.add_collection(_patches([graph.blocks[b] for b in near], facecolor="#f4f1ea", edgecolor="#999999",
+                                   lw=0.6))
+        inside = [i for i, f in enumerate(panel.footprints) if x0 <= f.centroid.x <= x1 and y0 <= f.centroid.y <= y1]
+        prior = [panel.footprints[i] for i in inside if panel.sources[i] == "prior"]
+        other = [i for i in inside if panel.sources[i] != "prior"]
+        ax.add_collection(_patches(prior, facecolor="#9a9a9a", edgecolor="none"))
+        ax.add_collection(_patches([panel.footprints[i] for i in other], edgecolor="#5a5a5a", lw=0.3, facecolor=[
+            ramp(norm(panel.heights[i])) if np.isfinite(panel.heights[i]) else "#c8c8c8" for i in other]))
+        ax.set_xlim(x0, x1)
+        ax.set_ylim(y0, y1)
+        ax.set_aspect("equal")
+        ax.set_axis_off()
+        ax.set_title(panel.title, fontsize=11)
+    if counts:
+        ax = axes[0][-1]
+        for panel in panels:
+            per_block = _buildings_per_block(graph, panel.footprints)
+            ax.hist(per_block, bins=30, range=(0, max(10, np.percentile(per_block, 98))), histtype="step", lw=1.5,
+                    label=panel.title)
+        ax.set_xlabel("buildings per block")
+        ax.set_ylabel("blocks")
+        ax.legend(fontsize=9)
+    fig.colorbar(cm.ScalarMappable(norm=norm, cmap=ramp), ax=list(axes[0][:len(panels)]), shrink=0.6,
+                 label="height (m); priors grey")
+    fig.suptitle(f"{title}; © OpenStreetMap contributors", fontsize=11)
+    fig.savefig(path, format="png", bbox_inches="tight")
+    plt.close(fig)
+
+
+def _buildings_per_block(graph: CityGraph, footprints: Sequence) -> np.ndarray:
+    from .assign import assign_to_faces, building_centroids
+    owner = assign_to_faces(graph.blocks, building_centroids(list(footprints))) if len(footprints) else np.zeros(0)
+    known = np.flatnonzero(graph.known)
+    return np.bincount(owner[owner >= 0].astype(int), minlength=graph.n_blocks)[known]
+
+
 def plot_layout(graph: CityGraph, footprints: Sequence, heights: Sequence[float], sources: Sequence[str], path: str,
                 title: str, max_blocks: int = 60) -> None:
     """Priors (grey) and generated buildings (coloured by height) on the blocks nearest the city centre."""
-    from matplotlib import cm, colors
-    centre = graph.centroids.mean(axis=0)
-    near = np.argsort(np.hypot(*(graph.centroids - centre).T))[:max_blocks]
-    fig, ax = plt.subplots(figsize=(10, 10), dpi=110)
-    ax.add_collection(_patches([graph.blocks[b] for b in near], facecolor="#f4f1ea", edgecolor="#999999", lw=0.6))
-    bounds = np.array([graph.blocks[b].bounds for b in near])
-    x0, y0, x1, y1 = bounds[:, 0].min(), bounds[:, 1].min(), bounds[:, 2].max(), bounds[:, 3].max()
-    inside = [i for i, f in enumerate(footprints) if x0 <= f.centroid.x <= x1 and y0 <= f.centroid.y <= y1]
-    prior = [footprints[i] for i in inside if sources[i] == "prior"]
-    generated = [i for i in inside if sources[i] == "generated"]
-    ax.add_collection(_patches(prior, facecolor="#9a9a9a", edgecolor="none"))
-    norm = colors.Normalize(vmin=0.0, vmax=max(20.0, float(np.nanpercentile([heights[i] for i in generated], 95)))
-                            if generated else 20.0)
-    ramp = cm.get_cmap("YlOrRd")
-    ax.add_collection(_patches([footprints[i] for i in generated],
-                               facecolor=[ramp(norm(heights[i] if np.isfinite(heights[i]) else 0.0)) for i in generated],
-                               edgecolor="#5a5a5a", lw=0.3))
-    ax.set_xlim(x0, x1)
-    ax.set_ylim(y0, y1)
-    ax.set_aspect("equal")
-    ax.set_axis_off()
-    fig.colorbar(cm.ScalarMappable(norm=norm, cmap=ramp), ax=ax, shrink=0.6, label="generated height (m)")
-    ax.set_title(f"{title}\nprior buildings grey; © OpenStreetMap contributors", fontsize=10)
-    fig.savefig(path, bbox_inches="tight")
-    plt.close(fig)
+    plot_panels(graph, [Panel(title, footprints, heights, sources)], path, graph.name, max_blocks)

@@ -21,7 +21,8 @@ from .bvae_data import TRAIN, VAL, BlockArrays, Normaliser, flip, model_inputs
 from .codec import CodecConfig
 from .dimq import DimQ
 from .errors import InputError
-from .model_file import load_payload, load_state, save_payload
+from .model_file import (load_checkpoint, load_payload, load_state, restore_training, save_checkpoint, save_payload,
+                         training_state)
 from .progress import ProgressCallback, silent
 
 MODEL_FORMAT = "coho-bvae/2"   # 2: packed positions relative to even spacing
@@ -173,14 +174,14 @@ def train_bvae(arrays: BlockArrays, output: str, config: BVAEConfig = BVAEConfig
     checkpoint = checkpoint or output + ".ckpt"
     start_epoch, best, best_state, history = 0, float("inf"), None, []
     if resume and os.path.exists(checkpoint):
-        state = torch.load(checkpoint, map_location="cpu", weights_only=True)
-        model.load_state_dict(state["model"])
-        optimiser.load_state_dict(state["optimiser"])
-        schedule.load_state_dict(state["schedule"])
+        state = load_checkpoint(checkpoint)
+        restore_training(state, model, optimiser, schedule)
         generator.set_state(state["generator"])
         start_epoch, best, best_state = int(state["epoch"]), float(json.loads(state["best"])), state["best_state"]
         history = json.loads(state["history"])
-    rng = np.random.default_rng([train.seed, start_epoch])
+    rng = np.random.default_rng([train.seed, 0])             # the augmentation's draws
+    if resume and os.path.exists(checkpoint):
+        rng.bit_generator.state = json.loads(state["augment_rng"])
     started = time.monotonic()
     for epoch in range(start_epoch, train.epochs):
         model.train()
@@ -210,9 +211,10 @@ def train_bvae(arrays: BlockArrays, output: str, config: BVAEConfig = BVAEConfig
         if record.get("val_total", record["train_total"]) < best:
             best = record.get("val_total", record["train_total"])
             best_state = {k: v.clone() for k, v in model.state_dict().items()}
-        torch.save({"model": model.state_dict(), "optimiser": optimiser.state_dict(), "schedule": schedule.state_dict(),
-                    "generator": generator.get_state(), "epoch": epoch + 1, "best": json.dumps(best), "best_state": best_state,
-                    "history": json.dumps(history)}, checkpoint)
+        save_checkpoint(checkpoint, {**training_state(model, optimiser, schedule), "generator": generator.get_state(),
+                                     "epoch": epoch + 1, "best": json.dumps(best), "best_state": best_state,
+                                     "history": json.dumps(history),
+                                     "augment_rng": json.dumps(rng.bit_generator.state)})
     if best_state is not None:
         model.load_state_dict(best_state)
     mu, sigma = encode_all(model, arrays, train_index, norm, codec)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import time
 from dataclasses import asdict, dataclass
 from typing import Dict, List, Optional, Sequence, TextIO
@@ -17,10 +18,11 @@ import numpy as np
 import torch
 
 from .adjacency import community
-from .bvae_data import TRAIN, VAL, encode_graphs, split_of
+from .bvae_data import TRAIN, VAL, block_split, encode_graphs, trainable_blocks
 from .citygraph import CityGraph
 from .errors import InputError
-from .model_file import load_payload, load_state, save_payload
+from .model_file import (load_checkpoint, load_payload, load_state, restore_training, save_checkpoint, save_payload,
+                         training_state)
 from .gmae import GMAE, GMAEConfig, mask_ratio, shape_inputs
 from .graph_layers import TableNeighbours, neighbour_table
 from .progress import ProgressCallback, silent
@@ -40,23 +42,33 @@ class CityCodes:
     edges: np.ndarray      # (m, 2)
 
 
-def city_codes(graph: CityGraph, bvae: LoadedBVAE, seed: int = 0) -> CityCodes:
-    """q_i of every block the BVAE can encode; the rest marked as having no code."""
-    arrays = encode_graphs([graph], bvae.codec, seed=seed)
-    index = np.arange(len(arrays))
-    mu, _ = encode_all(bvae.model, arrays, index, bvae.norm, bvae.codec)
-    q = np.full((graph.n_blocks, mu.shape[1]), -1, dtype=np.int64)
-    chosen = arrays.block.astype(int)
-    q[chosen] = bvae.dimq.quantise(mu)
+def city_codes(graph: CityGraph, bvae: LoadedBVAE, seed: int = 0,
+               only: Optional[np.ndarray] = None) -> CityCodes:
+    """q_i of every block the BVAE can encode (``has_code``); the rest marked as having no code.
+
+    ``only`` (bool per block) encodes just those blocks (e.g. the priors of a generation): the others that
+    could have a code keep ``has_code`` but their q stays -1.
+    """
     has_code = np.zeros(graph.n_blocks, dtype=bool)
-    has_code[chosen] = True
-    return CityCodes(graph.name, q, has_code, split_of(graph.name, graph.centroids, seed),
-                     shape_inputs(graph.features), graph.centroids, graph.edges)
+    has_code[trainable_blocks(graph)] = True
+    wanted = np.flatnonzero(has_code & (True if only is None else only))
+    arrays = encode_graphs([graph], bvae.codec, seed=seed, blocks=[wanted])
+    q = np.full((graph.n_blocks, bvae.dimq.centres.shape[0]), -1, dtype=np.int64)
+    if len(arrays):
+        mu, _ = encode_all(bvae.model, arrays, np.arange(len(arrays)), bvae.norm, bvae.codec)
+        q[arrays.block.astype(int)] = bvae.dimq.quantise(mu)
+    return CityCodes(graph.name, q, has_code, block_split(graph, seed), shape_inputs(graph.features),
+                     graph.centroids, graph.edges)
 
 
 def batch_of_communities(cities: Sequence[CityCodes], rng: np.random.Generator, size: int, radius_m: float,
-                         split: int = TRAIN, fixed_ratio: Optional[float] = None) -> Dict[str, torch.Tensor]:
-    """``size`` communities around random target blocks, concatenated into one graph, with their masks."""
+                         split: int = TRAIN, fixed_ratio: Optional[float] = None,
+                         isolate: float = 0.0) -> Dict[str, torch.Tensor]:
+    """``size`` communities around random target blocks, concatenated into one graph, with their masks.
+
+    ``isolate``: the share of blocks that lose every edge, so that the model also learns to predict a block
+    from its shape alone (the ``independent`` baseline) and leans less on any one neighbour.
+    """
     weights = np.array([(c.has_code & (c.split == split)).sum() for c in cities], dtype=float)
     if weights.sum() == 0:
         raise InputError("no block with a code in the requested split")
@@ -66,9 +78,10 @@ def batch_of_communities(cities: Sequence[CityCodes], rng: np.random.Generator, 
         city = cities[rng.choice(len(cities), p=weights / weights.sum())]
         candidates = np.flatnonzero(city.has_code & (city.split == split))
         nodes = community(city.centroids, int(rng.choice(candidates)), radius_m)
+        alone = set(np.flatnonzero(rng.random(len(nodes)) < isolate).tolist()) if isolate > 0 else set()
         local = {int(n): k for k, n in enumerate(nodes)}
         sub = [(local[int(i)] + offset, local[int(j)] + offset) for i, j in city.edges
-               if int(i) in local and int(j) in local]
+               if int(i) in local and int(j) in local and local[int(i)] not in alone and local[int(j)] not in alone]
         target = city.has_code[nodes] & (city.split[nodes] == split)
         ratio = fixed_ratio if fixed_ratio is not None else mask_ratio(rng)
         chosen = np.flatnonzero(target)
@@ -112,44 +125,80 @@ class GMAETrainConfig:
     batch: int = 16
     radius_m: float = 500.0
     lr: float = 1e-3
+    weight_decay: float = 1e-5
     seed: int = 0
     threads: int = 2
     eval_every: int = 200
+    isolate: float = 0.1     # share of training blocks whose edges are dropped in each batch
 
 
-def save_gmae(path: str, model: GMAE, meta: Dict) -> None:
+@dataclass
+class CodeBank:
+    """The training blocks' shape inputs and codes: what the ``copy`` baseline copies from."""
+
+    s: np.ndarray   # (n, 4) float32
+    q: np.ndarray   # (n, D) codes
+
+    @classmethod
+    def of(cls, cities: Sequence[CityCodes], split: int = TRAIN) -> "CodeBank":
+        rows = [(c.s[k], c.q[k]) for c in cities for k in np.flatnonzero(c.has_code & (c.split == split))]
+        dims = cities[0].q.shape[1] if cities else 0
+        return cls(np.array([r[0] for r in rows], np.float32).reshape(-1, 4),
+                   np.array([r[1] for r in rows], np.int64).reshape(-1, dims))
+
+
+def save_gmae(path: str, model: GMAE, meta: Dict, bank: CodeBank) -> None:
     payload = {"format": MODEL_FORMAT, "config": json.dumps(model.config.as_dict()), "state": model.state_dict(),
-               "meta": json.dumps(meta)}
+               "meta": json.dumps(meta), "bank_s": torch.from_numpy(bank.s),
+               "bank_q": torch.from_numpy(bank.q.astype(np.int16))}
     save_payload(path, payload)
 
 
 def load_gmae(path: str) -> GMAE:
+    """The GMAE of a model file, with ``meta`` (training record) and ``bank`` (the training blocks' codes)."""
     payload = load_payload(path, MODEL_FORMAT, "GMAE")
     config = GMAEConfig(**json.loads(payload["config"]))
     model = GMAE(config, payload["state"]["centres"])
     load_state(model, payload["state"], path)
     model.meta = json.loads(payload["meta"])
+    if "bank_s" not in payload or "bank_q" not in payload:
+        raise InputError(f"{path}: a GMAE file without its code bank (made by an older version): train it again")
+    model.bank = CodeBank(payload["bank_s"].numpy(), payload["bank_q"].numpy().astype(np.int64))
     return model
 
 
 def train_gmae(cities: List[CityCodes], bvae: LoadedBVAE, output: str, config: Optional[GMAEConfig] = None,
                train: GMAETrainConfig = GMAETrainConfig(), progress: ProgressCallback = silent,
-               log: Optional[TextIO] = None) -> Dict:
+               log: Optional[TextIO] = None, checkpoint: Optional[str] = None, resume: bool = False) -> Dict:
+    """Train on communities of the training cells; keep the weights of the best validation loss.
+
+    A checkpoint (model, optimiser, schedule, both random states, history) is written at every evaluation;
+    ``resume`` continues from it and ends with the same model as an uninterrupted run.
+    """
     torch.manual_seed(train.seed)
     torch.set_num_threads(max(1, train.threads))
     rng = np.random.default_rng(train.seed)
     config = config or GMAEConfig(dims=bvae.dimq.centres.shape[0], levels=bvae.dimq.levels)
     model = GMAE(config, torch.from_numpy(bvae.dimq.centres))
-    optimiser = torch.optim.AdamW(model.parameters(), lr=train.lr, weight_decay=1e-5)
+    optimiser = torch.optim.AdamW(model.parameters(), lr=train.lr, weight_decay=train.weight_decay)
     schedule = torch.optim.lr_scheduler.OneCycleLR(optimiser, max_lr=train.lr, total_steps=train.steps)
     val_rng = np.random.default_rng(train.seed + 1)
     has_val = any((c.has_code & (c.split == VAL)).any() for c in cities)
     val_batches = [batch_of_communities(cities, val_rng, train.batch, train.radius_m, VAL, fixed_ratio=0.55)
                    for _ in range(4)] if has_val else []
-    history, best, best_state, started, running = [], float("inf"), None, time.monotonic(), 0.0
-    for step in range(1, train.steps + 1):
+    checkpoint = checkpoint or output + ".ckpt"
+    history, best, best_state, first, spent = [], float("inf"), None, 1, 0.0
+    if resume and os.path.exists(checkpoint):
+        state = load_checkpoint(checkpoint)
+        restore_training(state, model, optimiser, schedule)
+        rng.bit_generator.state = json.loads(state["numpy_rng"])
+        first, best, best_state = int(state["step"]) + 1, float(json.loads(state["best"])), state["best_state"]
+        history, spent = json.loads(state["history"]), float(json.loads(state["seconds"]))
+    started, running = time.monotonic() - spent, 0.0
+    for step in range(first, train.steps + 1):
         model.train()
-        loss = masked_loss(model, batch_of_communities(cities, rng, train.batch, train.radius_m))
+        loss = masked_loss(model, batch_of_communities(cities, rng, train.batch, train.radius_m,
+                                                       isolate=train.isolate))
         optimiser.zero_grad()
         loss.backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), 5.0)
@@ -162,7 +211,7 @@ def train_gmae(cities: List[CityCodes], bvae: LoadedBVAE, output: str, config: O
             with torch.no_grad():
                 val = float(np.mean([float(masked_loss(model, b)) for b in val_batches])) if val_batches else running
             record = {"step": step, "seconds": round(time.monotonic() - started, 1),
-                      "train_ce": running / train.eval_every, "val_ce": val}
+                      "train_ce": running / ((step - 1) % train.eval_every + 1), "val_ce": val}
             running = 0.0
             history.append(record)
             if log is not None:
@@ -170,9 +219,14 @@ def train_gmae(cities: List[CityCodes], bvae: LoadedBVAE, output: str, config: O
                 log.flush()
             if val < best:
                 best, best_state = val, {k: v.clone() for k, v in model.state_dict().items()}
+            save_checkpoint(checkpoint, {**training_state(model, optimiser, schedule),
+                                         "numpy_rng": json.dumps(rng.bit_generator.state), "step": step,
+                                         "best": json.dumps(best), "best_state": best_state,
+                                         "history": json.dumps(history),
+                                         "seconds": json.dumps(time.monotonic() - started)})
     if best_state is not None:
         model.load_state_dict(best_state)
     meta = {"cities": [c.name for c in cities], "train": asdict(train), "history": history, "best_val_ce": best,
             "seconds": round(time.monotonic() - started, 1)}
-    save_gmae(output, model, meta)
+    save_gmae(output, model, meta, CodeBank.of(cities))
     return meta

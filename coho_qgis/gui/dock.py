@@ -11,10 +11,10 @@ from typing import Dict, Optional
 
 from qgis.core import (QgsApplication, QgsMapLayerProxyModel, QgsProcessingAlgRunnerTask, QgsProcessingContext,
                        QgsProcessingFeedback, QgsProject)
-from qgis.gui import QgsMapLayerComboBox
+from qgis.gui import QgsFileWidget, QgsMapLayerComboBox
 from qgis.PyQt.QtCore import pyqtSignal
 from qgis.PyQt.QtWidgets import (QComboBox, QDockWidget, QFormLayout, QHBoxLayout, QLineEdit, QPlainTextEdit,
-                                 QProgressBar, QPushButton, QVBoxLayout, QWidget)
+                                 QProgressBar, QPushButton, QSpinBox, QVBoxLayout, QWidget)
 
 from ..styles import style_buildings
 
@@ -56,10 +56,24 @@ class CohoDock(QDockWidget):
         self.buildings.setAllowEmptyLayer(True)
         from ..engine.sources import DEFAULT_ROAD_CLASSES
         self.road_classes = QLineEdit(",".join(DEFAULT_ROAD_CLASSES), body)
+        self.steps = QSpinBox(body)
+        self.steps.setRange(1, 100)
+        self.steps.setValue(12)
+        self.schedule = QComboBox(body)
+        self.schedule.addItems(["cosine", "linear", "log"])
+        self.seed = QSpinBox(body)
+        self.seed.setRange(0, 2 ** 31 - 1)
+        self.model = QgsFileWidget(body)
+        self.model.setFilter("COHO GMAE model (*.pt)")
+        self.model.lineEdit().setPlaceholderText("the shipped model")
         form.addRow("Tool", self.tool)
         form.addRow("Roads", self.roads)
         form.addRow("Buildings", self.buildings)
         form.addRow("Road classes", self.road_classes)
+        form.addRow("Steps T", self.steps)
+        form.addRow("Schedule", self.schedule)
+        form.addRow("Seed", self.seed)
+        form.addRow("GMAE model", self.model)
         self.run_button = QPushButton("Run", body)
         self.cancel_button = QPushButton("Cancel", body)
         self.cancel_button.setEnabled(False)
@@ -81,12 +95,18 @@ class CohoDock(QDockWidget):
         self.task: Optional[QgsProcessingAlgRunnerTask] = None
         self._keep: tuple = ()   # context, feedback and algorithm must outlive the task
 
-    def parameters(self) -> Dict:
-        params = {"ROADS": self.roads.currentLayer(), "ROAD_CLASSES": self.road_classes.text()}
+    def parameters(self, algorithm=None) -> Dict:
+        """The chosen tool's parameters; the layout options only where ``algorithm`` (if given) has them."""
+        params = {"ROADS": self.roads.currentLayer(), "ROAD_CLASSES": self.road_classes.text(),
+                  "STEPS": self.steps.value(), "SCHEDULE": self.schedule.currentIndex(), "SEED": self.seed.value()}
+        if self.model.filePath():
+            params["GMAE_MODEL"] = self.model.filePath()
         if self.buildings.currentLayer() is not None:
             params["BUILDINGS"] = self.buildings.currentLayer()
         for output in TOOLS[self.tool.currentData()][1]:
             params[output] = "TEMPORARY_OUTPUT"
+        if algorithm is not None:
+            params = {k: v for k, v in params.items() if algorithm.parameterDefinition(k) is not None}
         return params
 
     def run(self) -> Optional[QgsProcessingAlgRunnerTask]:
@@ -103,7 +123,7 @@ class CohoDock(QDockWidget):
         feedback = _Feedback()
         feedback.progressChanged.connect(lambda value: self.progress.setValue(int(value)))
         feedback.message.connect(self.log.appendPlainText)
-        task = QgsProcessingAlgRunnerTask(algorithm, self.parameters(), context, feedback)
+        task = QgsProcessingAlgRunnerTask(algorithm, self.parameters(algorithm), context, feedback)
         task.executed.connect(lambda ok, results: self.finished(ok, results, context))
         self._keep = (context, feedback, algorithm)
         self.task = task

@@ -115,6 +115,31 @@ def test_tiny_training_run_learns_and_writes_a_loadable_model(tmp_path, queens_a
         assert torch.equal(v, w), k
 
 
+def test_interrupted_training_resumes_to_the_same_model(tmp_path, queens_arrays, monkeypatch):
+    from engine import train_bvae as module
+    config, train = BVAEConfig(hidden=16, heads=2, depth=1, latent=8, cond=16), TrainConfig(epochs=3, batch=32,
+                                                                                              threads=1)
+    train_bvae(queens_arrays, str(tmp_path / "whole.pt"), config, train, checkpoint=str(tmp_path / "w.ckpt"))
+    original, calls = module.losses, {"n": 0}
+    per_epoch = int(np.ceil((queens_arrays.split == TRAIN).sum() / train.batch))
+
+    def interrupted(*args):
+        calls["n"] += 1
+        if calls["n"] > per_epoch * 2:                        # stop inside the third epoch
+            raise KeyboardInterrupt
+        return original(*args)
+
+    monkeypatch.setattr(module, "losses", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        train_bvae(queens_arrays, str(tmp_path / "resumed.pt"), config, train, checkpoint=str(tmp_path / "r.ckpt"))
+    monkeypatch.setattr(module, "losses", original)
+    train_bvae(queens_arrays, str(tmp_path / "resumed.pt"), config, train, checkpoint=str(tmp_path / "r.ckpt"),
+               resume=True)
+    whole, resumed = load_model(str(tmp_path / "whole.pt")), load_model(str(tmp_path / "resumed.pt"))
+    for key, value in whole.model.state_dict().items():
+        assert torch.allclose(value, resumed.model.state_dict()[key]), key
+
+
 def test_bad_model_files(tmp_path):
     with pytest.raises(InputError, match="no such model"):
         load_model(str(tmp_path / "missing.pt"))

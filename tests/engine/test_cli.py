@@ -30,3 +30,29 @@ def test_prepare_then_codec_eval(tmp_path, queens_pbf):
             "n_blocks", "n_buildings", "buildings_dropped"} <= set(metrics)
     assert metrics["n_buildings"] > 1000
     assert (tmp_path / "d.png").stat().st_size > 10000
+
+
+def test_generate_evaluate_and_plot_with_every_method(tmp_path, tiny_models, queens_window_graph):
+    from engine.citygraph import write_city_graph
+    folder = tiny_models[4]
+    city = tmp_path / "queens.gpkg"
+    write_city_graph(queens_window_graph, str(city))
+    models = ("--bvae", str(folder / "bvae.pt"), "--model", str(folder / "gmae.pt"))
+    layouts = []
+    for method in ("gmae", "copy", "independent", "random"):
+        out = tmp_path / f"{method}.gpkg"
+        printed = run("generate", str(city), "-o", str(out), "--method", method, "--prior-fraction", "0.3",
+                      "--steps", "4", *models)
+        assert "blocks_generated" in printed
+        report = tmp_path / f"{method}.json"
+        run("evaluate", "--real", str(city), "--generated", str(out), "--json", str(report))
+        scores = json.loads(report.read_text())
+        assert {"cts", "ct_real", "ct_gen", "wd_5d", "wd_co", "overlap_pct", "out_block_pct",
+                "n_blocks_scored"} <= set(scores) and scores["n_blocks_scored"] > 0
+        layouts.append(str(out))
+    png = tmp_path / "panels.png"
+    run("plot", str(city), *layouts[:2], "--titles", "gmae,copy", "-o", str(png))
+    assert png.stat().st_size > 20000
+    result = subprocess.run([sys.executable, "-m", "engine", "plot", str(city), layouts[0], "--titles", "a,b",
+                             "-o", str(png)], cwd=ROOT, capture_output=True, text=True)
+    assert result.returncode == 2 and "--titles names 2 panels for 1 layouts" in result.stderr

@@ -123,3 +123,15 @@ def test_codec_on_real_queens_blocks(queens_window_graph):
 def test_codec_is_deterministic(helsinki_graph):
     a, b = evaluate_codec(helsinki_graph), evaluate_codec(helsinki_graph)
     assert a == b
+
+
+def test_batched_templates_equal_the_single_ones():
+    from engine.codec import templates
+    rng = np.random.default_rng(0)
+    shapes, fills = rng.integers(0, 6, 300), rng.uniform(0.0, 1.1, 300)
+    seen = set()
+    for index, outlines in templates(shapes, fills):
+        for j, outline in zip(index, outlines):
+            np.testing.assert_allclose(outline, template(int(shapes[j]), fills[j]), atol=1e-12)
+            seen.add(int(j))
+    assert seen == set(range(300))

@@ -100,3 +100,77 @@ def test_super_nodes_steer_but_never_appear(tiny_models, queens_window_graph):
     layout = complete_city(queens_window_graph, bvae, gmae, keep_existing=False, prior_fraction=0.0,
                            style=source, style_strength=3)
     assert max(layout.block) < n and len(layout.generated_blocks) == n
+
+
+def test_baselines_generate_every_block_and_copy_takes_the_nearest_shape(tiny_models, queens_window_graph):
+    from engine.layout import complete_city, nearest_codes
+    bvae, gmae, codes, _, _ = tiny_models
+    bank = gmae.bank
+    assert len(bank.s) == int((codes.has_code & (codes.split == 0)).sum()) and bank.q.shape[1] == 8
+    # the nearest code of a bank block's own shape is its own code
+    assert np.array_equal(nearest_codes(bank.s[:5], bank.s, bank.q), bank.q[:5])
+    n = queens_window_graph.n_blocks
+    for method in ("copy", "independent", "random"):
+        layout = complete_city(queens_window_graph, bvae, gmae, keep_existing=False, prior_fraction=0.5,
+                               method=method, seed=1)
+        prior_blocks = {b for b, s in zip(layout.block, layout.source) if s == "prior"}
+        assert not prior_blocks & set(layout.generated_blocks.tolist())
+        assert len(prior_blocks) + len(layout.generated_blocks) == n
+        again = complete_city(queens_window_graph, bvae, gmae, keep_existing=False, prior_fraction=0.5,
+                              method=method, seed=1)
+        assert [f.wkb for f in again.footprints] == [f.wkb for f in layout.footprints]
+
+
+def test_independent_ignores_the_neighbours(tiny_models, queens_window_graph):
+    from engine.generate import scheduled_generation
+    bvae, gmae, codes, _, _ = tiny_models
+    n = queens_window_graph.n_blocks
+    prior = codes.has_code.copy()
+    prior[: n // 2] = False
+    first = scheduled_generation(gmae, codes.q, prior, ~prior, codes.s, [], codes.centroids, 1, seed=3)
+    other = codes.q.copy()
+    other[prior] = (other[prior] + 7) % gmae.config.levels                # change every neighbour's code
+    second = scheduled_generation(gmae, other, prior, ~prior, codes.s, [], codes.centroids, 1, seed=3)
+    assert np.array_equal(first.q[~prior], second.q[~prior])
+    with_edges = scheduled_generation(gmae, other, prior, ~prior, codes.s, [tuple(e) for e in codes.edges],
+                                      codes.centroids, 1, seed=3)
+    assert not np.array_equal(first.q[~prior], with_edges.q[~prior])
+
+
+def test_gmae_training_resumes_to_the_same_model(tmp_path, tiny_models):
+    import torch
+    from engine.model_file import load_checkpoint
+    from engine.train_gmae import GMAETrainConfig, load_gmae, train_gmae
+    bvae, _, codes, _, _ = tiny_models
+    config = GMAETrainConfig(steps=20, batch=3, eval_every=10, threads=1)
+    train_gmae([codes], bvae, str(tmp_path / "whole.pt"), train=config, checkpoint=str(tmp_path / "w.ckpt"))
+    assert load_checkpoint(str(tmp_path / "w.ckpt"))["step"] == 20
+    # interrupt after the first evaluation: keep the step-10 checkpoint of a fresh run, then resume it
+    stopped = config
+    from engine import train_gmae as module
+
+    class Stop(Exception):
+        pass
+
+    original = module.masked_loss
+    calls = {"n": 0}
+
+    def failing(model, batch):
+        calls["n"] += 1
+        if calls["n"] > 11 and model.training:
+            raise Stop()
+        return original(model, batch)
+
+    module.masked_loss = failing
+    try:
+        train_gmae([codes], bvae, str(tmp_path / "resumed.pt"), train=stopped, checkpoint=str(tmp_path / "r.ckpt"))
+    except Stop:
+        pass
+    finally:
+        module.masked_loss = original
+    assert load_checkpoint(str(tmp_path / "r.ckpt"))["step"] == 10
+    train_gmae([codes], bvae, str(tmp_path / "resumed.pt"), train=stopped, checkpoint=str(tmp_path / "r.ckpt"),
+               resume=True)
+    whole, resumed = load_gmae(str(tmp_path / "whole.pt")), load_gmae(str(tmp_path / "resumed.pt"))
+    for key, value in whole.state_dict().items():
+        assert torch.allclose(value, resumed.state_dict()[key]), key

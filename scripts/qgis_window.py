@@ -1,0 +1,106 @@
+"""Runs inside a real QGIS window (``qgis --code``): the installed plugin's dock completes the demo city.
+
+Started by ``scripts/qgis_window.sh`` (``make screenshots``) in a fresh profile where the plugin zip is
+installed. It opens the COHO dock through the plugin's own action, picks the demo roads and buildings,
+presses Run, waits for the background task, and saves the whole window (``docs/img/qgis_window.png``) and a
+3D map view of the result extruded by height (``docs/img/map_3d.png``). Then QGIS quits; the exit status
+says whether every step held (``COHO_SHOT_STATUS`` file).
+"""
+
+import os
+
+from qgis.core import QgsProject, QgsVectorLayer
+from qgis.PyQt.QtCore import QTimer
+from qgis.PyQt.QtWidgets import QAction, QApplication, QWidget
+from qgis.utils import iface, plugins
+
+DEMO = os.environ["COHO_DEMO_PBF"]
+OUT = os.environ["COHO_SHOT_DIR"]
+STATUS = os.environ["COHO_SHOT_STATUS"]
+state = {"waited": 0}
+
+
+def report(message: str) -> None:
+    with open(STATUS, "a", encoding="utf-8") as handle:
+        handle.write(message + "\n")
+
+
+def grab(widget: QWidget, name: str) -> None:
+    """The widget as it is on the (virtual) screen, OpenGL content included."""
+    QApplication.processEvents()
+    origin = widget.mapToGlobal(widget.rect().topLeft())
+    image = QApplication.primaryScreen().grabWindow(0, origin.x(), origin.y(), widget.width(), widget.height())
+    path = os.path.join(OUT, name)
+    image.save(path)
+    report(f"saved {path}")
+
+
+def start() -> None:
+    plugin = plugins.get("coho_qgis")
+    if plugin is None:
+        report("error: the coho_qgis plugin is not loaded")
+        return finish()
+    iface.mainWindow().showMaximized()
+    roads = QgsVectorLayer(f"{DEMO}|layername=lines", "roads", "ogr")
+    buildings = QgsVectorLayer(f"{DEMO}|layername=multipolygons", "osm polygons", "ogr")
+    QgsProject.instance().addMapLayers([buildings, roads])
+    iface.layerTreeView().layerTreeModel().rootGroup().findLayer(buildings.id()).setItemVisibilityChecked(False)
+    plugin.action.setChecked(True)                     # the menu / toolbar action opens the dock
+    dock = plugin.dock
+    dock.tool.setCurrentIndex(dock.tool.findData("coho:completelayout"))
+    dock.roads.setLayer(roads)
+    dock.buildings.setLayer(buildings)
+    if dock.run() is None:
+        report("error: the dock did not start a task")
+        return finish()
+    report("task started")
+    QTimer.singleShot(500, lambda: wait(dock))
+
+
+def wait(dock) -> None:
+    state["waited"] += 1
+    if dock.task is not None and state["waited"] < 600:
+        return QTimer.singleShot(500, lambda: wait(dock))
+    layouts = QgsProject.instance().mapLayersByName("layout")
+    if not layouts:
+        report("error: no result layer after the task: " + dock.log.toPlainText().replace("\n", " | "))
+        return finish()
+    layout = layouts[0]
+    report(f"result layer with {layout.featureCount()} buildings")
+    extent = layout.extent()
+    extent.scale(0.35)
+    iface.mapCanvas().setExtent(extent)
+    iface.mapCanvas().refresh()
+    QTimer.singleShot(4000, lambda: window_shot())
+
+
+def window_shot() -> None:
+    grab(iface.mainWindow(), "qgis_window.png")
+    action = iface.mainWindow().findChild(QAction, "mActionNew3DMapCanvas")
+    if action is None:
+        report("error: this QGIS has no 3D map view")
+        return finish()
+    action.trigger()
+    QTimer.singleShot(12000, three_d_shot)
+
+
+def three_d_shot() -> None:
+    views = [w for w in iface.mainWindow().findChildren(QWidget) if type(w).__name__ == "Qgs3DMapCanvasDockWidget"
+             or w.metaObject().className() == "Qgs3DMapCanvasDockWidget"]
+    if not views:
+        report("error: no 3D map view opened")
+        return finish()
+    view = views[-1]
+    view.setFloating(True)
+    view.resize(1200, 800)
+    view.move(100, 100)
+    QTimer.singleShot(8000, lambda: (grab(view, "map_3d.png"), finish()))
+
+
+def finish() -> None:
+    report("done")
+    QgsProject.instance().setDirty(False)              # no "save the project?" question on exit
+    QTimer.singleShot(500, iface.actionExit().trigger)
+
+
+QTimer.singleShot(2000, start)
