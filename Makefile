@@ -12,7 +12,7 @@ DEMO_PBF := $(DEMO_DIR)/Helsinki.osm.pbf
 OUT     := out
 export QT_QPA_PLATFORM ?= offscreen
 
-.PHONY: setup system-packages venv demo-data demo test package cities train train-gmae bench styles screenshots clean
+.PHONY: setup system-packages venv demo-data demo test package cities train train-gmae bench styles screenshots ablate heldout clean
 
 setup: system-packages venv demo-data  ## install everything on a fresh Debian 12 (idempotent)
 
@@ -53,7 +53,8 @@ package:  ## dist/coho_qgis-<version>.zip, checked by bandit as plugins.qgis.org
 	$(PY) scripts/package.py
 	rm -rf dist/check && mkdir -p dist/check && cd dist/check && unzip -q ../coho_qgis-*.zip && bandit -q -r coho_qgis
 
-screenshots: $(DEMO_PBF)  ## QGIS under Xvfb: the dock and the styled result (2D, 2.5D) into docs/img
+screenshots: $(DEMO_PBF) package  ## QGIS under Xvfb: the real window with the dock, the 3D view, 2D / 2.5D maps
+	sh scripts/qgis_window.sh
 	xvfb-run -a -s "-screen 0 1600x1000x24 +extension GLX" env -u QT_QPA_PLATFORM $(PY) scripts/screenshots.py
 
 styles:  ## write the default building styles as QML into resources/styles
@@ -102,6 +103,16 @@ train-gmae:  ## train the shipped GMAE on the block VAE's codes, then complete a
 	  $(PY) -m engine evaluate --real out/cities/queens.gpkg --generated out/train/queens_gmae_T$${steps}_$$schedule.gpkg \
 	      --json out/train/eval_queens_gmae_T$${steps}_$$schedule.json || exit 1; done
 	$(PY) scripts/gmae_card.py $(MODELS)/gmae.pt out/train > $(MODELS)/gmae.md
+
+ablate:  ## the GMAE ablation (backbone, depth, mask range, schedule, T) on held-out cells: a table (about 30 min)
+	mkdir -p out/eval
+	OPENBLAS_CORETYPE=SkylakeX $(PY) scripts/gmae_ablation.py --json out/eval/ablation.json > out/eval/ablation.md
+	cat out/eval/ablation.md
+
+heldout:  ## the generation benchmark (every method, F = 0 / 0.1 / 0.5, 5 seeds) on held-out cells (about 8 min)
+	mkdir -p out/eval
+	$(PY) scripts/heldout_eval.py --json out/eval/heldout.json > out/eval/heldout.md
+	cat out/eval/heldout.md
 
 clean:
 	rm -rf $(OUT) dist .pytest_cache

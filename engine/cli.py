@@ -308,7 +308,7 @@ def _load_models(args, gmae_needed: bool = True):
 
 
 def add_generate(commands) -> None:
-    from .generate import SCHEDULES
+    from .generate import CHOICE_NOISE, SCHEDULES
     from .layout import METHODS
     p = commands.add_parser("generate", help="complete or generate a city's building layout",
                             description="Keep the priors (blocks with buildings, or a share of them) and generate "
@@ -323,7 +323,11 @@ def add_generate(commands) -> None:
     group.add_argument("--prior-fraction", type=float, help="keep this share of the blocks with buildings")
     p.add_argument("--steps", type=int, default=12)
     p.add_argument("--schedule", choices=SCHEDULES, default="cosine")
+    p.add_argument("--choice-noise", type=float, default=CHOICE_NOISE,
+                   help="Gumbel noise on the confidence ranking, annealed to 0 (default %(default)s; 0: greedy)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--raw", action="store_true",
+                   help="write the decoder's footprints as they are (default: cut to the block, overlaps removed)")
     p.add_argument("--png", metavar="OUT.png", help="also draw the layout (the blocks nearest the centre)")
     p.add_argument("--style-from", metavar="OTHER.gpkg", help="steer generation towards this city's blocks")
     p.add_argument("--style-blocks", metavar="IDS", help="comma-separated block ids of the style city to use")
@@ -351,7 +355,8 @@ def run_generate(args) -> int:
     layout = complete_city(graph, bvae, gmae, keep_existing=args.prior_fraction is None,
                            prior_fraction=args.prior_fraction, steps=args.steps,
                            schedule=args.schedule, method=args.method, seed=args.seed, style=style,
-                           style_strength=args.style_strength if style is not None else 0)
+                           style_strength=args.style_strength if style is not None else 0,
+                           choice_noise=args.choice_noise, tidy=not args.raw)
     write_layout(args.output, graph, layout)
     if args.png:
         from .plots import plot_layout

@@ -24,7 +24,7 @@ and into world coordinates.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import List, Sequence, Tuple
+from typing import Dict, List, Sequence, Tuple
 
 import numpy as np
 from shapely.geometry import Polygon
@@ -277,11 +277,30 @@ def templates(shapes: np.ndarray, fills: np.ndarray) -> List[Tuple[np.ndarray, n
     return groups
 
 
+@dataclass
+class DecodedRings:
+    """The decoded footprints of a block as coordinate arrays (before any shapely object is made)."""
+
+    outers: List[np.ndarray]        # (vertices, 2) world outline of each footprint, not closed
+    holes: Dict[int, List[np.ndarray]]  # courtyard holes by footprint index
+    heights: np.ndarray
+    live: np.ndarray                # slot index of each footprint
+
+    def polygons(self) -> List[Polygon]:
+        return [Polygon(outer, self.holes.get(j, [])) for j, outer in enumerate(self.outers)]
+
+
 def decode_block(frame: BlockFrame, slots: np.ndarray) -> Tuple[List[Polygon], np.ndarray, np.ndarray]:
     """World footprints, heights and slot indices of the existing slots (``exists`` > 0.5)."""
+    rings = decode_block_rings(frame, slots)
+    return rings.polygons(), rings.heights, rings.live
+
+
+def decode_block_rings(frame: BlockFrame, slots: np.ndarray) -> DecodedRings:
+    """``decode_block`` as coordinate arrays."""
     live = np.flatnonzero(slots[:, F["exists"]] > 0.5)
     if len(live) == 0:
-        return [], np.zeros(0), live
+        return DecodedRings([], {}, np.zeros(0), live)
     axis = frame.axis
     length, width = max(axis.length, 1e-9), max(axis.width, 1e-9)
     v = slots[live].astype(float)
@@ -311,6 +330,5 @@ def decode_block(frame: BlockFrame, slots: np.ndarray) -> Tuple[List[Polygon], n
         h = np.minimum(np.sqrt(np.maximum(1.0 - np.clip(v[court, F["fill"]], 0.05, 1.0), 0.0)), 0.9)[:, None] / 2.0
         unit = np.stack([np.column_stack([-h, -h]), np.column_stack([-h, h]), np.column_stack([h, h]),
                          np.column_stack([h, -h])], 1)
-        holes = {j: [ring] for j, ring in zip(court, place(court, unit))}
-    footprints = [Polygon(outers[j], holes.get(j, [])) for j in range(len(live))]
-    return footprints, v[:, F["height"]], live
+        holes = {int(j): [ring] for j, ring in zip(court, place(court, unit))}
+    return DecodedRings(outers, holes, v[:, F["height"]], live)

@@ -3,7 +3,9 @@
 All blocks to generate start masked; priors (blocks whose layout is given) keep their codes and are never
 changed. At each of T steps the GMAE predicts every still-masked block, a code is drawn per latent dimension
 from its distribution, each block's confidence is the mean log-probability of its drawn bins, and the most
-confident blocks are accepted until the schedule's share is reached. The share after step t is, for
+confident blocks are accepted until the schedule's share is reached. As in MaskGIT, the ranking adds Gumbel
+noise scaled by ``choice_noise`` x (1 - t / T) x the spread of the step's scores, so that the first blocks
+are not only the most typical ones. The share after step t is, for
 ``cosine``, 1 - cos(pi/2 * t / T) (the paper's 1 - cos(t / T), scaled so that it is 1 at t = T: every block is
 accepted at the last step); ``linear`` t / T; ``log`` log(1 + t) / log(1 + T).
 """
@@ -20,6 +22,9 @@ from .graph_layers import TableNeighbours
 from .train_gmae import graph_tensors
 
 SCHEDULES = ("cosine", "linear", "log")
+#: Gumbel noise on the confidence ranking, in units of the step's score spread, annealed to 0 at t = T
+#: (MaskGIT's choice temperature); 3 gave the smallest |CTS| on held-out Queens among 0, 1, 3 and 10
+CHOICE_NOISE = 3.0
 
 
 def accepted_share(t: int, steps: int, schedule: str = "cosine") -> float:
@@ -59,7 +64,7 @@ class Generated:
 
 def scheduled_generation(model: GMAE, q: np.ndarray, prior: np.ndarray, generate: np.ndarray, s: np.ndarray,
                          edges, centroids: np.ndarray, steps: int = 12, schedule: str = "cosine",
-                         seed: int = 0, temperature: float = 1.0) -> Generated:
+                         seed: int = 0, temperature: float = 1.0, choice_noise: float = CHOICE_NOISE) -> Generated:
     """Generate the blocks ``generate`` (bool) given the ``prior`` (bool) codes in ``q``.
 
     Blocks that are neither priors nor generated (no code: unknown, cut by the extent) stay masked context.
@@ -89,7 +94,11 @@ def scheduled_generation(model: GMAE, q: np.ndarray, prior: np.ndarray, generate
             logp = torch.log(torch.gather(probabilities, 2, drawn.unsqueeze(-1)).squeeze(-1).clamp(min=1e-12))
             score = logp.mean(1).numpy()
             take = counts[t - 1] - done
-            best = np.argsort(-score, kind="stable")[:take]
+            rank = score
+            if choice_noise > 0 and len(score) > 1:     # MaskGIT's annealed Gumbel noise on the ranking
+                gumbel = -np.log(-np.log(torch.rand(len(score), generator=generator).numpy().clip(1e-12, 1 - 1e-12)))
+                rank = score + choice_noise * (1.0 - t / steps) * score.std() * gumbel
+            best = np.argsort(-rank, kind="stable")[:take]
             chosen = left[best]
             q[chosen] = drawn.numpy()[best]
             confidence[chosen] = score[best]

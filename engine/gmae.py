@@ -2,7 +2,8 @@
 
 Every node is a block: its quantised layout code q_i (the DIM-Q bins of its BVAE mu, one of L per latent
 dimension) or a learned mask token, plus its shape features s_i. A GAT encoder of depth D = 3 runs over the
-city graph, its attention biased by each edge's centroid distance d_ij, and gives the context features F;
+city graph, its attention biased by each edge's centroid distance d_ij (GCN and GraphSAGE layers, for the
+ablation, do not read d_ij), and gives the context features F;
 an MLP decoder turns F into logits over the L bins of every latent dimension.
 """
 
@@ -15,7 +16,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from .graph_layers import GATLayer, TableNeighbours
+from .graph_layers import GATLayer, TableNeighbours, make_layer
 
 
 @dataclass(frozen=True)
@@ -25,6 +26,7 @@ class GMAEConfig:
     hidden: int = 128
     heads: int = 4
     depth: int = 3           # D in the paper
+    layer: str = "gat"       # gat (attention biased by edge distance) | gcn | sage (the ablation)
     features: int = 4        # s_i
     dropout: float = 0.1     # on the node features after each layer, in training only
 
@@ -50,7 +52,8 @@ class GMAE(nn.Module):
         self.embed_s = nn.Sequential(nn.Linear(config.features, config.hidden), nn.ReLU(),
                                      nn.Linear(config.hidden, config.hidden))
         self.distance_bias = nn.Sequential(nn.Linear(1, 16), nn.ReLU(), nn.Linear(16, config.heads))
-        self.layers = nn.ModuleList(GATLayer(config.hidden, config.hidden, config.heads) for _ in range(config.depth))
+        self.layers = nn.ModuleList(make_layer(config.layer, config.hidden, config.hidden, config.heads)
+                                    for _ in range(config.depth))
         self.norms = nn.ModuleList(nn.LayerNorm(config.hidden) for _ in range(config.depth))
         self.decoder = nn.Sequential(nn.Linear(config.hidden, 2 * config.hidden), nn.ReLU(),
                                      nn.Linear(2 * config.hidden, config.dims * config.levels))
@@ -66,7 +69,8 @@ class GMAE(nn.Module):
         bias = self.distance_bias(distance.unsqueeze(-1))                                   # (N, K, heads)
         h = self.embed(q, masked, s).unsqueeze(0)
         for layer, norm in zip(self.layers, self.norms):
-            h = h + nn.functional.dropout(torch.relu(norm(layer(h, graph, bias))), self.config.dropout, self.training)
+            out = layer(h, graph, bias) if isinstance(layer, GATLayer) else layer(h, graph)
+            h = h + nn.functional.dropout(torch.relu(norm(out)), self.config.dropout, self.training)
         return h[0]
 
     def logits(self, features: torch.Tensor) -> torch.Tensor:

@@ -24,16 +24,18 @@ from shapely.geometry import Polygon
 from .bvae_data import BlockArrays, axis_frame_mask, frame_vector, trainable_blocks
 from .bvae_eval import decode_latents
 from .citygraph import CityGraph
-from .codec import block_frame, decode_block
+from .codec import block_frame, decode_block_rings
 from .crs import srs_from_user
 from .dimq import sample_sigma
 from .errors import InputError
-from .generate import scheduled_generation
+from .generate import CHOICE_NOISE, scheduled_generation
 from .gpkg import add_layer, write_geopackage, write_records
+from .tidy import tidy_block
 from .train_bvae import LoadedBVAE
 from .train_gmae import city_codes
 
 METHODS = ("gmae", "random", "copy", "independent")
+CONVEX = 1.0 - 1e-9      # s_i's area / convex hull area above this: the block is its own hull
 
 
 @dataclass
@@ -67,11 +69,13 @@ def choose_priors(graph: CityGraph, has_code: np.ndarray, keep_existing: bool, p
 def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: bool = True,
                   prior_fraction: Optional[float] = None, steps: int = 12, schedule: str = "cosine",
                   method: str = "gmae", seed: int = 0, style=None, style_strength: int = 0,
-                  decode: Optional[np.ndarray] = None) -> Layout:
+                  decode: Optional[np.ndarray] = None, choice_noise: float = CHOICE_NOISE,
+                  tidy: bool = True) -> Layout:
     """``style`` (a ``style.StyleSource``) with ``style_strength`` > 0 steers the GMAE by super nodes.
 
     ``decode`` (bool per block): decode only these generated blocks to footprints (an evaluation of part of
-    a city); every block is still generated, so the schedule and the codes do not change.
+    a city); every block is still generated, so the schedule and the codes do not change. ``tidy``: cut
+    generated footprints to their block and remove overlaps (``tidy.tidy_block``).
     """
     if method not in METHODS:
         raise InputError(f"unknown method {method!r}: one of {', '.join(METHODS)}")
@@ -90,7 +94,7 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
         if style is not None and style_strength > 0:
             from .style import with_super_nodes
             inputs = with_super_nodes(*inputs, style, style_strength, rng)
-        result = scheduled_generation(gmae, *inputs, steps, schedule, seed)
+        result = scheduled_generation(gmae, *inputs, steps, schedule, seed, choice_noise=choice_noise)
         n = graph.n_blocks                       # super nodes (beyond n) are dropped here
         q, block_step, block_confidence = result.q[:n], result.step[:n], result.confidence[:n]
     elif method == "independent":
@@ -125,7 +129,12 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
             layout.confidence.append(0.0)
             layout.step.append(0)
     for k, b in enumerate(todo):
-        footprints, heights, _ = decode_block(frames[k], slots[k])
+        rings = decode_block_rings(frames[k], slots[k])
+        if tidy:
+            footprints, kept = tidy_block(graph.blocks[b], rings, convex=graph.features[b, 2] > CONVEX)
+            heights = rings.heights[kept]
+        else:
+            footprints, heights = rings.polygons(), rings.heights
         for footprint, height in zip(footprints, heights):
             layout.footprints.append(footprint)
             layout.block.append(int(b))

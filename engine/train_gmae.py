@@ -12,7 +12,7 @@ import math
 import os
 import time
 from dataclasses import asdict, dataclass
-from typing import Dict, List, Optional, Sequence, TextIO
+from typing import Dict, List, Optional, Sequence, TextIO, Tuple
 
 import numpy as np
 import torch
@@ -63,7 +63,8 @@ def city_codes(graph: CityGraph, bvae: LoadedBVAE, seed: int = 0,
 
 def batch_of_communities(cities: Sequence[CityCodes], rng: np.random.Generator, size: int, radius_m: float,
                          split: int = TRAIN, fixed_ratio: Optional[float] = None,
-                         isolate: float = 0.0) -> Dict[str, torch.Tensor]:
+                         isolate: float = 0.0, mask_range: Tuple[float, float] = (0.5, 1.0)
+                         ) -> Dict[str, torch.Tensor]:
     """``size`` communities around random target blocks, concatenated into one graph, with their masks.
 
     ``isolate``: the share of blocks that lose every edge, so that the model also learns to predict a block
@@ -83,7 +84,7 @@ def batch_of_communities(cities: Sequence[CityCodes], rng: np.random.Generator, 
         sub = [(local[int(i)] + offset, local[int(j)] + offset) for i, j in city.edges
                if int(i) in local and int(j) in local and local[int(i)] not in alone and local[int(j)] not in alone]
         target = city.has_code[nodes] & (city.split[nodes] == split)
-        ratio = fixed_ratio if fixed_ratio is not None else mask_ratio(rng)
+        ratio = fixed_ratio if fixed_ratio is not None else mask_ratio(rng, low=mask_range[0], high=mask_range[1])
         chosen = np.flatnonzero(target)
         hidden = rng.choice(chosen, size=max(1, math.ceil(ratio * len(chosen))), replace=False)
         mask = ~city.has_code[nodes]              # blocks without a code are always masked (context only)
@@ -130,6 +131,8 @@ class GMAETrainConfig:
     threads: int = 2
     eval_every: int = 200
     isolate: float = 0.1     # share of training blocks whose edges are dropped in each batch
+    mask_low: float = 0.5    # the mask ratio: N(0.55, 0.25) truncated to [mask_low, mask_high]
+    mask_high: float = 1.0
 
 
 @dataclass
@@ -198,7 +201,8 @@ def train_gmae(cities: List[CityCodes], bvae: LoadedBVAE, output: str, config: O
     for step in range(first, train.steps + 1):
         model.train()
         loss = masked_loss(model, batch_of_communities(cities, rng, train.batch, train.radius_m,
-                                                       isolate=train.isolate))
+                                                       isolate=train.isolate,
+                                                       mask_range=(train.mask_low, train.mask_high)))
         optimiser.zero_grad()
         loss.backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), 5.0)

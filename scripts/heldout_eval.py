@@ -7,7 +7,8 @@ Usage: /usr/bin/python3 scripts/heldout_eval.py [--cities queens liechtenstein] 
 For every city, prior fraction F, seed and method the whole city is generated (a random share F of its
 occupied blocks kept as priors, every other block generated) and only the generated blocks of the city's
 held-out test cells (the spatial split that both models were trained without) are scored with
-``evaluate_layout``. ``gmae_T1`` is the GMAE with one step. The table gives the mean over seeds and, for
+``evaluate_layout``. ``gmae_T1`` is the GMAE with one step, ``gmae_raw`` the GMAE without tidying (the
+decoder's footprints as they are; every other row is tidied). The table gives the mean over seeds and, for
 |CTS|, the standard deviation.
 """
 
@@ -25,22 +26,26 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 KEYS = ("cts", "ct_real", "ct_gen", "wd_5d", "wd_co", "overlap_pct", "out_block_pct", "n_blocks_scored")
 METHODS = {"gmae": ("gmae", 12, "cosine"), "gmae_T1": ("gmae", 1, "cosine"), "gmae_T20": ("gmae", 20, "cosine"),
-           "gmae_linear": ("gmae", 12, "linear"), "gmae_log": ("gmae", 12, "log"),
+           "gmae_linear": ("gmae", 12, "linear"), "gmae_log": ("gmae", 12, "log"), "gmae_raw": ("gmae", 12, "cosine"),
            "copy": ("copy", 1, "cosine"), "independent": ("independent", 1, "cosine"),
            "random": ("random", 1, "cosine")}
+RAW = ("gmae_raw",)   # the decoder's footprints untidied (overlaps and buildings outside their block kept)
 
 
-def score_heldout(graph, bvae, gmae, fraction: float, seed: int, method: str, test: np.ndarray) -> dict:
-    """Generate ``graph`` and score its generated blocks inside ``test`` (bool per block)."""
+def score_heldout(graph, bvae, gmae, fraction: float, seed: int, method: str, test: np.ndarray,
+                  steps: int = 0, schedule: str = "") -> dict:
+    """Generate ``graph`` and score its generated blocks inside ``test`` (bool per block); ``steps`` and
+    ``schedule``, where given, replace the method's own."""
     from engine.evaluate import evaluate_layout
     from engine.layout import complete_city
-    kind, steps, schedule = METHODS[method]
+    kind, method_steps, method_schedule = METHODS[method]
+    steps, schedule = steps or method_steps, schedule or method_schedule
     around = test.copy()
     for i, j in graph.edges:           # CT reads the neighbours' layouts too
         around[i] |= test[j]
         around[j] |= test[i]
     layout = complete_city(graph, bvae, gmae, keep_existing=False, prior_fraction=fraction, steps=steps,
-                           schedule=schedule, method=kind, seed=seed, decode=around)
+                           schedule=schedule, method=kind, seed=seed, decode=around, tidy=method not in RAW)
     generated = {int(b): True for b in layout.generated_blocks if test[b]}
     return evaluate_layout(graph, list(zip(layout.footprints, layout.block, layout.height)), generated)
 
@@ -64,7 +69,8 @@ def main() -> int:
     parser.add_argument("--cities", nargs="+", default=["queens", "liechtenstein"])
     parser.add_argument("--fractions", nargs="+", type=float, default=[0.0, 0.1, 0.5])
     parser.add_argument("--seeds", type=int, default=5)
-    parser.add_argument("--methods", nargs="+", default=["gmae", "gmae_T1", "copy", "independent", "random"],
+    parser.add_argument("--methods", nargs="+",
+                        default=["gmae", "gmae_T1", "gmae_raw", "copy", "independent", "random"],
                         choices=sorted(METHODS))
     parser.add_argument("--bvae", default=shipped_model("bvae.pt"))
     parser.add_argument("--model", default=shipped_model("gmae.pt"))

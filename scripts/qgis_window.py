@@ -3,15 +3,16 @@
 Started by ``scripts/qgis_window.sh`` (``make screenshots``) in a fresh profile where the plugin zip is
 installed. It opens the COHO dock through the plugin's own action, picks the demo roads and buildings,
 presses Run, waits for the background task, and saves the whole window (``docs/img/qgis_window.png``) and a
-3D map view of the result extruded by height (``docs/img/map_3d.png``). Then QGIS quits; the exit status
+3D map view of the result extruded by height (``docs/img/map_3d.png``, QGIS's default camera: from above;
+3.22's Python API does not reach the 3D camera). Then QGIS quits; the exit status
 says whether every step held (``COHO_SHOT_STATUS`` file).
 """
 
 import os
 
-from qgis.core import QgsProject, QgsVectorLayer
+from qgis.core import QgsCoordinateReferenceSystem, QgsCoordinateTransform, QgsProject, QgsVectorLayer
 from qgis.PyQt.QtCore import QTimer
-from qgis.PyQt.QtWidgets import QAction, QApplication, QWidget
+from qgis.PyQt.QtWidgets import QAction, QApplication, QToolButton, QWidget
 from qgis.utils import iface, plugins
 
 DEMO = os.environ["COHO_DEMO_PBF"]
@@ -68,7 +69,10 @@ def wait(dock) -> None:
     layout = layouts[0]
     report(f"result layer with {layout.featureCount()} buildings")
     extent = layout.extent()
-    extent.scale(0.35)
+    extent.scale(0.8)
+    # the 3D view needs a projected map CRS; the layers stay in theirs (EPSG:4326)
+    QgsProject.instance().setCrs(QgsCoordinateReferenceSystem("EPSG:3067"))
+    extent = QgsCoordinateTransform(layout.crs(), QgsProject.instance().crs(), QgsProject.instance()).transform(extent)
     iface.mapCanvas().setExtent(extent)
     iface.mapCanvas().refresh()
     QTimer.singleShot(4000, lambda: window_shot())
@@ -80,20 +84,37 @@ def window_shot() -> None:
     if action is None:
         report("error: this QGIS has no 3D map view")
         return finish()
+    QTimer.singleShot(3000, accept_question)       # QGIS may ask for the new view's title
     action.trigger()
     QTimer.singleShot(12000, three_d_shot)
 
 
+def accept_question() -> None:
+    dialog = QApplication.activeModalWidget()
+    if dialog is not None:
+        text = dialog.text() if hasattr(dialog, "text") else ""
+        report(f"accepted the dialog {dialog.windowTitle()!r}: {text!r}")
+        dialog.accept()
+
+
 def three_d_shot() -> None:
-    views = [w for w in iface.mainWindow().findChildren(QWidget) if type(w).__name__ == "Qgs3DMapCanvasDockWidget"
-             or w.metaObject().className() == "Qgs3DMapCanvasDockWidget"]
+    views = [w for w in QApplication.topLevelWidgets() + iface.mainWindow().findChildren(QWidget)
+             if "3DMapCanvas" in w.metaObject().className() and w.isVisible()]
     if not views:
-        report("error: no 3D map view opened")
+        names = sorted({w.metaObject().className() for w in QApplication.allWidgets()
+                        if "3D" in w.metaObject().className() or "Map" in w.metaObject().className()})
+        report(f"error: no 3D map view opened (3D widgets: {names})")
         return finish()
-    view = views[-1]
-    view.setFloating(True)
+    report("3D views: " + ", ".join(w.metaObject().className() for w in views))
+    docks = [w for w in views if w.metaObject().className() == "Qgs3DMapCanvasDockWidget"]
+    view = docks[0] if docks else views[0]
+    if hasattr(view, "setFloating"):
+        view.setFloating(True)
     view.resize(1200, 800)
     view.move(100, 100)
+    buttons = {b.toolTip(): b for b in view.findChildren(QToolButton)}
+    for _ in range(2):
+        buttons["Zoom In"].click()
     QTimer.singleShot(8000, lambda: (grab(view, "map_3d.png"), finish()))
 
 
@@ -101,6 +122,19 @@ def finish() -> None:
     report("done")
     QgsProject.instance().setDirty(False)              # no "save the project?" question on exit
     QTimer.singleShot(500, iface.actionExit().trigger)
+    QTimer.singleShot(5000, lambda: os._exit(0))        # if QGIS still waits for something, leave anyway
 
 
+def guarded(step):
+    """A timer callback that reports an exception and ends the run instead of leaving QGIS waiting."""
+    def run(*args):
+        try:
+            step(*args)
+        except Exception as err:  # noqa: BLE001  (any failure must end the run)
+            report(f"error: {step.__name__}: {type(err).__name__}: {err}")
+            finish()
+    return run
+
+
+start, wait, window_shot, three_d_shot = guarded(start), guarded(wait), guarded(window_shot), guarded(three_d_shot)
 QTimer.singleShot(2000, start)

@@ -16,7 +16,8 @@ export COHO_SHOT_STATUS="$PROFILES/status.txt"
 : > "$COHO_SHOT_STATUS"
 env -u QT_QPA_PLATFORM timeout 300 xvfb-run -a -s "-screen 0 1600x1000x24 +extension GLX" \
     qgis --profiles-path "$PROFILES" --nologo --noversioncheck --code "$ROOT/scripts/qgis_window.py" \
-    >"$PROFILES/qgis.log" 2>&1 || true
+    >"$PROFILES/qgis.log" 2>&1 || echo "qgis exited with status $?" >>"$COHO_SHOT_STATUS"
+cp "$PROFILES/qgis.log" "${TMPDIR:-/tmp}/coho_qgis_window.log"
 cat "$COHO_SHOT_STATUS"
 if grep -q '^error' "$COHO_SHOT_STATUS" || ! grep -q 'map_3d.png' "$COHO_SHOT_STATUS"; then
     tail -n 30 "$PROFILES/qgis.log"
