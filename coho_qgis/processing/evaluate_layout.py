@@ -46,6 +46,19 @@ class EvaluateLayout(QgsProcessingAlgorithm):
         for key in KEYS:
             self.addOutput(QgsProcessingOutputNumber(key.upper(), key))
 
+    @staticmethod
+    def figure(graph, buildings) -> str:
+        """The real and the generated buildings of the central blocks side by side, with a histogram of
+        buildings per block, as base64 PNG text (the report is one self-contained file)."""
+        import base64
+        import io
+        from ..engine.plots import Panel, plot_panels, real_panel
+        generated = Panel("generated", [b[0] for b in buildings], [b[2] for b in buildings],
+                          ["generated"] * len(buildings))
+        buffer = io.BytesIO()
+        plot_panels(graph, [real_panel(graph), generated], buffer, "COHO layout evaluation", counts=True)
+        return base64.b64encode(buffer.getvalue()).decode("ascii")
+
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
         from .. import qgis_io
         from ..engine.errors import InputError
@@ -71,12 +84,16 @@ class EvaluateLayout(QgsProcessingAlgorithm):
         except InputError as err:
             raise QgsProcessingException(str(err)) from err
         report = self.parameterAsFileOutput(parameters, self.REPORT, context)
+        figure = self.figure(graph, buildings)
         rows = "".join(f"<tr><td>{html.escape(k)}</td><td>{result[k]:.4g}</td></tr>" for k in KEYS)
         with open(report, "w", encoding="utf-8") as handle:
             handle.write("<html><head><meta charset='utf-8'><title>COHO layout evaluation</title></head><body>"
                          "<h2>COHO layout evaluation</h2><table border='1' cellpadding='4'>"
                          f"<tr><th>metric</th><th>value</th></tr>{rows}</table>"
                          "<p>CTS = CT_gen - CT_real: 0 is as diverse as the real city. Lower WD, Overlap and "
-                         "Out-Blk are better.</p></body></html>")
+                         "Out-Blk are better.</p>"
+                         f"<img alt='real and generated buildings of the central blocks' src='data:image/png;base64,"
+                         f"{figure}' style='max-width:100%'></body></html>")
         feedback.pushInfo(", ".join(f"{k}: {result[k]:.4g}" for k in KEYS))
+        feedback.pushInfo(f"Report: {report}")
         return {self.REPORT: report, **{k.upper(): float(result[k]) for k in KEYS}}

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from qgis.core import (QgsProcessing, QgsProcessingAlgorithm, QgsProcessingException, QgsProcessingParameterEnum,
-                       QgsProcessingParameterFeatureSink, QgsProcessingParameterFile, QgsProcessingParameterNumber,
-                       QgsWkbTypes)
+from qgis.core import (QgsProcessing, QgsProcessingAlgorithm, QgsProcessingException, QgsProcessingParameterBoolean,
+                       QgsProcessingParameterDefinition, QgsProcessingParameterEnum, QgsProcessingParameterFeatureSink,
+                       QgsProcessingParameterFile, QgsProcessingParameterNumber, QgsWkbTypes)
 
 from . import city_inputs
 
@@ -15,7 +15,9 @@ BUILDING_FIELDS = [("building_id", "int"), ("block_id", "int"), ("height", "real
 class LayoutTool(QgsProcessingAlgorithm):
     BVAE_MODEL, GMAE_MODEL, STEPS, SCHEDULE, SEED, OUTPUT = "BVAE_MODEL", "GMAE_MODEL", "STEPS", "SCHEDULE", "SEED", \
         "OUTPUT"
+    METHOD, TIDY = "METHOD", "TIDY"
     SCHEDULES = ("cosine", "linear", "log")
+    METHODS = ("gmae", "random", "copy", "independent")     # engine.layout.METHODS, without importing torch
 
     def group(self) -> str:
         return "Layouts"
@@ -35,6 +37,14 @@ class LayoutTool(QgsProcessingAlgorithm):
                                                        maxValue=100))
         self.addParameter(QgsProcessingParameterEnum(self.SCHEDULE, "Schedule", list(self.SCHEDULES), defaultValue=0))
         self.addParameter(QgsProcessingParameterNumber(self.SEED, "Random seed", defaultValue=0, minValue=0))
+        method = QgsProcessingParameterEnum(self.METHOD, "Method (gmae: COHO; the others are baselines)",
+                                            list(self.METHODS), defaultValue=0)
+        method.setFlags(method.flags() | QgsProcessingParameterDefinition.FlagAdvanced)
+        self.addParameter(method)
+        tidy = QgsProcessingParameterBoolean(self.TIDY, "Cut generated buildings to their block and remove overlaps",
+                                             defaultValue=True)
+        tidy.setFlags(tidy.flags() | QgsProcessingParameterDefinition.FlagAdvanced)
+        self.addParameter(tidy)
         self.addParameter(QgsProcessingParameterFeatureSink(self.OUTPUT, "Buildings", QgsProcessing.TypeVectorPolygon))
 
     def models(self, parameters, context):
@@ -71,7 +81,9 @@ class LayoutTool(QgsProcessingAlgorithm):
                                    steps=self.parameterAsInt(parameters, self.STEPS, context),
                                    schedule=self.SCHEDULES[self.parameterAsEnum(parameters, self.SCHEDULE, context)],
                                    seed=self.parameterAsInt(parameters, self.SEED, context), style=style,
-                                   style_strength=style_strength if style is not None else 0)
+                                   style_strength=style_strength if style is not None else 0,
+                                   method=self.METHODS[self.parameterAsEnum(parameters, self.METHOD, context)],
+                                   tidy=self.parameterAsBool(parameters, self.TIDY, context))
         except InputError as err:
             raise QgsProcessingException(str(err)) from err
         if feedback.isCanceled():

@@ -52,7 +52,11 @@ def test_evaluate_layout_scores_the_real_buildings_as_perfect(coho_provider, hel
     result = run_tool("coho:evaluatelayout", {"ROADS": osm_layer(helsinki_pbf, "lines"), "BUILDINGS": polygons,
                                               "GENERATED": polygons, "REPORT": str(report)})
     assert result["CTS"] == pytest.approx(0.0, abs=1e-9) and result["WD_CO"] == 0.0
-    assert result["N_BLOCKS_SCORED"] > 30 and "cts" in report.read_text()
+    text = report.read_text()
+    assert result["N_BLOCKS_SCORED"] > 30 and "cts" in text
+    import base64
+    figure = text.split("data:image/png;base64,")[1].split("'")[0]
+    assert base64.b64decode(figure)[:8] == b"\x89PNG\r\n\x1a\n" and len(figure) > 20000
 
 
 def test_socio_probe_tool_on_queens_tracts(coho_provider, tiny_models, queens_pbf):
@@ -81,3 +85,10 @@ def test_generate_layout_with_a_style_city(coho_provider, helsinki_pbf, tiny_mod
         "OUTPUT": "memory:"})
     blocks = {f["block_id"] for f in result["OUTPUT"].getFeatures()}
     assert blocks and max(blocks) < helsinki_graph.n_blocks          # no super node in the output
+
+
+def test_layout_tools_offer_every_engine_method_and_schedule():
+    from coho_qgis.processing.layout_tool import LayoutTool
+    from engine.generate import SCHEDULES
+    from engine.layout import METHODS
+    assert LayoutTool.METHODS == METHODS and LayoutTool.SCHEDULES == SCHEDULES
