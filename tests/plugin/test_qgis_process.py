@@ -1,4 +1,4 @@
-"""The plugin from the command line: qgis_process enables it and runs coho:buildcitygraph."""
+"""The plugin from the command line: qgis_process enables it from its zip and runs two of its tools."""
 
 import json
 import os
@@ -12,7 +12,7 @@ QGIS_PROCESS = shutil.which("qgis_process.bin") or "/usr/bin/qgis_process.bin"
 
 
 @pytest.mark.skipif(not os.path.exists(QGIS_PROCESS), reason="qgis_process.bin comes with the qgis package")
-def test_qgis_process_runs_build_city_graph(tmp_path, helsinki_pbf):
+def test_qgis_process_runs_build_city_graph_and_generate(tmp_path, helsinki_pbf):
     from tests.plugin.test_package import ROOT
     import sys
     sys.path.insert(0, str(ROOT / "scripts"))
@@ -36,3 +36,13 @@ def test_qgis_process_runs_build_city_graph(tmp_path, helsinki_pbf):
     from osgeo import ogr
     data = ogr.Open(str(out))
     assert data.GetLayer(0).GetFeatureCount() > 30
+    # the README's example: buildings with heights from roads alone, with the shipped models inside the zip
+    layout = tmp_path / "out.gpkg"
+    run = subprocess.run([QGIS_PROCESS, "--json", "run", "coho:generatelayout", "--",
+                          f"ROADS={helsinki_pbf}|layername=lines", f"OUTPUT={layout}"],
+                         env=env, capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-2000:]
+    written = ogr.Open(str(layout))           # the dataset must outlive its layer
+    rows = [(f.GetField("height"), f.GetField("source")) for f in written.GetLayer(0)]
+    assert len(rows) > 100 and all(h is not None and h > 0 for h, _ in rows)
+    assert {source for _, source in rows} == {"generated"}
