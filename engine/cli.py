@@ -277,18 +277,28 @@ def add_train_gmae(commands) -> None:
 def run_train_gmae(args) -> int:
     from .train_bvae import load_model
     from .train_gmae import GMAETrainConfig, city_codes, train_gmae
+    from .distributed import shard, start, stop
+    ranks = start()                               # torchrun: this process's rank; else one process
     bvae = load_model(args.bvae)
-    cities = [city_codes(read_city_graph(c), bvae, args.seed) for c in args.cities]
+    mine = shard(args.cities, ranks)
+    if not mine:
+        raise InputError(f"{ranks.world} processes for {len(args.cities)} cities: give every rank a city")
+    cities = [city_codes(read_city_graph(c), bvae, args.seed) for c in mine]
+    names = [os.path.splitext(os.path.basename(c))[0] for c in args.cities] if ranks.distributed else None
     train = GMAETrainConfig(steps=args.steps, batch=args.batch, radius_m=args.radius, lr=args.lr,
                             weight_decay=args.weight_decay, seed=args.seed, threads=args.threads,
                             eval_every=args.eval_every, isolate=args.isolate)
-    log = open(args.log, "a", encoding="utf-8") if args.log else None
+    log = open(args.log, "a", encoding="utf-8") if args.log and ranks.main else None
     try:
-        meta = train_gmae(cities, bvae, args.output, train=train, progress=silent if args.quiet else TerminalBar(),
-                          log=log, checkpoint=args.checkpoint, resume=args.resume)
+        meta = train_gmae(cities, bvae, args.output, train=train,
+                          progress=silent if args.quiet or not ranks.main else TerminalBar(),
+                          log=log, checkpoint=args.checkpoint, resume=args.resume, ranks=ranks, names=names)
     finally:
         if log:
             log.close()
+        stop(ranks)
+    if not ranks.main:
+        return 0
     _print_table(f"{args.output}: GMAE trained on {', '.join(meta['cities'])}",
                  {"steps": train.steps, "seconds": meta["seconds"], "best_val_ce": meta["best_val_ce"]})
     return 0

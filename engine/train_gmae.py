@@ -19,6 +19,7 @@ import torch
 
 from .adjacency import community
 from .bvae_data import TRAIN, VAL, block_split, encode_graphs, trainable_blocks
+from .distributed import Ranks, combine_gradients, gather_rows, total
 from .citygraph import CityGraph
 from .errors import InputError
 from .model_file import (load_checkpoint, load_payload, load_state, restore_training, save_checkpoint, save_payload,
@@ -172,24 +173,33 @@ def load_gmae(path: str) -> GMAE:
 
 def train_gmae(cities: List[CityCodes], bvae: LoadedBVAE, output: str, config: Optional[GMAEConfig] = None,
                train: GMAETrainConfig = GMAETrainConfig(), progress: ProgressCallback = silent,
-               log: Optional[TextIO] = None, checkpoint: Optional[str] = None, resume: bool = False) -> Dict:
+               log: Optional[TextIO] = None, checkpoint: Optional[str] = None, resume: bool = False,
+               ranks: Ranks = Ranks(), names: Optional[List[str]] = None) -> Dict:
     """Train on communities of the training cells; keep the weights of the best validation loss.
 
     A checkpoint (model, optimiser, schedule, both random states, history) is written at every evaluation;
-    ``resume`` continues from it and ends with the same model as an uninterrupted run.
+    ``resume`` continues from it and ends with the same model as an uninterrupted run. Under torchrun
+    (``ranks``) ``cities`` is this rank's shard (``names``: every rank's cities, for the model card): each
+    rank draws ``batch / world`` communities a step and the gradients are combined (``engine.distributed``).
     """
-    torch.manual_seed(train.seed)
+    torch.manual_seed(train.seed)                 # the same initial weights on every rank
     torch.set_num_threads(max(1, train.threads))
-    rng = np.random.default_rng(train.seed)
+    rng = np.random.default_rng(train.seed if not ranks.distributed else [train.seed, ranks.rank])
     config = config or GMAEConfig(dims=bvae.dimq.centres.shape[0], levels=bvae.dimq.levels)
     model = GMAE(config, torch.from_numpy(bvae.dimq.centres))
+    if ranks.distributed:
+        torch.manual_seed(train.seed * 1000 + ranks.rank)       # each rank's own dropout
     optimiser = torch.optim.AdamW(model.parameters(), lr=train.lr, weight_decay=train.weight_decay)
     schedule = torch.optim.lr_scheduler.OneCycleLR(optimiser, max_lr=train.lr, total_steps=train.steps)
-    val_rng = np.random.default_rng(train.seed + 1)
-    has_val = any((c.has_code & (c.split == VAL)).any() for c in cities)
-    val_batches = [batch_of_communities(cities, val_rng, train.batch, train.radius_m, VAL, fixed_ratio=0.55)
-                   for _ in range(4)] if has_val else []
-    checkpoint = checkpoint or output + ".ckpt"
+    local_train = sum(int((c.has_code & (c.split == TRAIN)).sum()) for c in cities)
+    weight = local_train / max(total(local_train, ranks), 1.0)   # this rank's share of each step
+    batch = max(1, round(train.batch / ranks.world))
+    val_rng = np.random.default_rng(train.seed + 1 if not ranks.distributed else [train.seed + 1, ranks.rank])
+    local_val = sum(int((c.has_code & (c.split == VAL)).sum()) for c in cities)
+    val_weight = local_val / max(total(local_val, ranks), 1.0)
+    val_batches = [batch_of_communities(cities, val_rng, batch, train.radius_m, VAL, fixed_ratio=0.55)
+                   for _ in range(4)] if local_val else []
+    checkpoint = (checkpoint or output + ".ckpt") + (f".rank{ranks.rank}" if ranks.distributed else "")
     history, best, best_state, first, spent = [], float("inf"), None, 1, 0.0
     if resume and os.path.exists(checkpoint):
         state = load_checkpoint(checkpoint)
@@ -200,25 +210,28 @@ def train_gmae(cities: List[CityCodes], bvae: LoadedBVAE, output: str, config: O
     started, running = time.monotonic() - spent, 0.0
     for step in range(first, train.steps + 1):
         model.train()
-        loss = masked_loss(model, batch_of_communities(cities, rng, train.batch, train.radius_m,
-                                                       isolate=train.isolate,
+        loss = masked_loss(model, batch_of_communities(cities, rng, batch, train.radius_m, isolate=train.isolate,
                                                        mask_range=(train.mask_low, train.mask_high)))
         optimiser.zero_grad()
         loss.backward()
+        combine_gradients(model, weight, ranks)
         torch.nn.utils.clip_grad_norm_(model.parameters(), 5.0)
         optimiser.step()
         schedule.step()
-        running += float(loss)
+        running += float(loss) * weight
         progress(step / train.steps, f"step {step}/{train.steps} loss {float(loss):.3f}")
         if step % train.eval_every == 0 or step == train.steps:
             model.train(False)
             with torch.no_grad():
-                val = float(np.mean([float(masked_loss(model, b)) for b in val_batches])) if val_batches else running
-            record = {"step": step, "seconds": round(time.monotonic() - started, 1),
-                      "train_ce": running / ((step - 1) % train.eval_every + 1), "val_ce": val}
+                local = float(np.mean([float(masked_loss(model, b)) for b in val_batches])) if val_batches else 0.0
+            count = (step - 1) % train.eval_every + 1
+            train_ce = total(running, ranks) / count
+            val = total(local * val_weight, ranks) if total(local_val, ranks) else train_ce
+            record = {"step": step, "seconds": round(time.monotonic() - started, 1), "train_ce": train_ce,
+                      "val_ce": val}
             running = 0.0
             history.append(record)
-            if log is not None:
+            if log is not None and ranks.main:
                 log.write(json.dumps(record) + "\n")
                 log.flush()
             if val < best:
@@ -230,7 +243,10 @@ def train_gmae(cities: List[CityCodes], bvae: LoadedBVAE, output: str, config: O
                                          "seconds": json.dumps(time.monotonic() - started)})
     if best_state is not None:
         model.load_state_dict(best_state)
-    meta = {"cities": [c.name for c in cities], "train": asdict(train), "history": history, "best_val_ce": best,
-            "seconds": round(time.monotonic() - started, 1)}
-    save_gmae(output, model, meta, CodeBank.of(cities))
+    meta = {"cities": names or [c.name for c in cities], "train": asdict(train), "history": history,
+            "best_val_ce": best, "seconds": round(time.monotonic() - started, 1), "processes": ranks.world}
+    local_bank = CodeBank.of(cities)
+    bank = CodeBank(gather_rows(local_bank.s, ranks), gather_rows(local_bank.q, ranks))
+    if ranks.main:
+        save_gmae(output, model, meta, bank)
     return meta

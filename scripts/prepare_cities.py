@@ -1,7 +1,9 @@
 """Prepare the shared real cities into city graph files and print a table of the results.
 
-Usage: /usr/bin/python3 scripts/prepare_cities.py [--raw ../shared/data/raw] [--out out/cities] [NAME ...]
-Each city is prepared by the CLI as a whole process, so the times include start-up, reading and writing.
+Usage: /usr/bin/python3 scripts/prepare_cities.py [--raw ../shared/data/raw] [--out out/cities] [--jobs N]
+       [NAME ...]
+Each city is prepared by the CLI as a whole process, so the times include start-up, reading and writing;
+``--jobs N`` prepares N cities at once (each its own process), for many cities on many cores.
 """
 
 from __future__ import annotations
@@ -38,34 +40,43 @@ CITIES = {
 COLUMNS = ("blocks", "occupied_blocks", "known_blocks", "buildings", "assigned_pct", "edges", "edges_bridged")
 
 
+def prepare_one(name: str, raw: str, out: str):
+    """Prepare one city by the CLI as its own process: (name, output path, seconds, stderr or None)."""
+    source, extra = CITIES[name]
+    output = os.path.join(out, f"{name}.gpkg")
+    start = time.monotonic()
+    result = subprocess.run([sys.executable, "-m", "engine", "prepare", os.path.join(raw, source),
+                             "--name", name, "-o", output, "--quiet", *extra],
+                            cwd=ROOT, capture_output=True, text=True)
+    return name, output, time.monotonic() - start, result.stderr if result.returncode != 0 else None
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("names", nargs="*", default=list(CITIES), help="cities (default: all)")
     parser.add_argument("--raw", default=str(ROOT.parent / "shared" / "data" / "raw"))
     parser.add_argument("--out", default=str(ROOT / "out" / "cities"))
+    parser.add_argument("--jobs", type=int, default=1,
+                        help="cities prepared at once, each in its own process (default 1: times stay comparable)")
     args = parser.parse_args()
     os.makedirs(args.out, exist_ok=True)
     print("| city | " + " | ".join(COLUMNS) + " | seconds | ms / block |")
     print("|---" * (len(COLUMNS) + 3) + "|")
     failed = 0
-    for name in args.names:
-        source, extra = CITIES[name]
-        output = os.path.join(args.out, f"{name}.gpkg")
-        start = time.monotonic()
-        result = subprocess.run([sys.executable, "-m", "engine", "prepare", os.path.join(args.raw, source),
-                                 "--name", name, "-o", output, "--quiet", *extra],
-                                cwd=ROOT, capture_output=True, text=True)
-        seconds = time.monotonic() - start
-        if result.returncode != 0:
-            failed += 1
-            print(f"| {name} | failed: {result.stderr.strip().splitlines()[-1]} |")
-            continue
-        from engine.citygraph import read_city_graph  # noqa: E402  (after the timed run)
-        summary = read_city_graph(output).summary()
-        cells = [f"{summary[c]:.1f}" if isinstance(summary[c], float) else str(summary[c]) for c in COLUMNS]
-        print(f"| {name} | " + " | ".join(cells) + f" | {seconds:.2f} | {1000 * seconds / summary['blocks']:.2f} |")
-        with open(os.path.join(args.out, f"{name}.summary.json"), "w", encoding="utf-8") as handle:
-            json.dump({**summary, "seconds": seconds}, handle, indent=2)
+    from concurrent.futures import ThreadPoolExecutor
+    with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:   # threads that each wait on a process
+        for name, output, seconds, error in pool.map(lambda n: prepare_one(n, args.raw, args.out), args.names):
+            if error is not None:
+                failed += 1
+                print(f"| {name} | failed: {error.strip().splitlines()[-1]} |")
+                continue
+            from engine.citygraph import read_city_graph  # noqa: E402  (after the timed run)
+            summary = read_city_graph(output).summary()
+            cells = [f"{summary[c]:.1f}" if isinstance(summary[c], float) else str(summary[c]) for c in COLUMNS]
+            print(f"| {name} | " + " | ".join(cells) + f" | {seconds:.2f} | {1000 * seconds / summary['blocks']:.2f} |",
+                  flush=True)
+            with open(os.path.join(args.out, f"{name}.summary.json"), "w", encoding="utf-8") as handle:
+                json.dump({**summary, "seconds": seconds}, handle, indent=2)
     return 1 if failed else 0
 
 

@@ -1,0 +1,52 @@
+"""Training on two processes with torchrun (gloo, cities sharded across ranks) against one process."""
+
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from tests.conftest import ROOT
+
+TORCHRUN = shutil.which("torchrun") or "/usr/bin/torchrun"
+#: Debian's torch 1.13 torchrun fails on Python 3.11 unless both are non-zero (its Std flag parsing skips 0)
+TORCHRUN_FLAGS = ["--standalone", "--redirects", "1", "--tee", "1"]
+
+
+@pytest.mark.skipif(not os.path.exists(TORCHRUN), reason="torchrun comes with python3-torch")
+def test_two_process_gmae_training_matches_one_process(tmp_path, tiny_models, queens_window_graph, helsinki_graph):
+    from engine.citygraph import write_city_graph
+    from engine.train_gmae import load_gmae
+    bvae_path = tiny_models[4] / "bvae.pt"
+    cities = []
+    for graph, name in ((queens_window_graph, "queens"), (helsinki_graph, "helsinki")):
+        cities.append(str(tmp_path / f"{name}.gpkg"))
+        write_city_graph(graph, cities[-1])
+    common = ["-m", "engine", "train-gmae", *cities, "--bvae", str(bvae_path), "--steps", "40", "--batch", "4",
+              "--eval-every", "20", "--threads", "1", "--quiet"]
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    one = subprocess.run([sys.executable, *common, "-o", str(tmp_path / "one.pt")], cwd=ROOT, env=env,
+                         capture_output=True, text=True, timeout=300)
+    assert one.returncode == 0, one.stderr[-2000:]
+    two = subprocess.run([TORCHRUN, *TORCHRUN_FLAGS, "--nproc_per_node", "2", *common, "-o", str(tmp_path / "two.pt")],
+                         cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert two.returncode == 0, two.stdout[-2000:] + two.stderr[-2000:]
+    single, double = load_gmae(str(tmp_path / "one.pt")), load_gmae(str(tmp_path / "two.pt"))
+    assert double.meta["processes"] == 2 and double.meta["cities"] == ["queens", "helsinki"]
+    assert len(double.bank.s) == len(single.bank.s)            # rank 0 gathered both shards' training codes
+    assert sorted(map(tuple, double.bank.q.tolist())) == sorted(map(tuple, single.bank.q.tolist()))
+    # the same data and budget: both models score alike on the same held-out batches of both cities
+    import math
+    import torch
+    from engine.bvae_data import VAL
+    from engine.train_gmae import batch_of_communities, city_codes, masked_loss
+    from engine.train_bvae import load_model
+    bvae = load_model(str(bvae_path))
+    codes = [city_codes(g, bvae) for g in (queens_window_graph, helsinki_graph)]
+    rng = np.random.default_rng(7)
+    batches = [batch_of_communities(codes, rng, 6, 500.0, VAL, fixed_ratio=0.55) for _ in range(8)]
+    with torch.no_grad():
+        losses = [float(np.mean([float(masked_loss(m, b)) for b in batches])) for m in (single, double)]
+    assert abs(losses[0] - losses[1]) < 0.05 * math.log(20), losses
