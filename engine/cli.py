@@ -191,7 +191,14 @@ def run_train_bvae(args) -> int:
     for city in args.cities:
         if _same_file(city, args.output):
             raise InputError(f"the output {args.output} is one of the inputs; inputs are never overwritten")
-    progress = silent if args.quiet else TerminalBar()
+    from .distributed import start, stop
+    ranks = start()                               # torchrun: this process's rank; else one process
+    if ranks.distributed and not args.dataset:
+        raise InputError("under torchrun give --dataset FILE.npz: rank 0 encodes the blocks into it, the others read it")
+    progress = silent if args.quiet or not ranks.main else TerminalBar()
+    if ranks.distributed and not ranks.main:
+        import torch.distributed as dist
+        dist.barrier()                            # wait for rank 0's dataset file
     arrays = None
     if args.dataset and os.path.exists(args.dataset):
         try:
@@ -202,17 +209,23 @@ def run_train_bvae(args) -> int:
         arrays = encode_graphs([read_city_graph(c) for c in args.cities], seed=args.seed, progress=progress)
         if args.dataset:
             arrays.save(args.dataset)
+    if ranks.distributed and ranks.main:
+        import torch.distributed as dist
+        dist.barrier()
     config = BVAEConfig(layer=args.layer, hidden=args.hidden, heads=args.heads, depth=args.depth, latent=args.latent,
                         row_counts=args.row_counts)
     train = TrainConfig(epochs=args.epochs, batch=args.batch, lr=args.lr, seed=args.seed, threads=args.threads,
                         augment=not args.no_augment, levels=args.levels)
-    log = open(args.log, "a", encoding="utf-8") if args.log else None
+    log = open(args.log, "a", encoding="utf-8") if args.log and ranks.main else None
     try:
-        meta = train_bvae(arrays, args.output, config, train, resume=args.resume,
-                          progress=silent if args.quiet else TerminalBar(), log=log, checkpoint=args.checkpoint)
+        meta = train_bvae(arrays, args.output, config, train, resume=args.resume, progress=progress, log=log,
+                          checkpoint=args.checkpoint, ranks=ranks)
     finally:
         if log:
             log.close()
+        stop(ranks)
+    if not ranks.main:
+        return 0
     last = meta["history"][-1]
     _print_table(f"{args.output}: block VAE trained on {', '.join(meta['cities'])}",
                  {"train_blocks": meta["train_blocks"], "val_blocks": meta["val_blocks"],

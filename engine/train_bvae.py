@@ -21,6 +21,7 @@ from .bvae_data import TRAIN, VAL, BlockArrays, Normaliser, flip, model_inputs
 from .codec import CodecConfig
 from .dimq import DimQ
 from .errors import InputError
+from .distributed import Ranks, combine_gradients, total
 from .model_file import (load_checkpoint, load_payload, load_state, restore_training, save_checkpoint, save_payload,
                          training_state)
 from .progress import ProgressCallback, silent
@@ -157,8 +158,14 @@ def load_model(path: str) -> LoadedBVAE:
 def train_bvae(arrays: BlockArrays, output: str, config: BVAEConfig = BVAEConfig(),
                train: TrainConfig = TrainConfig(), codec: CodecConfig = CodecConfig(), resume: bool = False,
                progress: ProgressCallback = silent, log: Optional[TextIO] = None,
-               checkpoint: Optional[str] = None) -> Dict:
-    """Train on the ``split == TRAIN`` blocks, keep the weights of the best validation loss, write the model."""
+               checkpoint: Optional[str] = None, ranks: Ranks = Ranks()) -> Dict:
+    """Train on the ``split == TRAIN`` blocks, keep the weights of the best validation loss, write the model.
+
+    Under torchrun (``ranks``) each rank steps through the training blocks of its share of the cities
+    (``arrays.city`` modulo the world size) in the same number of steps per epoch, and the gradients are
+    combined weighted by each rank's share of the blocks; the normaliser, validation, DIM-Q and the
+    existence threshold use every block, and rank 0 writes the log, the model and its own checkpoint.
+    """
     if config.rows != codec.rows or config.cols != codec.cols:
         config = replace(config, rows=codec.rows, cols=codec.cols)
     train_index = np.flatnonzero(arrays.split == TRAIN)
@@ -167,11 +174,18 @@ def train_bvae(arrays: BlockArrays, output: str, config: BVAEConfig = BVAEConfig
         raise InputError(f"only {len(train_index)} training blocks: need at least one batch ({train.batch})")
     generator = set_determinism(train.seed, train.threads)
     norm = Normaliser.fit(arrays.slots[train_index], codec.rows, codec.cols, codec.columns)
-    model = BVAE(config, slot_features=1 + len(norm.mean) + 1 + 6)
+    model = BVAE(config, slot_features=1 + len(norm.mean) + 1 + 6)     # the same weights on every rank
+    steps_per_epoch = int(np.ceil(len(train_index) / train.batch))
+    local_index = train_index[arrays.city[train_index] % ranks.world == ranks.rank]
+    weight = len(local_index) / len(train_index)
+    local_batch = max(1, int(np.ceil(len(local_index) / steps_per_epoch))) if ranks.distributed else train.batch
+    if ranks.distributed:
+        generator = torch.Generator().manual_seed(train.seed * 1000 + ranks.rank)
+        torch.manual_seed(train.seed * 1000 + ranks.rank)                # each rank's own sampling noise
     optimiser = torch.optim.AdamW(model.parameters(), lr=train.lr, weight_decay=train.weight_decay)
-    schedule = torch.optim.lr_scheduler.OneCycleLR(optimiser, max_lr=train.lr, total_steps=train.epochs *
-                                                   int(np.ceil(len(train_index) / train.batch)))
-    checkpoint = checkpoint or output + ".ckpt"
+    schedule = torch.optim.lr_scheduler.OneCycleLR(optimiser, max_lr=train.lr,
+                                                   total_steps=train.epochs * steps_per_epoch)
+    checkpoint = (checkpoint or output + ".ckpt") + (f".rank{ranks.rank}" if ranks.distributed else "")
     start_epoch, best, best_state, history = 0, float("inf"), None, []
     if resume and os.path.exists(checkpoint):
         state = load_checkpoint(checkpoint)
@@ -179,33 +193,36 @@ def train_bvae(arrays: BlockArrays, output: str, config: BVAEConfig = BVAEConfig
         generator.set_state(state["generator"])
         start_epoch, best, best_state = int(state["epoch"]), float(json.loads(state["best"])), state["best_state"]
         history = json.loads(state["history"])
-    rng = np.random.default_rng([train.seed, 0])             # the augmentation's draws
+    rng = np.random.default_rng([train.seed, 0] + ([ranks.rank] if ranks.distributed else []))  # augmentation
     if resume and os.path.exists(checkpoint):
         rng.bit_generator.state = json.loads(state["augment_rng"])
     started = time.monotonic()
     for epoch in range(start_epoch, train.epochs):
         model.train()
-        order = train_index[torch.randperm(len(train_index), generator=generator).numpy()]
+        order = local_index[torch.randperm(len(local_index), generator=generator).numpy()]
         totals: Dict[str, float] = {}
-        for step, start in enumerate(range(0, len(order), train.batch)):
-            part = order[start:start + train.batch]
+        for step in range(steps_per_epoch):
+            part = order[step * local_batch:(step + 1) * local_batch]
+            if len(part) == 0:                   # a rank whose share ran out still joins the step
+                part = order[:1]
             t = to_tensors(arrays, part, norm, codec, rng if train.augment else None)
             out, mu, log_sigma, _ = model(t["features"], t["mask"], t["frame"])
             parts = losses(config, out, t, mu, log_sigma)
             optimiser.zero_grad()
             parts["total"].backward()
+            combine_gradients(model, weight, ranks)
             torch.nn.utils.clip_grad_norm_(model.parameters(), 5.0)
             optimiser.step()
             schedule.step()
             for k, v in parts.items():
                 totals[k] = totals.get(k, 0.0) + float(v) * len(part)
-            progress((epoch + (start + len(part)) / len(order)) / train.epochs,
+            progress((epoch + (step + 1) / steps_per_epoch) / train.epochs,
                      f"epoch {epoch + 1}/{train.epochs} loss {float(parts['total']):.3f}")
         record = {"epoch": epoch + 1, "seconds": round(time.monotonic() - started, 1),
-                  **{f"train_{k}": v / len(order) for k, v in totals.items()},
+                  **{f"train_{k}": total(v / len(order) * weight, ranks) for k, v in totals.items()},
                   **{f"val_{k}": v for k, v in evaluate_loss(model, arrays, val_index, norm, codec).items()}}
         history.append(record)
-        if log is not None:
+        if log is not None and ranks.main:
             log.write(json.dumps(record) + "\n")
             log.flush()
         if record.get("val_total", record["train_total"]) < best:
@@ -220,6 +237,7 @@ def train_bvae(arrays: BlockArrays, output: str, config: BVAEConfig = BVAEConfig
     mu, sigma = encode_all(model, arrays, train_index, norm, codec)
     threshold = calibrate_threshold(model, arrays, val_index if len(val_index) else train_index, norm, codec)
     meta = {"cities": arrays.cities, "exists_threshold": threshold, "seconds": round(time.monotonic() - started, 1), "train_blocks": int(len(train_index)), "val_blocks": int(len(val_index)),
-            "train": asdict(train), "history": history, "best_val_total": best}
-    save_model(output, model, codec, norm, DimQ.fit(mu, train.levels), sigma, meta)
+            "train": asdict(train), "history": history, "best_val_total": best, "processes": ranks.world}
+    if ranks.main:
+        save_model(output, model, codec, norm, DimQ.fit(mu, train.levels), sigma, meta)
     return meta

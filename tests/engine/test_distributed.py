@@ -50,3 +50,28 @@ def test_two_process_gmae_training_matches_one_process(tmp_path, tiny_models, qu
     with torch.no_grad():
         losses = [float(np.mean([float(masked_loss(m, b)) for b in batches])) for m in (single, double)]
     assert abs(losses[0] - losses[1]) < 0.05 * math.log(20), losses
+
+
+@pytest.mark.skipif(not os.path.exists(TORCHRUN), reason="torchrun comes with python3-torch")
+def test_two_process_bvae_training_matches_one_process(tmp_path, queens_window_graph, helsinki_graph):
+    from engine.train_bvae import load_model
+    cities = []
+    for graph, name in ((queens_window_graph, "queens"), (helsinki_graph, "helsinki")):
+        from engine.citygraph import write_city_graph
+        cities.append(str(tmp_path / f"{name}.gpkg"))
+        write_city_graph(graph, cities[-1])
+    common = ["-m", "engine", "train-bvae", *cities, "--epochs", "3", "--batch", "32", "--hidden", "16", "--heads",
+              "2", "--depth", "1", "--latent", "8", "--threads", "1", "--quiet", "--dataset", str(tmp_path / "b.npz")]
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    one = subprocess.run([sys.executable, *common, "-o", str(tmp_path / "one.pt")], cwd=ROOT, env=env,
+                         capture_output=True, text=True, timeout=300)
+    assert one.returncode == 0, one.stderr[-2000:]
+    two = subprocess.run([TORCHRUN, *TORCHRUN_FLAGS, "--nproc_per_node", "2", *common, "-o", str(tmp_path / "two.pt")],
+                         cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert two.returncode == 0, two.stdout[-2000:] + two.stderr[-2000:]
+    single, double = load_model(str(tmp_path / "one.pt")), load_model(str(tmp_path / "two.pt"))
+    assert double.meta["processes"] == 2 and single.meta["processes"] == 1
+    assert double.meta["train_blocks"] == single.meta["train_blocks"]
+    # the same validation blocks, data and budget: the validation losses agree within the run's noise
+    a, b = single.meta["best_val_total"], double.meta["best_val_total"]
+    assert abs(a - b) < 0.15 * max(a, b), (a, b)
