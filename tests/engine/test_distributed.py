@@ -15,17 +15,17 @@ TORCHRUN = shutil.which("torchrun") or "/usr/bin/torchrun"
 TORCHRUN_FLAGS = ["--standalone", "--redirects", "1", "--tee", "1"]
 
 
-@pytest.mark.skipif(not os.path.exists(TORCHRUN), reason="torchrun comes with python3-torch")
-def test_two_process_gmae_training_matches_one_process(tmp_path, tiny_models, queens_window_graph, helsinki_graph):
+def write_cities(tmp_path, *graphs):
     from engine.citygraph import write_city_graph
-    from engine.train_gmae import load_gmae
-    bvae_path = tiny_models[4] / "bvae.pt"
-    cities = []
-    for graph, name in ((queens_window_graph, "queens"), (helsinki_graph, "helsinki")):
-        cities.append(str(tmp_path / f"{name}.gpkg"))
-        write_city_graph(graph, cities[-1])
-    common = ["-m", "engine", "train-gmae", *cities, "--bvae", str(bvae_path), "--steps", "40", "--batch", "4",
-              "--eval-every", "20", "--threads", "1", "--quiet"]
+    paths = []
+    for graph in graphs:
+        paths.append(str(tmp_path / f"{graph.name}.gpkg"))
+        write_city_graph(graph, paths[-1])
+    return paths
+
+
+def train_both(tmp_path, common):
+    """Run the same training command as one process and under torchrun with two; the two model paths."""
     env = dict(os.environ, OMP_NUM_THREADS="1")
     one = subprocess.run([sys.executable, *common, "-o", str(tmp_path / "one.pt")], cwd=ROOT, env=env,
                          capture_output=True, text=True, timeout=300)
@@ -33,8 +33,19 @@ def test_two_process_gmae_training_matches_one_process(tmp_path, tiny_models, qu
     two = subprocess.run([TORCHRUN, *TORCHRUN_FLAGS, "--nproc_per_node", "2", *common, "-o", str(tmp_path / "two.pt")],
                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
     assert two.returncode == 0, two.stdout[-2000:] + two.stderr[-2000:]
-    single, double = load_gmae(str(tmp_path / "one.pt")), load_gmae(str(tmp_path / "two.pt"))
-    assert double.meta["processes"] == 2 and double.meta["cities"] == ["queens", "helsinki"]
+    return str(tmp_path / "one.pt"), str(tmp_path / "two.pt")
+
+
+@pytest.mark.skipif(not os.path.exists(TORCHRUN), reason="torchrun comes with python3-torch")
+def test_two_process_gmae_training_matches_one_process(tmp_path, tiny_models, queens_window_graph, helsinki_graph):
+    from engine.train_gmae import load_gmae
+    bvae_path = tiny_models[4] / "bvae.pt"
+    cities = write_cities(tmp_path, queens_window_graph, helsinki_graph)
+    common = ["-m", "engine", "train-gmae", *cities, "--bvae", str(bvae_path), "--steps", "40", "--batch", "4",
+              "--eval-every", "20", "--threads", "1", "--quiet"]
+    one, two = train_both(tmp_path, common)
+    single, double = load_gmae(one), load_gmae(two)
+    assert double.meta["processes"] == 2 and double.meta["cities"] == [queens_window_graph.name, "helsinki"]
     assert len(double.bank.s) == len(single.bank.s)            # rank 0 gathered both shards' training codes
     assert sorted(map(tuple, double.bank.q.tolist())) == sorted(map(tuple, single.bank.q.tolist()))
     # the same data and budget: both models score alike on the same held-out batches of both cities
@@ -55,21 +66,11 @@ def test_two_process_gmae_training_matches_one_process(tmp_path, tiny_models, qu
 @pytest.mark.skipif(not os.path.exists(TORCHRUN), reason="torchrun comes with python3-torch")
 def test_two_process_bvae_training_matches_one_process(tmp_path, queens_window_graph, helsinki_graph):
     from engine.train_bvae import load_model
-    cities = []
-    for graph, name in ((queens_window_graph, "queens"), (helsinki_graph, "helsinki")):
-        from engine.citygraph import write_city_graph
-        cities.append(str(tmp_path / f"{name}.gpkg"))
-        write_city_graph(graph, cities[-1])
+    cities = write_cities(tmp_path, queens_window_graph, helsinki_graph)
     common = ["-m", "engine", "train-bvae", *cities, "--epochs", "3", "--batch", "32", "--hidden", "16", "--heads",
               "2", "--depth", "1", "--latent", "8", "--threads", "1", "--quiet", "--dataset", str(tmp_path / "b.npz")]
-    env = dict(os.environ, OMP_NUM_THREADS="1")
-    one = subprocess.run([sys.executable, *common, "-o", str(tmp_path / "one.pt")], cwd=ROOT, env=env,
-                         capture_output=True, text=True, timeout=300)
-    assert one.returncode == 0, one.stderr[-2000:]
-    two = subprocess.run([TORCHRUN, *TORCHRUN_FLAGS, "--nproc_per_node", "2", *common, "-o", str(tmp_path / "two.pt")],
-                         cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
-    assert two.returncode == 0, two.stdout[-2000:] + two.stderr[-2000:]
-    single, double = load_model(str(tmp_path / "one.pt")), load_model(str(tmp_path / "two.pt"))
+    one, two = train_both(tmp_path, common)
+    single, double = load_model(one), load_model(two)
     assert double.meta["processes"] == 2 and single.meta["processes"] == 1
     assert double.meta["train_blocks"] == single.meta["train_blocks"]
     # the same validation blocks, data and budget: the validation losses agree within the run's noise
