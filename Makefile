@@ -85,24 +85,15 @@ train:  ## train the shipped block VAE on the shared cities (about 30 minutes on
 	$(MAKE) train-gmae
 
 GMAE_STEPS ?= 1500
-train-gmae:  ## train the shipped GMAE on the block VAE's codes, then complete and generate Queens and score it
+train-gmae:  ## train the shipped GMAE on the block VAE's codes, then the held-out benchmark and the model card
 	rm -f out/train/gmae_log.jsonl
 	OPENBLAS_CORETYPE=SkylakeX $(PY) -m engine train-gmae $(TRAIN_CITIES:%=out/cities/%.gpkg) \
 	    --bvae $(MODELS)/bvae.pt -o $(MODELS)/gmae.pt --steps $(GMAE_STEPS) --seed 0 --threads 2 \
 	    --weight-decay 0.01 --isolate 0.1 --eval-every 100 \
 	    --log out/train/gmae_log.jsonl --checkpoint out/train/gmae.ckpt --quiet
-	for method in gmae random; do for f in 0.0 0.5; do \
-	  $(PY) -m engine generate out/cities/queens.gpkg -o out/train/queens_$${method}_$$f.gpkg --method $$method \
-	      --prior-fraction $$f --bvae $(MODELS)/bvae.pt --model $(MODELS)/gmae.pt --seed 0 && \
-	  $(PY) -m engine evaluate --real out/cities/queens.gpkg --generated out/train/queens_$${method}_$$f.gpkg \
-	      --json out/train/eval_queens_$${method}_$$f.json || exit 1; done; done
-	for v in 1:cosine 12:linear 12:log; do steps=$${v%%:*}; schedule=$${v##*:}; \
-	  $(PY) -m engine generate out/cities/queens.gpkg -o out/train/queens_gmae_T$${steps}_$$schedule.gpkg \
-	      --prior-fraction 0.0 --steps $$steps --schedule $$schedule --bvae $(MODELS)/bvae.pt \
-	      --model $(MODELS)/gmae.pt --seed 0 && \
-	  $(PY) -m engine evaluate --real out/cities/queens.gpkg --generated out/train/queens_gmae_T$${steps}_$$schedule.gpkg \
-	      --json out/train/eval_queens_gmae_T$${steps}_$$schedule.json || exit 1; done
-	$(PY) scripts/gmae_card.py $(MODELS)/gmae.pt out/train > $(MODELS)/gmae.md
+	mkdir -p out/eval
+	$(PY) scripts/heldout_eval.py --json out/eval/heldout.json > out/eval/heldout.md
+	$(PY) scripts/gmae_card.py $(MODELS)/gmae.pt out/eval/heldout.json > $(MODELS)/gmae.md
 
 ablate:  ## the GMAE ablation (backbone, depth, mask range, schedule, T) on held-out cells: a table (about 30 min)
 	mkdir -p out/eval

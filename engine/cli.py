@@ -352,6 +352,7 @@ def add_generate(commands) -> None:
     p.add_argument("--raw", action="store_true",
                    help="write the decoder's footprints as they are (default: cut to the block, overlaps removed)")
     p.add_argument("--png", metavar="OUT.png", help="also draw the layout (the blocks nearest the centre)")
+    p.add_argument("--timings", metavar="OUT.json", help="write the seconds of each stage (make bench reads it)")
     p.add_argument("--style-from", metavar="OTHER.gpkg", help="steer generation towards this city's blocks")
     p.add_argument("--style-blocks", metavar="IDS", help="comma-separated block ids of the style city to use")
     p.add_argument("--style-strength", type=int, default=4, help="super nodes per generated block (default 4)")
@@ -364,8 +365,12 @@ def run_generate(args) -> int:
         raise InputError(f"the output {args.output} is the input city graph; inputs are never overwritten")
     if args.steps < 1:
         raise InputError("--steps must be at least 1")
+    clock = time.perf_counter()
     bvae, gmae = _load_models(args, gmae_needed=args.method != "random")
+    timings = {"load models": time.perf_counter() - clock}
+    clock = time.perf_counter()
     graph = read_city_graph(args.city)
+    timings["read city graph"] = time.perf_counter() - clock
     start = time.monotonic()
     style = None
     if args.style_from:
@@ -379,8 +384,12 @@ def run_generate(args) -> int:
                            prior_fraction=args.prior_fraction, steps=args.steps,
                            schedule=args.schedule, method=args.method, seed=args.seed, style=style,
                            style_strength=args.style_strength if style is not None else 0,
-                           choice_noise=args.choice_noise, tidy=not args.raw)
+                           choice_noise=args.choice_noise, tidy=not args.raw, timings=timings)
+    clock = time.perf_counter()
     write_layout(args.output, graph, layout)
+    timings["write GeoPackage"] = time.perf_counter() - clock
+    if args.timings:
+        _write_json(args.timings, {"blocks": graph.n_blocks, "buildings": len(layout.footprints), "stages": timings})
     if args.png:
         from .plots import plot_layout
         os.makedirs(os.path.dirname(os.path.abspath(args.png)), exist_ok=True)

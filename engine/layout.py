@@ -14,8 +14,9 @@ generated code with the BVAE into footprints with heights. Priors keep their rea
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
-from typing import List, Optional
+from typing import Dict, List, Optional
 
 import numpy as np
 from osgeo import ogr
@@ -70,13 +71,15 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
                   prior_fraction: Optional[float] = None, steps: int = 12, schedule: str = "cosine",
                   method: str = "gmae", seed: int = 0, style=None, style_strength: int = 0,
                   decode: Optional[np.ndarray] = None, choice_noise: float = CHOICE_NOISE,
-                  tidy: bool = True) -> Layout:
+                  tidy: bool = True, timings: Optional[Dict[str, float]] = None) -> Layout:
     """``style`` (a ``style.StyleSource``) with ``style_strength`` > 0 steers the GMAE by super nodes.
 
     ``decode`` (bool per block): decode only these generated blocks to footprints (an evaluation of part of
     a city); every block is still generated, so the schedule and the codes do not change. ``tidy``: cut
-    generated footprints to their block and remove overlaps (``tidy.tidy_block``).
+    generated footprints to their block and remove overlaps (``tidy.tidy_block``). ``timings``, if given,
+    receives the seconds of each stage (codes, generation, BVAE decoding, footprints).
     """
+    clock = Stopwatch(timings)
     if method not in METHODS:
         raise InputError(f"unknown method {method!r}: one of {', '.join(METHODS)}")
     if method != "random" and gmae is None:
@@ -86,6 +89,7 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
     has_code[trainable_blocks(graph)] = True
     prior = choose_priors(graph, has_code, keep_existing, prior_fraction, rng)
     codes = city_codes(graph, bvae, seed, only=prior)       # only the priors' codes are ever read
+    clock.lap("codes of the priors")
     generate = ~prior                        # priors without a code (at the extent's edge) are context only
     known = prior & codes.has_code
     block_step, block_confidence = np.where(prior, 0, 1), np.zeros(graph.n_blocks)
@@ -107,6 +111,7 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
     else:
         q = codes.q.copy()
         q[generate] = rng.integers(0, bvae.dimq.levels, size=(int(generate.sum()), q.shape[1]))
+    clock.lap(f"{method} generation")
     todo = np.flatnonzero(generate & (True if decode is None else decode))
     z = bvae.dimq.dequantise(np.clip(q[todo], 0, bvae.dimq.levels - 1))
     z = z + sample_sigma(bvae.sigma_bank, len(todo), rng) * rng.standard_normal(z.shape)
@@ -119,6 +124,7 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
                          np.zeros(len(todo), np.int8), np.zeros(len(todo), np.int16), todo.astype(np.int32),
                          np.full((len(todo), bvae.codec.slots), -1, np.int32), [graph.name])
     slots = decode_latents(bvae, arrays, np.arange(len(todo)), z)
+    clock.lap("block frames and BVAE decoding")
     layout = Layout(generated_blocks=todo, block_step=block_step, block_confidence=block_confidence)
     for b in np.flatnonzero(prior):
         for i in graph.buildings_of(b):
@@ -142,7 +148,21 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
             layout.source.append("generated")
             layout.confidence.append(float(block_confidence[b]))
             layout.step.append(int(block_step[b]))
+    clock.lap("footprints" + (" and tidying" if tidy else ""))
     return layout
+
+
+class Stopwatch:
+    """Seconds between laps, added to a dict under each lap's name (nothing if the dict is None)."""
+
+    def __init__(self, into: Optional[Dict[str, float]]) -> None:
+        self.into, self.last = into, time.perf_counter()
+
+    def lap(self, name: str) -> None:
+        now = time.perf_counter()
+        if self.into is not None:
+            self.into[name] = self.into.get(name, 0.0) + now - self.last
+        self.last = now
 
 
 def nearest_codes(s: np.ndarray, pool_s: np.ndarray, pool_q: np.ndarray) -> np.ndarray:

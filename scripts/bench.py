@@ -1,7 +1,12 @@
-"""Benchmarks as a table: codec and block VAE throughput on real Queens blocks (writes bench.json).
+"""Benchmarks as tables (writes bench.json): codec and block VAE throughput on real Queens blocks, then
+``prepare`` and ``generate`` end to end, as whole processes, per city, with their stages and peak memory.
 
 Usage: /usr/bin/python3 scripts/bench.py [--city out/cities/queens.gpkg] [--model resources/models/bvae.pt]
-Times are wall-clock seconds on this machine with 2 torch threads, best of 3 runs.
+       [--cities queens wuhan aleppo] [--steps 1 12]
+Throughput: wall-clock seconds with 2 torch threads, best of 3 runs. End to end: one run each of
+``/usr/bin/time python3 -m engine prepare`` (the shared raw file) and ``... generate --prior-fraction 0
+--steps T --timings`` (every block generated from roads), wall time and peak RSS. The paper's figure
+(supplement Sec. 6, 12 steps on an RTX A5000): COHO 7.94 ms per block, GlobalMapper 5.62, LayoutDM 20.24.
 """
 
 from __future__ import annotations
@@ -37,6 +42,9 @@ def main() -> int:
     parser.add_argument("--city", default=str(ROOT / "out" / "cities" / "queens.gpkg"))
     parser.add_argument("--model", default=str(ROOT / "resources" / "models" / "bvae.pt"))
     parser.add_argument("--blocks", type=int, default=1000)
+    parser.add_argument("--cities", nargs="*", default=["queens", "wuhan", "aleppo"],
+                        help="cities (names of scripts/prepare_cities.py) to prepare and generate end to end")
+    parser.add_argument("--steps", nargs="+", type=int, default=[1, 12])
     args = parser.parse_args()
     torch.set_num_threads(2)
     graph = read_city_graph(args.city)
@@ -71,9 +79,56 @@ def main() -> int:
         print(f"| {name} | {seconds:.3f} | {n} | {1000 * seconds / n:.3f} |")
     both = rows["BVAE encode (slots -> mu)"][0] + rows["BVAE decode (mu -> slots)"][0]
     print(f"\nBVAE encode + decode of {len(index)} blocks: {both:.3f} s")
+    results = {"throughput": {k: {"seconds": s, "blocks": n} for k, (s, n) in rows.items()},
+               "end_to_end": end_to_end(args.cities, args.steps)}
     with open(ROOT / "bench.json", "w", encoding="utf-8") as handle:
-        json.dump({k: {"seconds": s, "blocks": n} for k, (s, n) in rows.items()}, handle, indent=2)
+        json.dump(results, handle, indent=2)
     return 0
+
+
+def timed(command) -> tuple:
+    """(wall seconds, peak RSS in MB) of a whole process, by GNU time."""
+    import subprocess
+    import tempfile
+    with tempfile.NamedTemporaryFile("r", suffix=".txt") as report:
+        result = subprocess.run(["/usr/bin/time", "-f", "%e %M", "-o", report.name, *command], cwd=ROOT,
+                                capture_output=True, text=True)
+        if result.returncode != 0:
+            raise RuntimeError(f"{' '.join(command)} failed: {result.stderr[-500:]}")
+        wall, kilobytes = report.read().split()[-2:]
+    return float(wall), float(kilobytes) / 1024.0
+
+
+def end_to_end(cities, steps) -> dict:
+    """``prepare`` and ``generate`` of each city as whole processes; prints a table per command."""
+    import tempfile
+    sys.path.insert(0, str(ROOT / "scripts"))
+    from prepare_cities import CITIES
+    raw = ROOT.parent / "shared" / "data" / "raw"
+    out = {}
+    print("\n| city | command | blocks | buildings written | seconds | ms / block | peak RSS MB | stages (s) |")
+    print("|---|---|---|---|---|---|---|---|")
+    with tempfile.TemporaryDirectory() as folder:
+        for name in cities:
+            source, extra = CITIES[name]
+            graph_file = f"{folder}/{name}.gpkg"
+            wall, rss = timed([sys.executable, "-m", "engine", "prepare", str(raw / source), "--name", name, "-o",
+                               graph_file, "--quiet", *extra])
+            blocks = json.load(open(ROOT / "out" / "cities" / f"{name}.summary.json"))["blocks"]
+            out[f"{name}/prepare"] = {"seconds": wall, "peak_rss_mb": rss, "blocks": blocks}
+            print(f"| {name} | prepare | {blocks} | - | {wall:.2f} | {1000 * wall / blocks:.2f} | {rss:.0f} | - |",
+                  flush=True)
+            for t in steps:
+                report = f"{folder}/{name}_{t}.json"
+                wall, rss = timed([sys.executable, "-m", "engine", "generate", graph_file, "-o",
+                                   f"{folder}/{name}_{t}_out.gpkg", "--prior-fraction", "0", "--steps", str(t),
+                                   "--timings", report])
+                stages = json.load(open(report))
+                out[f"{name}/generate_T{t}"] = {"seconds": wall, "peak_rss_mb": rss, **stages}
+                detail = ", ".join(f"{k} {v:.2f}" for k, v in stages["stages"].items())
+                print(f"| {name} | generate T = {t} | {stages['blocks']} | {stages['buildings']} | {wall:.2f} | "
+                      f"{1000 * wall / stages['blocks']:.2f} | {rss:.0f} | {detail} |", flush=True)
+    return out
 
 
 if __name__ == "__main__":

@@ -1,11 +1,12 @@
-"""Write the GMAE model card (markdown on stdout) from the model file and the Queens evaluations.
+"""Write the GMAE model card (markdown on stdout) from the model file and the held-out benchmark.
 
-Usage: /usr/bin/python3 scripts/gmae_card.py resources/models/gmae.pt out/train > resources/models/gmae.md
+Usage: /usr/bin/python3 scripts/gmae_card.py resources/models/gmae.pt out/eval/heldout.json > resources/models/gmae.md
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import sys
 from pathlib import Path
@@ -14,64 +15,53 @@ ROOT = Path(__file__).resolve().parents[1]
 KEYS = ("cts", "ct_real", "ct_gen", "wd_5d", "wd_co", "overlap_pct", "out_block_pct", "n_blocks_scored")
 
 
+def held_out_rows(results: dict) -> str:
+    """One markdown row per (city, prior fraction, method) of ``heldout_eval.py``'s JSON."""
+    rows = []
+    for key, entry in results.items():
+        city, fraction, method = key.split("/")
+        s = entry["summary"]
+        cells = [f"{s[k]:.0f}" if k == "n_blocks_scored" else f"{s[k]:.3f}" for k in KEYS]
+        rows.append(f"| {city} | {fraction} | {method} | {s['abs_cts']:.3f} | " + " | ".join(cells) + " |")
+    return "\n".join(rows)
+
+
 def main() -> int:
     sys.path.insert(0, str(ROOT))
     from engine.train_gmae import load_gmae
-    model_path, folder = sys.argv[1], sys.argv[2]
+    model_path, heldout_path = sys.argv[1], sys.argv[2]
     model = load_gmae(model_path)
-    meta = model.meta
-    rows = []
-    for method in ("gmae", "random"):
-        for fraction in ("0.0", "0.5"):
-            path = os.path.join(folder, f"eval_queens_{method}_{fraction}.json")
-            if os.path.exists(path):
-                r = json.load(open(path))
-                rows.append(f"| {method} | {fraction} | " + " | ".join(
-                    f"{r[k]:.3f}" if isinstance(r[k], float) else str(r[k]) for k in KEYS) + " |")
-    ablation = []
-    for label, name in (("T = 12, cosine", "gmae_0.0"), ("T = 1", "gmae_T1_cosine"), ("T = 12, linear", "gmae_T12_linear"),
-                        ("T = 12, log", "gmae_T12_log")):
-        path = os.path.join(folder, f"eval_queens_{name}.json")
-        if os.path.exists(path):
-            r = json.load(open(path))
-            ablation.append(f"| {label} | " + " | ".join(
-                f"{r[k]:.3f}" if isinstance(r[k], float) else str(r[k]) for k in KEYS) + " |")
+    meta, config = model.meta, model.config
+    heldout = json.load(open(heldout_path, encoding="utf-8"))
     last = meta["history"][-1]
     print(f"""# Model card: GMAE `{os.path.basename(model_path)}`
 
-The city-scale graph masked autoencoder of COHO: GAT encoder of depth {model.config.depth} (hidden
-{model.config.hidden}, {model.config.heads} heads, attention biased by the centroid distance of each edge) over
-the city graph, MLP decoder to {model.config.dims} x {model.config.levels} logits (the block VAE's DIM-Q codes).
-Made by `make train-gmae` (part of `make train`); CPU only.
+The city-scale graph masked autoencoder of COHO: {config.layer.upper()} encoder of depth {config.depth} (hidden
+{config.hidden}, {config.heads} heads, attention biased by the centroid distance of each edge, dropout
+{config.dropout}) over the city graph, MLP decoder to {config.dims} x {config.levels} logits (the block VAE's
+DIM-Q codes). Made by `make train-gmae` (part of `make train`); CPU only. The file also holds the training
+blocks' shape features and codes ({len(model.bank.s)} blocks), which the `copy` baseline copies from.
 
 * **Data**: {", ".join(meta["cities"])} (© OpenStreetMap contributors, ODbL 1.0), every block coded by the
   shipped block VAE; training targets are the blocks of the training cells (the same spatial split as the
-  BVAE), masked with a ratio from N(0.55, 0.25) truncated to [0.5, 1], in communities of
-  {meta["train"]["radius_m"]:g} m around random centre blocks, {meta["train"]["batch"]} communities a step.
+  BVAE), masked with a ratio from N(0.55, 0.25) truncated to [{meta["train"].get("mask_low", 0.5):g}, {meta["train"].get("mask_high", 1.0):g}], in communities of
+  {meta["train"]["radius_m"]:g} m around random centre blocks, {meta["train"]["batch"]} communities a step; in each batch
+  {100 * meta["train"]["isolate"]:.0f} % of the blocks lose their edges (so the model also predicts from shape alone).
+* **Command**: `make train-gmae` (`python3 -m engine train-gmae ... --steps {meta["train"]["steps"]} --seed {meta["train"]["seed"]}
+  --weight-decay {meta["train"]["weight_decay"]:g} --isolate {meta["train"]["isolate"]:g}`), {meta.get("processes", 1)} process(es).
 * **Training**: {meta["train"]["steps"]} steps, {meta["seconds"]} s on 2 CPU cores; cross-entropy on masked codes:
-  last training {last["train_ce"]:.3f}, best validation {meta["best_val_ce"]:.3f} (uniform guessing: {__import__("math").log(model.config.levels):.3f}).
-  Log: `out/train/gmae_log.jsonl`.
+  last training {last["train_ce"]:.3f}, best validation {meta["best_val_ce"]:.3f} (uniform guessing: {math.log(config.levels):.3f});
+  the weights of the best validation step are kept. Log: `out/train/gmae_log.jsonl`.
 
-## Queens (the test: every generated block that is known in the real city)
+## Held-out test cells (`make heldout`: `scripts/heldout_eval.py`, {len(next(iter(heldout["results"].values()))["runs"])} seeds)
 
-`python3 -m engine generate out/cities/queens.gpkg --method M --prior-fraction F` then
-`python3 -m engine evaluate`; F = 0 is generation from roads alone, F = 0.5 keeps half the occupied
-blocks as priors. Metrics as defined in `docs/metrics.md`. Queens is also a training city: this measures
-fit, not generalisation.
+Generation of the whole city with a random share F of its occupied blocks kept as priors; only generated
+blocks inside the held-out test cells (never seen in training, by either model) are scored. Means over the
+seeds; metrics as defined in `docs/metrics.md`; every method tidied (`docs/gmae.md`) except `gmae_raw`.
 
-| method | prior fraction | {" | ".join(KEYS)} |
-|---|---|{"---|" * len(KEYS)}
-{chr(10).join(rows)}
-
-## Schedule ablation (Queens from roads alone, F = 0)
-
-| schedule | {" | ".join(KEYS)} |
-|---|{"---|" * len(KEYS)}
-{chr(10).join(ablation)}
-
-With this first model the schedule does not pay off: one step gives a CTS nearer 0 and a smaller WD-CO
-than twelve. A likely reason, not tested: the predictions are weak (validation cross-entropy 2.81 against
-3.00 for guessing), so later blocks are conditioned on poor early guesses.
+| city | F | method | abs cts | {" | ".join(KEYS)} |
+|---|---|---|---|{"---|" * len(KEYS)}
+{held_out_rows(heldout["results"])}
 """)
     return 0
 

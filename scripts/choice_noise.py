@@ -1,0 +1,64 @@
+"""The schedule's ranking noise and sampling temperature against |CTS| and WD-CO (held-out cells, F = 0).
+
+Usage: /usr/bin/python3 scripts/choice_noise.py [--cities queens liechtenstein] [--seeds 3]
+       [--settings 0:1 1:1 3:1 10:1 3:1.3 3:1.7 3:2.5]   (NOISE:TEMPERATURE pairs; shipped models, tidying off)
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main() -> int:
+    sys.path.insert(0, str(ROOT))
+    import torch
+    from engine.bvae_data import TEST, block_split
+    from engine.citygraph import read_city_graph
+    from engine.evaluate import evaluate_layout
+    from engine import layout as layout_module
+    from engine.resources import shipped_model
+    from engine.train_bvae import load_model
+    from engine.train_gmae import load_gmae
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cities", nargs="+", default=["queens", "liechtenstein"])
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--settings", nargs="+", default=["0:1", "1:1", "3:1", "10:1", "3:1.3", "3:1.7", "3:2.5"])
+    args = parser.parse_args()
+    torch.set_num_threads(2)
+    bvae, gmae = load_model(shipped_model("bvae.pt")), load_gmae(shipped_model("gmae.pt"))
+    original = layout_module.scheduled_generation
+    print("| city | choice noise | temperature | abs CTS | CTS per seed | WD-5D | WD-CO |")
+    print("|---|---|---|---|---|---|---|")
+    for city in args.cities:
+        graph = read_city_graph(str(ROOT / "out" / "cities" / f"{city}.gpkg"))
+        test = block_split(graph) == TEST
+        for setting in args.settings:
+            noise, temperature = (float(v) for v in setting.split(":"))
+
+            def with_temperature(*a, **k):
+                return original(*a, **{**k, "temperature": temperature})
+
+            layout_module.scheduled_generation = with_temperature
+            rows = []
+            for seed in range(args.seeds):
+                layout = layout_module.complete_city(graph, bvae, gmae, keep_existing=False, prior_fraction=0.0,
+                                                     seed=seed, choice_noise=noise, tidy=False)
+                generated = {int(b): True for b in layout.generated_blocks if test[b]}
+                rows.append(evaluate_layout(graph, list(zip(layout.footprints, layout.block, layout.height)),
+                                            generated))
+            layout_module.scheduled_generation = original
+            cts = [r["cts"] for r in rows]
+            print(f"| {city} | {noise:g} | {temperature:g} | {np.mean(np.abs(cts)):.3f} | "
+                  f"{', '.join(f'{c:.3f}' for c in cts)} | {np.mean([r['wd_5d'] for r in rows]):.4f} | "
+                  f"{np.mean([r['wd_co'] for r in rows]):.2f} |", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
