@@ -11,6 +11,7 @@ from .build_city_graph import BuildCityGraph
 from .complete_layout import CompleteLayout
 from .evaluate_layout import EvaluateLayout
 from .generate_layout import GenerateLayout
+from .generate_with_style import GenerateWithStyle
 from .socio_probe import SocioProbe
 
 ICON = os.path.join(os.path.dirname(os.path.dirname(__file__)), "icon.svg")
@@ -18,7 +19,8 @@ ICON = os.path.join(os.path.dirname(os.path.dirname(__file__)), "icon.svg")
 
 class CohoProvider(QgsProcessingProvider):
     def loadAlgorithms(self) -> None:  # noqa: N802
-        for algorithm in (BuildCityGraph(), CompleteLayout(), GenerateLayout(), EvaluateLayout(), SocioProbe()):
+        for algorithm in (BuildCityGraph(), CompleteLayout(), GenerateLayout(), GenerateWithStyle(), EvaluateLayout(),
+                          SocioProbe()):
             self.addAlgorithm(algorithm)
 
     def id(self) -> str:

@@ -79,12 +79,16 @@ def test_generate_layout_with_a_style_city(coho_provider, helsinki_pbf, tiny_mod
     folder = tiny_models[4]
     style_city = tmp_path / "style.gpkg"
     write_city_graph(helsinki_graph, str(style_city))
-    result = run_tool("coho:generatelayout", {
-        "ROADS": f"{helsinki_pbf}|layername=lines", "BVAE_MODEL": str(folder / "bvae.pt"),
-        "GMAE_MODEL": str(folder / "gmae.pt"), "STEPS": 2, "STYLE_CITY": str(style_city), "STYLE_STRENGTH": 2,
-        "OUTPUT": "memory:"})
-    blocks = {f["block_id"] for f in result["OUTPUT"].getFeatures()}
-    assert blocks and max(blocks) < helsinki_graph.n_blocks          # no super node in the output
+    for tool in ("coho:generatelayout", "coho:generatewithstyle"):
+        result = run_tool(tool, {
+            "ROADS": f"{helsinki_pbf}|layername=lines", "BVAE_MODEL": str(folder / "bvae.pt"),
+            "GMAE_MODEL": str(folder / "gmae.pt"), "STEPS": 2, "STYLE_CITY": str(style_city), "STYLE_STRENGTH": 2,
+            "OUTPUT": "memory:"})
+        blocks = {f["block_id"] for f in result["OUTPUT"].getFeatures()}
+        assert blocks and max(blocks) < helsinki_graph.n_blocks          # no super node in the output
+    # Generate with style needs its style city
+    with pytest.raises(QgsProcessingException, match="STYLE_CITY"):
+        run_tool("coho:generatewithstyle", {"ROADS": f"{helsinki_pbf}|layername=lines", "OUTPUT": "memory:"})
 
 
 def test_layout_tools_offer_every_engine_method_and_schedule():

@@ -24,6 +24,11 @@ def test_qgis_process_mode_without_iface():
     try:
         algorithm = QgsApplication.processingRegistry().algorithmById("coho:buildcitygraph")
         assert algorithm is not None and "city blocks" in algorithm.shortHelpString()
+        provider = QgsApplication.processingRegistry().providerById("coho")
+        assert {a.id() for a in provider.algorithms()} == {
+            "coho:buildcitygraph", "coho:completelayout", "coho:generatelayout", "coho:generatewithstyle",
+            "coho:evaluatelayout", "coho:socioprobe"}
+        assert all(len(a.shortHelpString()) > 100 for a in provider.algorithms())
     finally:
         plugin.unload()
 
