@@ -78,18 +78,26 @@ def grid_neighbours(rows: int, cols: int, self_loops: bool = True) -> Tuple[torc
 
 
 def neighbour_table(n: int, edges: Sequence[Tuple[int, int]], self_loops: bool = True):
-    """Padded neighbour table of an arbitrary undirected graph (edges listed once)."""
-    lists = [[i] if self_loops else [] for i in range(n)]
-    for i, j in edges:
-        lists[i].append(j)
-        lists[j].append(i)
-    k = max(1, max(len(x) for x in lists))
-    table = torch.zeros((n, k), dtype=torch.long)
-    mask = torch.zeros((n, k), dtype=torch.bool)
-    for i, entries in enumerate(lists):
-        table[i, :len(entries)] = torch.tensor(entries, dtype=torch.long)
-        mask[i, :len(entries)] = True
-    return table, mask
+    """Padded neighbour table of an arbitrary undirected graph (edges listed once): node i's row is i itself
+    (with ``self_loops``), then its neighbours in the order their edges are listed. Vectorised."""
+    e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    owner = np.concatenate([e[:, 0], e[:, 1]])
+    value = np.concatenate([e[:, 1], e[:, 0]])
+    order_key = np.concatenate([2 * np.arange(len(e)), 2 * np.arange(len(e)) + 1])   # the order of appends
+    if self_loops:
+        owner = np.concatenate([np.arange(n), owner])
+        value = np.concatenate([np.arange(n), value])
+        order_key = np.concatenate([np.full(n, -1), order_key])
+    order = np.lexsort((order_key, owner))
+    owner, value = owner[order], value[order]
+    counts = np.bincount(owner, minlength=n)
+    position = np.arange(len(owner)) - np.repeat(np.cumsum(counts) - counts, counts)
+    k = max(1, int(counts.max()) if n else 1)
+    table = np.zeros((n, k), dtype=np.int64)
+    mask = np.zeros((n, k), dtype=bool)
+    table[owner, position] = value
+    mask[owner, position] = True
+    return torch.from_numpy(table), torch.from_numpy(mask)
 
 
 class GATLayer(nn.Module):
