@@ -44,3 +44,28 @@ def test_dock_runs_the_tool_in_a_task_and_adds_layers(coho_provider, qgis_iface,
         assert "Added blocks" in dock.log.toPlainText()
     finally:
         QgsProject.instance().removeAllMapLayers()
+
+
+def test_a_cancelled_task_adds_nothing(coho_provider, qgis_iface, helsinki_pbf):
+    from qgis.PyQt.QtCore import QCoreApplication
+    from coho_qgis.gui.dock import CohoDock
+    roads = osm_layer(helsinki_pbf, "lines")
+    QgsProject.instance().addMapLayers([roads])
+    try:
+        before = set(QgsProject.instance().mapLayers())
+        dock = CohoDock()
+        dock.tool.setCurrentIndex(dock.tool.findData("coho:generatelayout"))
+        dock.roads.setLayer(roads)
+        task = dock.run()
+        assert task is not None and dock.cancel_button.isEnabled()
+        dock.cancel()
+        assert task.waitForFinished(120000)
+        for _ in range(50):
+            QCoreApplication.processEvents()
+            if dock.run_button.isEnabled():
+                break
+        assert dock.run_button.isEnabled() and not dock.cancel_button.isEnabled()
+        assert set(QgsProject.instance().mapLayers()) == before          # no partial result layer
+        assert "Cancelled or failed; nothing was added." in dock.log.toPlainText()
+    finally:
+        QgsProject.instance().removeAllMapLayers()
