@@ -48,6 +48,20 @@ class GridNeighbours(nn.Module):
                                p[:, 1:r + 1, 2:c + 2]], dim=3)
         return stacked.reshape(b, n, 5, *rest)
 
+    def aggregate(self, weights: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
+        """sum_k weights[:, :, k] * gather(x)[:, :, k] without materialising the gather: (B, N, K, H) weights
+        and (B, N, H, D) values give (B, N, H, D), one shifted multiply-add per neighbour direction."""
+        b, n = x.shape[:2]
+        r, c = self.rows, self.cols
+        g = x.reshape(b, r, c, *x.shape[2:])
+        w = weights.reshape(b, r, c, 5, weights.shape[-1], 1)
+        out = w[:, :, :, 0] * g
+        out[:, 1:] += w[:, 1:, :, 1] * g[:, :-1]          # up: the row above
+        out[:, :-1] += w[:, :-1, :, 2] * g[:, 1:]         # down
+        out[:, :, 1:] += w[:, :, 1:, 3] * g[:, :, :-1]    # left
+        out[:, :, :-1] += w[:, :, :-1, 4] * g[:, :, 1:]   # right
+        return out.reshape(b, n, *x.shape[2:])
+
 
 class TableNeighbours(nn.Module):
     """Any graph as a padded neighbour table (N, K) with its mask; ``gather`` indexes."""
@@ -59,6 +73,10 @@ class TableNeighbours(nn.Module):
 
     def gather(self, x: torch.Tensor) -> torch.Tensor:
         return x[:, self.table]
+
+    def aggregate(self, weights: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
+        """sum_k weights[:, :, k] * gather(x)[:, :, k]: (B, N, K, H) and (B, N, H, D) to (B, N, H, D)."""
+        return (weights.unsqueeze(-1) * self.gather(x)).sum(2)
 
 
 def grid_neighbours(rows: int, cols: int, self_loops: bool = True) -> Tuple[torch.Tensor, torch.Tensor]:
@@ -126,7 +144,7 @@ class GATLayer(nn.Module):
         e = nn.functional.leaky_relu(e, self.negative_slope)
         e = e.masked_fill(~graph.mask[None, :, :, None], float("-inf"))
         alpha = torch.softmax(e, dim=2)
-        out = torch.einsum("bnkh,bnkhd->bnhd", alpha, graph.gather(h))           # (B, N, H, D)
+        out = graph.aggregate(alpha, h)                                          # (B, N, H, D)
         return out.reshape(b, n, -1) + self.bias
 
 

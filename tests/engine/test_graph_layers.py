@@ -53,3 +53,16 @@ def test_layers_are_permutation_equivariant_on_a_table_graph(layer):
     perm = [3, 2, 1, 0]                                  # the path reversed is the same graph
     flipped = layer(x[:, perm], TableNeighbours(table, mask))
     assert torch.allclose(out[:, perm], flipped, atol=1e-5)
+
+
+def test_aggregate_equals_the_weighted_sum_of_the_gather():
+    from engine.graph_layers import GridNeighbours, TableNeighbours, neighbour_table
+    torch.manual_seed(0)
+    grid = GridNeighbours(3, 5)
+    table, mask = neighbour_table(12, [(0, 1), (1, 2), (2, 7), (0, 11), (5, 6)])
+    for graph, n in ((grid, 15), (TableNeighbours(table, mask), 12)):
+        k = graph.mask.shape[1]
+        weights, values = torch.rand(2, n, k, 3), torch.rand(2, n, 3, 4)
+        expected = torch.einsum("bnkh,bnkhd->bnhd", weights * graph.mask[None, :, :, None], graph.gather(values))
+        masked = weights * graph.mask[None, :, :, None]              # what attention gives off the graph: 0
+        assert torch.allclose(graph.aggregate(masked, values), expected, atol=1e-6)
