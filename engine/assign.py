@@ -21,7 +21,7 @@ import numpy as np
 from shapely.prepared import prep
 from shapely.geometry import Polygon
 
-from .geometry import exterior_xy, points_in_polygons, ring_area_centroid
+from .geometry import areas_centroids, exterior_rings, points_in_polygons
 
 STRADDLE_SHARE = 0.5
 KNOWN_POLICIES = ("auto", "known", "unknown")
@@ -36,10 +36,9 @@ class KnownOptions:
 
 def building_centroids(buildings: Sequence[Polygon]) -> np.ndarray:
     """Centroid of each building's outer ring, (n, 2)."""
-    out = np.empty((len(buildings), 2))
-    for i, building in enumerate(buildings):
-        _, out[i, 0], out[i, 1] = ring_area_centroid(exterior_xy(building))
-    return out
+    if len(buildings) == 0:
+        return np.zeros((0, 2))
+    return areas_centroids(exterior_rings(buildings))[:, 1:]
 
 
 def assign_to_faces(faces: Sequence[Polygon], centroids: np.ndarray) -> np.ndarray:

@@ -51,19 +51,6 @@ def exterior_xy(polygon: Polygon) -> np.ndarray:
     return xy[:-1] if len(xy) > 1 and np.array_equal(xy[0], xy[-1]) else xy
 
 
-def ring_area_centroid(xy: np.ndarray) -> tuple:
-    """(area, cx, cy) of a simple ring by the shoelace formula; area is unsigned."""
-    x, y = xy[:, 0] - xy[0, 0], xy[:, 1] - xy[0, 1]
-    xn, yn = np.roll(x, -1), np.roll(y, -1)
-    cross = x * yn - xn * y
-    area2 = cross.sum()
-    if abs(area2) < 1e-12:
-        return 0.0, float(xy[:, 0].mean()), float(xy[:, 1].mean())
-    cx = ((x + xn) * cross).sum() / (3.0 * area2) + xy[0, 0]
-    cy = ((y + yn) * cross).sum() / (3.0 * area2) + xy[0, 1]
-    return abs(area2) / 2.0, float(cx), float(cy)
-
-
 def min_area_rect(xy: np.ndarray) -> Rect:
     """Minimum-area rectangle whose sides follow one of the ring's edge directions.
 
