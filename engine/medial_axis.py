@@ -128,19 +128,18 @@ class Axis:
         return xy, np.arctan2(d[segment, 1], d[segment, 0])
 
 
-def _chords(rings: List[np.ndarray], x: float) -> np.ndarray:
-    """Inside intervals [(y0, y1), ...] of the vertical line at x (even-odd rule over all rings)."""
-    ys = []
-    for ring in rings:
-        p, q = ring, np.roll(ring, -1, axis=0)
-        cross = (p[:, 0] <= x) != (q[:, 0] <= x)
-        if cross.any():
-            pc, qc = p[cross], q[cross]
-            ys.append(pc[:, 1] + (x - pc[:, 0]) * (qc[:, 1] - pc[:, 1]) / (qc[:, 0] - pc[:, 0]))
-    if not ys:
-        return np.zeros((0, 2))
-    y = np.sort(np.concatenate(ys))
-    return y[: len(y) // 2 * 2].reshape(-1, 2)
+def _chords(rings: List[np.ndarray], xs: np.ndarray) -> List[np.ndarray]:
+    """For each x of ``xs``, the inside intervals [(y0, y1), ...] of the vertical line at x (even-odd rule
+    over all rings), every line at once."""
+    p = np.concatenate(rings)
+    q = np.concatenate([np.roll(ring, -1, axis=0) for ring in rings])
+    x = xs[:, None]
+    cross = (p[None, :, 0] <= x) != (q[None, :, 0] <= x)                       # (samples, edges)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        y = p[None, :, 1] + (x - p[None, :, 0]) * (q[None, :, 1] - p[None, :, 1]) / (q[None, :, 0] - p[None, :, 0])
+    y = np.sort(np.where(cross, y, np.inf), axis=1)
+    counts = cross.sum(axis=1) // 2 * 2
+    return [row[:k].reshape(-1, 2) for row, k in zip(y, counts)]
 
 
 def medial_axis(block: Polygon, length: float, width: float, samples: int = 16,
@@ -152,8 +151,7 @@ def medial_axis(block: Polygon, length: float, width: float, samples: int = 16,
     rings = [np.asarray(block.exterior.coords)[:-1, :2]] + [np.asarray(r.coords)[:-1, :2] for r in block.interiors]
     xs = -half + (np.arange(samples) + 0.5) * length / samples
     mids, lengths, previous = [], [], None
-    for x in xs:
-        chords = _chords(rings, x)
+    for x, chords in zip(xs, _chords(rings, xs)):
         if len(chords) == 0:
             continue
         centre = chords.mean(axis=1)
