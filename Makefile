@@ -50,6 +50,7 @@ test: $(VPY)  ## the whole suite, headless; pytest's exit 5 (no test collected) 
 	if [ $$status -eq 5 ]; then echo "no tests were collected" >&2; exit 1; fi; exit $$status
 
 package:  ## dist/coho_qgis-<version>.zip, checked by bandit as plugins.qgis.org does
+	rm -f dist/coho_qgis-*.zip
 	$(PY) scripts/package.py
 	rm -rf dist/check && mkdir -p dist/check && cd dist/check && unzip -q ../coho_qgis-*.zip && bandit -q -r coho_qgis
 
