@@ -24,6 +24,7 @@ from .train_gmae import graph_tensors
 SCHEDULES = ("cosine", "linear", "log")
 #: Gumbel noise on the confidence ranking, in units of the step's score spread, annealed to 0 at t = T
 #: (MaskGIT's choice temperature); 3 gave the smallest |CTS| on held-out Queens among 0, 1, 3 and 10
+#: (scripts/choice_noise.py)
 CHOICE_NOISE = 3.0
 
 
