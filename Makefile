@@ -12,7 +12,7 @@ DEMO_PBF := $(DEMO_DIR)/Helsinki.osm.pbf
 OUT     := out
 export QT_QPA_PLATFORM ?= offscreen
 
-.PHONY: setup system-packages venv demo-data demo test package cities train train-gmae bench styles screenshots ablate heldout clean
+.PHONY: setup system-packages venv demo-data demo test package cities train train-gmae bench styles screenshots ablate heldout scaling clean
 
 setup: system-packages venv demo-data  ## install everything on a fresh Debian 12 (idempotent)
 
@@ -63,6 +63,9 @@ styles:  ## write the default building styles as QML into resources/styles
 
 bench:  ## print the benchmark table (needs out/cities/queens.gpkg from make cities and the shipped model)
 	$(PY) scripts/bench.py
+
+scaling:  ## generate on 1 k, 5 k, 20 k and 50 k blocks of real (tiled) road networks: time and peak memory
+	$(PY) scripts/scaling.py
 
 cities:  ## prepare every shared real city into out/cities and print the table
 	$(PY) scripts/prepare_cities.py
