@@ -184,27 +184,23 @@ UNIT_SQUARE = np.array([(-0.5, -0.5), (0.5, -0.5), (0.5, 0.5), (-0.5, 0.5)])
 
 
 def template(shape: int, fill: float) -> np.ndarray:
-    """Unit-square footprint template (x along, y across, in [-0.5, 0.5]) whose area is ``fill``."""
-    fill = float(np.clip(fill, 0.05, 1.0))
-    if shape == 5:                           # courtyard: the full rectangle; ``courtyard_hole`` cuts the hole
-        return UNIT_SQUARE.copy()
-    if 1 <= shape <= 4:                      # L: corner k cut out by a c x c notch, area 1 - c^2
-        k, c = shape - 1, min(np.sqrt(1.0 - fill), 0.95)
-        corner, before, after = UNIT_SQUARE[k], UNIT_SQUARE[k - 1], UNIT_SQUARE[(k + 1) % 4]
-        notch = [corner + (before - corner) * c, corner + (before - corner) * c + (after - corner) * c,
-                 corner + (after - corner) * c]
-        return np.vstack([UNIT_SQUARE[:k], notch, UNIT_SQUARE[k + 1:]])
-    if fill >= 0.5:                          # rectangle with four chamfered corners, area 1 - 2 a^2
-        a = np.sqrt((1.0 - fill) / 2.0)
-        return np.array([(-0.5 + a, -0.5), (0.5 - a, -0.5), (0.5, -0.5 + a), (0.5, 0.5 - a),
-                         (0.5 - a, 0.5), (-0.5 + a, 0.5), (-0.5, 0.5 - a), (-0.5, -0.5 + a)])
-    return np.array([(0, -0.5), (0.5, 0), (0, 0.5), (-0.5, 0)]) * np.sqrt(fill / 0.5)
+    """Unit-square footprint template (x along, y across, in [-0.5, 0.5]) whose area is ``fill``: the
+    rectangle with chamfered corners (a diamond below fill 0.5), an L (corner ``shape`` cut out) or, for a
+    courtyard (5), the full square that ``courtyard_hole`` cuts. One footprint of ``templates``."""
+    ((_, outlines),) = templates(np.array([shape]), np.array([fill]))
+    return outlines[0]
 
 
 def courtyard_hole(fill: float) -> np.ndarray:
     """Centred square hole of the unit template whose removal leaves area ``fill``."""
-    h = min(np.sqrt(max(1.0 - fill, 0.0)), 0.9)
-    return np.array([(-h, -h), (-h, h), (h, h), (h, -h)]) / 2.0
+    return courtyard_holes(np.array([fill]))[0]
+
+
+def courtyard_holes(fills: np.ndarray) -> np.ndarray:
+    """(k, 4, 2) ``courtyard_hole`` of each fill."""
+    h = np.minimum(np.sqrt(np.maximum(1.0 - np.clip(np.asarray(fills, float), 0.05, 1.0), 0.0)), 0.9) / 2.0
+    return np.stack([np.column_stack([-h, -h]), np.column_stack([-h, h]), np.column_stack([h, h]),
+                     np.column_stack([h, -h])], 1)
 
 
 def encode_block(block: Polygon, buildings: Sequence[Polygon], heights: np.ndarray,
@@ -246,8 +242,8 @@ def encode_block(block: Polygon, buildings: Sequence[Polygon], heights: np.ndarr
 
 
 def templates(shapes: np.ndarray, fills: np.ndarray) -> List[Tuple[np.ndarray, np.ndarray]]:
-    """``template`` for many footprints at once: groups (indices, (k, vertices, 2) outlines) of equal vertex
-    count, each outline the same as ``template(shape, fill)`` gives."""
+    """The unit templates of many footprints (see ``template``): groups (indices, (k, vertices, 2) outlines)
+    of equal vertex count, fills clipped to [0.05, 1]."""
     fills = np.clip(np.asarray(fills, dtype=float), 0.05, 1.0)
     shapes = np.asarray(shapes, dtype=int)
     groups = []
@@ -327,8 +323,5 @@ def decode_block_rings(frame: BlockFrame, slots: np.ndarray) -> DecodedRings:
     holes: dict = {}
     court = np.flatnonzero(shapes == 5)
     if len(court):
-        h = np.minimum(np.sqrt(np.maximum(1.0 - np.clip(v[court, F["fill"]], 0.05, 1.0), 0.0)), 0.9)[:, None] / 2.0
-        unit = np.stack([np.column_stack([-h, -h]), np.column_stack([-h, h]), np.column_stack([h, h]),
-                         np.column_stack([h, -h])], 1)
-        holes = {int(j): [ring] for j, ring in zip(court, place(court, unit))}
+        holes = {int(j): [ring] for j, ring in zip(court, place(court, courtyard_holes(v[court, F["fill"]])))}
     return DecodedRings(outers, holes, v[:, F["height"]], live)

@@ -71,7 +71,8 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
                   prior_fraction: Optional[float] = None, steps: int = 12, schedule: str = "cosine",
                   method: str = "gmae", seed: int = 0, style=None, style_strength: int = 0,
                   decode: Optional[np.ndarray] = None, choice_noise: float = CHOICE_NOISE,
-                  tidy: bool = True, timings: Optional[Dict[str, float]] = None) -> Layout:
+                  temperature: float = 1.0, tidy: bool = True,
+                  timings: Optional[Dict[str, float]] = None) -> Layout:
     """``style`` (a ``style.StyleSource``) with ``style_strength`` > 0 steers the GMAE by super nodes.
 
     ``decode`` (bool per block): decode only these generated blocks to footprints (an evaluation of part of
@@ -98,7 +99,8 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
         if style is not None and style_strength > 0:
             from .style import with_super_nodes
             inputs = with_super_nodes(*inputs, style, style_strength, rng)
-        result = scheduled_generation(gmae, *inputs, steps, schedule, seed, choice_noise=choice_noise)
+        result = scheduled_generation(gmae, *inputs, steps, schedule, seed, temperature=temperature,
+                                      choice_noise=choice_noise)
         n = graph.n_blocks                       # super nodes (beyond n) are dropped here
         q, block_step, block_confidence = result.q[:n], result.step[:n], result.confidence[:n]
     elif method == "independent":

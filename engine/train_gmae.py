@@ -196,7 +196,8 @@ def train_gmae(cities: List[CityCodes], bvae: LoadedBVAE, output: str, config: O
     batch = max(1, round(train.batch / ranks.world))
     val_rng = np.random.default_rng(train.seed + 1 if not ranks.distributed else [train.seed + 1, ranks.rank])
     local_val = sum(int((c.has_code & (c.split == VAL)).sum()) for c in cities)
-    val_weight = local_val / max(total(local_val, ranks), 1.0)
+    all_val = total(local_val, ranks)
+    val_weight = local_val / max(all_val, 1.0)
     val_batches = [batch_of_communities(cities, val_rng, batch, train.radius_m, VAL, fixed_ratio=0.55)
                    for _ in range(4)] if local_val else []
     checkpoint = (checkpoint or output + ".ckpt") + (f".rank{ranks.rank}" if ranks.distributed else "")
@@ -226,7 +227,7 @@ def train_gmae(cities: List[CityCodes], bvae: LoadedBVAE, output: str, config: O
                 local = float(np.mean([float(masked_loss(model, b)) for b in val_batches])) if val_batches else 0.0
             count = (step - 1) % train.eval_every + 1
             train_ce = total(running, ranks) / count
-            val = total(local * val_weight, ranks) if total(local_val, ranks) else train_ce
+            val = total(local * val_weight, ranks) if all_val else train_ce
             record = {"step": step, "seconds": round(time.monotonic() - started, 1), "train_ce": train_ce,
                       "val_ce": val}
             running = 0.0

@@ -114,7 +114,10 @@ def end_to_end(cities, steps) -> dict:
             graph_file = f"{folder}/{name}.gpkg"
             wall, rss = timed([sys.executable, "-m", "engine", "prepare", str(raw / source), "--name", name, "-o",
                                graph_file, "--quiet", *extra])
-            blocks = json.load(open(ROOT / "out" / "cities" / f"{name}.summary.json"))["blocks"]
+            from osgeo import ogr
+            written = ogr.Open(graph_file)
+            blocks = written.GetLayerByName("blocks").GetFeatureCount()
+            del written
             out[f"{name}/prepare"] = {"seconds": wall, "peak_rss_mb": rss, "blocks": blocks}
             print(f"| {name} | prepare | {blocks} | - | {wall:.2f} | {1000 * wall / blocks:.2f} | {rss:.0f} | - |",
                   flush=True)

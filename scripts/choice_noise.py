@@ -21,7 +21,7 @@ def main() -> int:
     from engine.bvae_data import TEST, block_split
     from engine.citygraph import read_city_graph
     from engine.evaluate import evaluate_layout
-    from engine import layout as layout_module
+    from engine.layout import complete_city
     from engine.resources import shipped_model
     from engine.train_bvae import load_model
     from engine.train_gmae import load_gmae
@@ -32,7 +32,6 @@ def main() -> int:
     args = parser.parse_args()
     torch.set_num_threads(2)
     bvae, gmae = load_model(shipped_model("bvae.pt")), load_gmae(shipped_model("gmae.pt"))
-    original = layout_module.scheduled_generation
     print("| city | choice noise | temperature | abs CTS | CTS per seed | WD-5D | WD-CO |")
     print("|---|---|---|---|---|---|---|")
     for city in args.cities:
@@ -40,19 +39,13 @@ def main() -> int:
         test = block_split(graph) == TEST
         for setting in args.settings:
             noise, temperature = (float(v) for v in setting.split(":"))
-
-            def with_temperature(*a, **k):
-                return original(*a, **{**k, "temperature": temperature})
-
-            layout_module.scheduled_generation = with_temperature
             rows = []
             for seed in range(args.seeds):
-                layout = layout_module.complete_city(graph, bvae, gmae, keep_existing=False, prior_fraction=0.0,
-                                                     seed=seed, choice_noise=noise, tidy=False)
+                layout = complete_city(graph, bvae, gmae, keep_existing=False, prior_fraction=0.0, seed=seed,
+                                       choice_noise=noise, temperature=temperature, tidy=False)
                 generated = {int(b): True for b in layout.generated_blocks if test[b]}
                 rows.append(evaluate_layout(graph, list(zip(layout.footprints, layout.block, layout.height)),
                                             generated))
-            layout_module.scheduled_generation = original
             cts = [r["cts"] for r in rows]
             print(f"| {city} | {noise:g} | {temperature:g} | {np.mean(np.abs(cts)):.3f} | "
                   f"{', '.join(f'{c:.3f}' for c in cts)} | {np.mean([r['wd_5d'] for r in rows]):.4f} | "
