@@ -12,7 +12,7 @@ DEMO_PBF := $(DEMO_DIR)/Helsinki.osm.pbf
 OUT     := out
 export QT_QPA_PLATFORM ?= offscreen
 
-.PHONY: setup system-packages venv demo-data demo test package cities train train-gmae bench styles screenshots ablate heldout scaling clean
+.PHONY: setup system-packages venv demo-data demo test package cities train train-gmae bench styles screenshots ablate ablate-bvae heldout scaling clean
 
 setup: system-packages venv demo-data  ## install everything on a fresh Debian 12 (idempotent)
 
@@ -71,7 +71,7 @@ cities:  ## prepare every shared real city into out/cities and print the table
 	$(PY) scripts/prepare_cities.py
 
 TRAIN_CITIES := queens vancouver liechtenstein monaco bayreuth kotka krems helsinki
-TRAIN_EPOCHS ?= 80
+TRAIN_EPOCHS ?= 100
 MODELS := resources/models
 # OPENBLAS_CORETYPE=SkylakeX: Debian's OpenBLAS misdetects this Xeon; for this long run only (never in tests)
 train:  ## train the shipped block VAE on the shared cities (about 30 minutes on 2 cores), evaluate it, write its card
@@ -98,6 +98,10 @@ train-gmae:  ## train the shipped GMAE on the block VAE's codes, then the held-o
 	mkdir -p out/eval
 	$(PY) scripts/heldout_eval.py --json out/eval/heldout.json > out/eval/heldout.md
 	$(PY) scripts/gmae_card.py $(MODELS)/gmae.pt out/eval/heldout.json > $(MODELS)/gmae.md
+
+ablate-bvae:  ## the block VAE ablation (backbone, slot-wise or pooled readout), Queens, 25 epochs each: a table
+	mkdir -p out/eval
+	OPENBLAS_CORETYPE=SkylakeX $(PY) scripts/bvae_ablation.py > out/eval/bvae_ablation.md
 
 ablate:  ## the GMAE ablation (backbone, depth, mask range, schedule, T) on held-out cells: a table (about 30 min)
 	mkdir -p out/eval

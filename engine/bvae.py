@@ -33,8 +33,13 @@ class BVAEConfig:
     depth: int = 3
     latent: int = 256
     cond: int = 64
+    # how the latent meets the slots: "slotwise" reads every slot's own features into the latent and writes
+    # every slot its own share of it (a small code per slot through one linear map); "pooled" pools the slots
+    # (mean and max) and gives every slot the same vector plus its embedding
+    readout: str = "slotwise"
+    slot_code: int = 16
     # loss weights (per slot means): existence, continuous attributes, shape class, height, KL
-    w_exists: float = 4.0
+    w_exists: float = 8.0
     w_continuous: float = 8.0
     w_shape: float = 0.2
     w_height: float = 1.0
@@ -92,9 +97,21 @@ class BVAE(nn.Module):
         self.condition = Condition(config.cond)
         self.encode_in = nn.Linear(slot_features, config.hidden)
         self.encoder = GraphStack(config, config.hidden)
-        self.to_latent = nn.Sequential(nn.Linear(2 * config.hidden + config.cond, config.hidden), nn.ReLU(),
-                                       nn.Linear(config.hidden, 2 * config.latent))
-        self.decode_in = nn.Linear(config.latent + config.cond, config.hidden)
+        if config.readout == "slotwise":
+            self.slot_out = nn.Linear(config.hidden, config.slot_code)
+            pooled = config.slots * config.slot_code
+            self.slot_in = nn.Sequential(nn.Linear(config.latent + config.cond, config.slots * config.slot_code),
+                                         nn.Unflatten(1, (config.slots, config.slot_code)),
+                                         nn.Linear(config.slot_code, config.hidden))
+        elif config.readout == "pooled":
+            pooled = 2 * config.hidden
+            self.slot_in = nn.Sequential(nn.Linear(config.latent + config.cond, config.hidden),
+                                         nn.Unflatten(1, (1, config.hidden)))
+        else:
+            raise ValueError(f"unknown readout {config.readout!r}: slotwise or pooled")
+        width = 4 * config.hidden if config.readout == "slotwise" else config.hidden
+        self.to_latent = nn.Sequential(nn.Linear(pooled + config.cond, width), nn.ReLU(),
+                                       nn.Linear(width, 2 * config.latent))
         self.decoder = GraphStack(config, config.hidden)
         self.exists_head = nn.Linear(config.hidden, 1)
         self.continuous_head = nn.Sequential(nn.Linear(config.hidden, config.hidden), nn.ReLU(),
@@ -109,12 +126,15 @@ class BVAE(nn.Module):
     def encode(self, slots: torch.Tensor, cond: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor]:
         h = self.encode_in(slots) + self.slot_embedding
         h = self.encoder(h, self.graph)
-        pooled = torch.cat([h.mean(1), h.max(1).values, cond], dim=1)
+        if self.config.readout == "slotwise":
+            pooled = torch.cat([self.slot_out(h).flatten(1), cond], dim=1)
+        else:
+            pooled = torch.cat([h.mean(1), h.max(1).values, cond], dim=1)
         mu, log_sigma = self.to_latent(pooled).chunk(2, dim=1)
         return mu, log_sigma.clamp(-10.0, 4.0)
 
     def decode(self, z: torch.Tensor, cond: torch.Tensor) -> Dict[str, torch.Tensor]:
-        h = self.decode_in(torch.cat([z, cond], dim=1)).unsqueeze(1) + self.slot_embedding
+        h = self.slot_in(torch.cat([z, cond], dim=1)) + self.slot_embedding
         h = self.decoder(h, self.graph)
         out = {"exists": self.exists_head(h).squeeze(-1), "continuous": self.continuous_head(h),
                "shape": self.shape_head(h), "height": self.height_head(h).squeeze(-1)}

@@ -3,7 +3,8 @@
 Rows: ``bvae`` decodes the continuous mu; ``dimq_lL`` decodes the de-quantised mu (L equal-percentile bins
 per dimension) plus a sigma drawn from the training bank times standard normal noise, as COHO samples;
 ``kmeans`` replaces mu by the nearest of K cluster centres of the training mu; ``vq`` by the nearest entry
-of a codebook trained through the frozen decoder (``vq.py``). Each row gives the six codec
+of a codebook trained through the frozen decoder (``vq.py``); ``dimq_lL_tidied`` is the shipped codebook's
+row with the footprints tidied as generation writes them (inside the block, no overlaps). Each row gives the six codec
 metrics (``metrics.py``) against the real buildings of the blocks, so codec losses count too.
 """
 
@@ -16,9 +17,10 @@ import torch
 
 from .bvae_data import TEST, TRAIN, BlockArrays, encode_graphs, slots_from_outputs
 from .citygraph import CityGraph
-from .codec import block_frame, decode_block
+from .codec import block_frame, decode_block_rings
 from .dimq import DimQ, sample_sigma
 from .metrics import ReconstructionMetrics
+from .tidy import CONVEX, tidy_block
 from .train_bvae import LoadedBVAE, encode_all
 
 
@@ -38,8 +40,9 @@ def decode_latents(loaded: LoadedBVAE, arrays: BlockArrays, index: np.ndarray, z
 
 
 def layout_metrics(graphs: Sequence[CityGraph], arrays: BlockArrays, index: np.ndarray, slots: np.ndarray,
-                   loaded: LoadedBVAE) -> Dict[str, float]:
-    """The six metrics of decoded slot grids against the real buildings of their blocks."""
+                   loaded: LoadedBVAE, tidy: bool = False) -> Dict[str, float]:
+    """The six metrics of decoded slot grids against the real buildings of their blocks; ``tidy``: of the
+    footprints as generation writes them (cut to the block, overlaps removed: ``tidy.tidy_block``)."""
     metrics = ReconstructionMetrics()
     for k, i in enumerate(index):
         graph = graphs[arrays.city[i]]
@@ -49,7 +52,12 @@ def layout_metrics(graphs: Sequence[CityGraph], arrays: BlockArrays, index: np.n
             continue
         real = [graph.buildings[m] for m in members]
         frame = block_frame(graph.blocks[b], loaded.codec)
-        footprints, heights, live = decode_block(frame, slots[k])
+        rings = decode_block_rings(frame, slots[k])
+        if tidy:
+            footprints, kept = tidy_block(graph.blocks[b], rings, convex=graph.features[b, 2] > CONVEX)
+            heights, live = rings.heights[kept], rings.live[kept]
+        else:
+            footprints, heights, live = rings.polygons(), rings.heights, rings.live
         # the slot a real building was encoded in says which real building a decoded slot stands for
         position = {int(m): n for n, m in enumerate(members)}
         pairs = [(position[int(arrays.building[i, s])], j) for j, s in enumerate(live) if arrays.building[i, s] >= 0]
@@ -83,9 +91,13 @@ def evaluate_bvae(loaded: LoadedBVAE, graphs: Sequence[CityGraph], train_arrays:
         codebook = train_codebook(loaded, train_source, train_index, size=kmeans_k, epochs=vq_epochs, seed=seed)
         rows["vq"] = codebook[nearest_code(mu, codebook)] + noise
     results = {}
+    tidied = f"dimq_l{loaded.dimq.levels}"
     for n, (name, z) in enumerate(rows.items()):
         slots = decode_latents(loaded, arrays, index, z)
         results[name] = layout_metrics(graphs, arrays, index, slots, loaded)
-        results[name]["n_test_blocks"] = int(len(index))
+        if name == tidied:                   # the shipped codebook as generation writes its footprints
+            results[name + "_tidied"] = layout_metrics(graphs, arrays, index, slots, loaded, tidy=True)
         progress((n + 1) / len(rows), name)
+    for row in results.values():
+        row["n_test_blocks"] = int(len(index))
     return results

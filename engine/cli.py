@@ -174,6 +174,9 @@ def add_train_bvae(commands) -> None:
     p.add_argument("--heads", type=int, default=BVAEConfig.heads)
     p.add_argument("--depth", type=int, default=BVAEConfig.depth)
     p.add_argument("--latent", type=int, default=BVAEConfig.latent)
+    p.add_argument("--readout", choices=("slotwise", "pooled"), default=BVAEConfig.readout,
+                   help="slot-wise: each slot reads and writes its own part of the latent; pooled: mean and max "
+                        "pooling, one vector for every slot (default %(default)s)")
     p.add_argument("--no-augment", action="store_true", help="no flips in the canonical frame")
     p.add_argument("--row-counts", action="store_true", help="predict each row's building count (packed columns)")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint")
@@ -213,7 +216,7 @@ def run_train_bvae(args) -> int:
         import torch.distributed as dist
         dist.barrier()
     config = BVAEConfig(layer=args.layer, hidden=args.hidden, heads=args.heads, depth=args.depth, latent=args.latent,
-                        row_counts=args.row_counts)
+                        readout=args.readout, row_counts=args.row_counts)
     train = TrainConfig(epochs=args.epochs, batch=args.batch, lr=args.lr, seed=args.seed, threads=args.threads,
                         augment=not args.no_augment, levels=args.levels)
     log = open(args.log, "a", encoding="utf-8") if args.log and ranks.main else None
@@ -279,6 +282,8 @@ def add_train_gmae(commands) -> None:
                    help="share of training blocks whose edges are dropped in each batch")
     p.add_argument("--eval-every", type=int, default=GMAETrainConfig.eval_every, help="steps between evaluations")
     p.add_argument("--seed", type=int, default=GMAETrainConfig.seed)
+    p.add_argument("--split-seed", type=int, metavar="SEED",
+                   help="seed of the spatial split (default: --seed); keep it to vary only the training run")
     p.add_argument("--threads", type=int, default=GMAETrainConfig.threads)
     p.add_argument("--log", metavar="LOG.jsonl")
     p.add_argument("--checkpoint", metavar="CKPT", help="checkpoint file (default: OUTPUT.ckpt)")
@@ -296,7 +301,8 @@ def run_train_gmae(args) -> int:
     mine = shard(args.cities, ranks)
     if not mine:
         raise InputError(f"{ranks.world} processes for {len(args.cities)} cities: give every rank a city")
-    cities = [city_codes(read_city_graph(c), bvae, args.seed) for c in mine]
+    split_seed = args.seed if args.split_seed is None else args.split_seed
+    cities = [city_codes(read_city_graph(c), bvae, split_seed) for c in mine]
     names = [os.path.splitext(os.path.basename(c))[0] for c in args.cities] if ranks.distributed else None
     train = GMAETrainConfig(steps=args.steps, batch=args.batch, radius_m=args.radius, lr=args.lr,
                             weight_decay=args.weight_decay, seed=args.seed, threads=args.threads,

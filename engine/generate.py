@@ -26,6 +26,9 @@ SCHEDULES = ("cosine", "linear", "log")
 #: (MaskGIT's choice temperature); 3 gave the smallest |CTS| on held-out Queens among 0, 1, 3 and 10
 #: (scripts/choice_noise.py)
 CHOICE_NOISE = 3.0
+#: blocks whose bin probabilities are held at once: bounds the memory of a step (the logits of 50 k blocks
+#: would take 2.6 GB) and keeps each pass within the CPU's caches
+CHUNK = 1024
 
 
 def accepted_share(t: int, steps: int, schedule: str = "cosine") -> float:
@@ -54,6 +57,24 @@ def draw_bins(probabilities: torch.Tensor, generator: torch.Generator) -> torch.
     cumulative = probabilities.cumsum(-1)
     u = torch.rand(probabilities.shape[:-1] + (1,), generator=generator) * cumulative[..., -1:]
     return (cumulative < u).sum(-1).clamp(max=probabilities.shape[-1] - 1)
+
+
+def draw_codes(model: GMAE, features: torch.Tensor, blocks: np.ndarray, temperature: float,
+               generator: torch.Generator, chunk: int = CHUNK):
+    """Codes (n, D) drawn for ``blocks`` from their context features, and each block's mean log-probability
+    of its drawn bins; ``chunk`` blocks at a time."""
+    codes, scores = [], []
+    with torch.inference_mode():
+        for start in range(0, len(blocks), chunk):
+            logits = model.logits(features[torch.from_numpy(blocks[start:start + chunk])])
+            probabilities = torch.softmax(logits / temperature, dim=-1)
+            drawn = draw_bins(probabilities, generator)
+            logp = torch.log(torch.gather(probabilities, 2, drawn.unsqueeze(-1)).squeeze(-1).clamp(min=1e-12))
+            codes.append(drawn.numpy())
+            scores.append(logp.mean(1).numpy())
+    if not codes:
+        return np.zeros((0, model.config.dims), np.int64), np.zeros(0, np.float32)
+    return np.concatenate(codes), np.concatenate(scores)
 
 
 @dataclass
@@ -89,11 +110,7 @@ def scheduled_generation(model: GMAE, q: np.ndarray, prior: np.ndarray, generate
             if len(left) == 0:
                 break
             features = model.encode(torch.from_numpy(q), masked, base["s"], graph, base["distance"])
-            logits = model.logits(features[torch.from_numpy(left)])        # only blocks still to generate
-            probabilities = torch.softmax(logits / temperature, dim=-1)
-            drawn = draw_bins(probabilities, generator)
-            logp = torch.log(torch.gather(probabilities, 2, drawn.unsqueeze(-1)).squeeze(-1).clamp(min=1e-12))
-            score = logp.mean(1).numpy()
+            drawn, score = draw_codes(model, features, left, temperature, generator)   # only blocks left
             take = counts[t - 1] - done
             rank = score
             if choice_noise > 0 and len(score) > 1:     # MaskGIT's annealed Gumbel noise on the ranking
@@ -101,7 +118,7 @@ def scheduled_generation(model: GMAE, q: np.ndarray, prior: np.ndarray, generate
                 rank = score + choice_noise * (1.0 - t / steps) * score.std() * gumbel
             best = np.argsort(-rank, kind="stable")[:take]
             chosen = left[best]
-            q[chosen] = drawn.numpy()[best]
+            q[chosen] = drawn[best]
             confidence[chosen] = score[best]
             step[chosen] = t
             masked[torch.from_numpy(chosen)] = False

@@ -64,19 +64,29 @@ class GridNeighbours(nn.Module):
 
 
 class TableNeighbours(nn.Module):
-    """Any graph as a padded neighbour table (N, K) with its mask; ``gather`` indexes."""
+    """Any graph as a padded neighbour table (N, K) with its mask; ``gather`` indexes.
+
+    K is the largest degree, several times the mean in a city graph, so ``aggregate`` works on the real
+    entries only (an edge list), not on the padded table.
+    """
 
     def __init__(self, table: torch.Tensor, mask: torch.Tensor) -> None:
         super().__init__()
         self.register_buffer("table", table, persistent=False)
         self.register_buffer("mask", mask, persistent=False)
+        target, slot = mask.nonzero(as_tuple=True)
+        self.register_buffer("edge_target", target, persistent=False)
+        self.register_buffer("edge_slot", slot, persistent=False)
+        self.register_buffer("edge_source", table[target, slot], persistent=False)
 
     def gather(self, x: torch.Tensor) -> torch.Tensor:
         return x[:, self.table]
 
     def aggregate(self, weights: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
-        """sum_k weights[:, :, k] * gather(x)[:, :, k]: (B, N, K, H) and (B, N, H, D) to (B, N, H, D)."""
-        return (weights.unsqueeze(-1) * self.gather(x)).sum(2)
+        """sum_k weights[:, :, k] * gather(x)[:, :, k]: (B, N, K, H) and (B, N, H, D) to (B, N, H, D),
+        summed over the real entries of the table (padding carries no weight)."""
+        values = weights[:, self.edge_target, self.edge_slot].unsqueeze(-1) * x[:, self.edge_source]
+        return x.new_zeros(x.shape).index_add_(1, self.edge_target, values)
 
 
 def grid_neighbours(rows: int, cols: int, self_loops: bool = True) -> Tuple[torch.Tensor, torch.Tensor]:

@@ -31,12 +31,13 @@ from .dimq import sample_sigma
 from .errors import InputError
 from .generate import CHOICE_NOISE, scheduled_generation
 from .gpkg import add_layer, write_geopackage, write_records
-from .tidy import tidy_block
+from .tidy import CONVEX, tidy_block
 from .train_bvae import LoadedBVAE
 from .train_gmae import city_codes
 
 METHODS = ("gmae", "random", "copy", "independent")
-CONVEX = 1.0 - 1e-9      # s_i's area / convex hull area above this: the block is its own hull
+#: generated blocks decoded at once: bounds the memory of their frames and slot grids in a large city
+DECODE_CHUNK = 2048
 
 
 @dataclass
@@ -117,16 +118,6 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
     todo = np.flatnonzero(generate & (True if decode is None else decode))
     z = bvae.dimq.dequantise(np.clip(q[todo], 0, bvae.dimq.levels - 1))
     z = z + sample_sigma(bvae.sigma_bank, len(todo), rng) * rng.standard_normal(z.shape)
-    frames = [block_frame(graph.blocks[b], bvae.codec) for b in todo]
-    arrays = BlockArrays(np.zeros((len(todo), bvae.codec.slots, 9), np.float32),
-                         np.stack([axis_frame_mask(graph.blocks[b], f) for b, f in zip(todo, frames)])
-                         if len(todo) else np.zeros((0, 16, 16), np.float32),
-                         np.stack([frame_vector(graph.blocks[b], f) for b, f in zip(todo, frames)])
-                         if len(todo) else np.zeros((0, 13), np.float32),
-                         np.zeros(len(todo), np.int8), np.zeros(len(todo), np.int16), todo.astype(np.int32),
-                         np.full((len(todo), bvae.codec.slots), -1, np.int32), [graph.name])
-    slots = decode_latents(bvae, arrays, np.arange(len(todo)), z)
-    clock.lap("block frames and BVAE decoding")
     layout = Layout(generated_blocks=todo, block_step=block_step, block_confidence=block_confidence)
     for b in np.flatnonzero(prior):
         for i in graph.buildings_of(b):
@@ -136,22 +127,41 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
             layout.source.append("prior")
             layout.confidence.append(0.0)
             layout.step.append(0)
-    for k, b in enumerate(todo):
-        rings = decode_block_rings(frames[k], slots[k])
-        if tidy:
-            footprints, kept = tidy_block(graph.blocks[b], rings, convex=graph.features[b, 2] > CONVEX)
-            heights = rings.heights[kept]
-        else:
-            footprints, heights = rings.polygons(), rings.heights
-        for footprint, height in zip(footprints, heights):
-            layout.footprints.append(footprint)
-            layout.block.append(int(b))
-            layout.height.append(float(height))
-            layout.source.append("generated")
-            layout.confidence.append(float(block_confidence[b]))
-            layout.step.append(int(block_step[b]))
-    clock.lap("footprints" + (" and tidying" if tidy else ""))
+    clock.lap("prior buildings")
+    for start in range(0, len(todo), DECODE_CHUNK):
+        part = slice(start, start + DECODE_CHUNK)
+        frames, slots = decode_codes(graph, bvae, todo[part], z[part])
+        clock.lap("block frames and BVAE decoding")
+        for b, frame, grid in zip(todo[part], frames, slots):
+            rings = decode_block_rings(frame, grid)
+            if tidy:
+                footprints, kept = tidy_block(graph.blocks[b], rings, convex=graph.features[b, 2] > CONVEX)
+                heights = rings.heights[kept]
+            else:
+                footprints, heights = rings.polygons(), rings.heights
+            for footprint, height in zip(footprints, heights):
+                layout.footprints.append(footprint)
+                layout.block.append(int(b))
+                layout.height.append(float(height))
+                layout.source.append("generated")
+                layout.confidence.append(float(block_confidence[b]))
+                layout.step.append(int(block_step[b]))
+        clock.lap("footprints" + (" and tidying" if tidy else ""))
     return layout
+
+
+def decode_codes(graph: CityGraph, bvae: LoadedBVAE, blocks: np.ndarray, z: np.ndarray):
+    """The block frames and the decoded slot grids (n, S, 9) of latents ``z`` for ``blocks``."""
+    frames = [block_frame(graph.blocks[b], bvae.codec) for b in blocks]
+    n = len(blocks)
+    arrays = BlockArrays(np.zeros((n, bvae.codec.slots, 9), np.float32),
+                         np.stack([axis_frame_mask(graph.blocks[b], f) for b, f in zip(blocks, frames)])
+                         if n else np.zeros((0, 16, 16), np.float32),
+                         np.stack([frame_vector(graph.blocks[b], f) for b, f in zip(blocks, frames)])
+                         if n else np.zeros((0, 13), np.float32),
+                         np.zeros(n, np.int8), np.zeros(n, np.int16), blocks.astype(np.int32),
+                         np.full((n, bvae.codec.slots), -1, np.int32), [graph.name])
+    return frames, decode_latents(bvae, arrays, np.arange(n), z)
 
 
 class Stopwatch:

@@ -24,6 +24,7 @@ from shapely import vectorized
 from .codec import DecodedRings
 
 KEEP_SHARE = 0.5
+CONVEX = 1.0 - 1e-9      # s_i's area / convex hull area above this: the block is its own hull
 MIN_AREA_M2 = 4.0
 
 

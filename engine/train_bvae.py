@@ -26,7 +26,7 @@ from .model_file import (load_checkpoint, load_payload, load_state, restore_trai
                          training_state)
 from .progress import ProgressCallback, silent
 
-MODEL_FORMAT = "coho-bvae/2"   # 2: packed positions relative to even spacing
+MODEL_FORMAT = "coho-bvae/3"   # 2: packed positions relative to even spacing; 3: slot-wise latent readout
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ PAPER = {  # COHO Tab. 2, all in %
     "dimq_l30": (0.17, 0.01, 2.68, 0.78, 0.005, 0.15), "kmeans": (2.90, 0.02, 20.98, 17.85, 50.01, 16.23),
     "vq": (3.02, 0.55, 3.75, 5.78, 0.07, 0.60),
 }
-ORDER = ("bvae", "dimq_l5", "dimq_l10", "dimq_l20", "dimq_l30", "kmeans", "vq")
+ORDER = ("bvae", "dimq_l5", "dimq_l10", "dimq_l20", "dimq_l20_tidied", "dimq_l30", "kmeans", "vq")
 
 
 def table(results: dict) -> str:
@@ -64,7 +64,9 @@ conditioned on the block's shape. Made by `make train`; CPU only.
 {table(json.load(open(all_path)))}
 
 Metrics as defined in `docs/metrics.md`, against the real buildings of each block (codec losses included).
-`dimq_lL` rows decode the de-quantised mu plus a training sigma times standard normal noise (COHO's sampling).
+`dimq_lL` rows decode the de-quantised mu plus a training sigma times standard normal noise (COHO's sampling);
+`dimq_l{loaded.dimq.levels}_tidied` is that row with the footprints as generation writes them (cut to the block,
+overlaps removed); every other row is the decoder's raw output.
 """)
     return 0
 

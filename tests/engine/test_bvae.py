@@ -178,6 +178,8 @@ def test_evaluation_rows_on_a_tiny_model(tmp_path, queens_arrays, queens_window_
                TrainConfig(epochs=2, batch=16, threads=1))
     results = evaluate_bvae(load_model(path), [queens_window_graph], train_arrays=queens_arrays, levels=(5, 20),
                             kmeans_k=8, vq_epochs=1, split=TRAIN)
-    assert set(results) == {"bvae", "dimq_l5", "dimq_l20", "kmeans", "vq"}
+    assert set(results) == {"bvae", "dimq_l5", "dimq_l20", "dimq_l20_tidied", "kmeans", "vq"}
     for row in results.values():
         assert {"pos_err_pct", "count_err_pct", "coverage_err_pct"} <= set(row) and row["n_test_blocks"] > 10
+    tidied = results["dimq_l20_tidied"]        # as generation writes them: inside the block, no overlaps
+    assert tidied["overlap_pct"] < 1e-6 and tidied["out_block_pct"] < 1e-6

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from engine.generate import accepted_counts, accepted_share, scheduled_generation
+from engine.generate import accepted_counts, accepted_share, draw_codes, scheduled_generation
 from engine.gmae import GMAE, GMAEConfig, mask_ratio
 
 
@@ -63,6 +63,29 @@ def test_city_codes_and_communities(tiny_models, queens_window_graph):
     assert batch["targets"].any() and torch.all(batch["masked"][batch["targets"]])
     no_code = torch.from_numpy(batch["q"].numpy()[:, 0] < 0)
     assert torch.all(batch["masked"][no_code]) and not torch.any(batch["targets"][no_code])
+
+
+def test_drawing_codes_in_chunks_gives_the_same_codes():
+    q, s, xy, edges = tiny_city()
+    model = GMAE(GMAEConfig(dims=4, levels=5, hidden=16, heads=2, depth=2), torch.linspace(-1, 1, 5).repeat(4, 1))
+    features = torch.randn(len(q), 16, generator=torch.Generator().manual_seed(0))
+    blocks = np.arange(3, 30)
+    whole = draw_codes(model, features, blocks, 1.0, torch.Generator().manual_seed(5), chunk=1000)
+    parts = draw_codes(model, features, blocks, 1.0, torch.Generator().manual_seed(5), chunk=4)
+    assert np.array_equal(whole[0], parts[0]) and np.allclose(whole[1], parts[1])
+    assert whole[0].shape == (27, 4) and whole[0].min() >= 0 and whole[0].max() < 5
+
+
+def test_decoding_in_chunks_gives_the_same_layout(monkeypatch, tiny_models, queens_window_graph):
+    from engine import layout as layout_module
+    bvae, gmae, _, _, _ = tiny_models
+    whole = layout_module.complete_city(queens_window_graph, bvae, gmae, keep_existing=False, prior_fraction=0.0)
+    monkeypatch.setattr(layout_module, "DECODE_CHUNK", 7)
+    parts = layout_module.complete_city(queens_window_graph, bvae, gmae, keep_existing=False, prior_fraction=0.0)
+    # the same up to float32 rounding (matrix products of other batch sizes)
+    assert len(whole.footprints) > 0 and parts.block == whole.block
+    assert np.allclose(parts.height, whole.height, rtol=1e-5)
+    assert all(a.equals_exact(b, 1e-3) for a, b in zip(whole.footprints, parts.footprints))
 
 
 def test_gmae_trains_and_completes_a_city(tmp_path, tiny_models, queens_window_graph):

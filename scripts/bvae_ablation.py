@@ -1,8 +1,9 @@
-"""The BVAE backbone ablation (GAT / GCN / GraphSAGE) under one small budget, as a markdown table.
+"""The BVAE ablation under one small budget, as a markdown table: the backbone (GAT / GCN / GraphSAGE) and
+how the latent meets the slots (slot-wise or pooled readout).
 
-Usage: OPENBLAS_CORETYPE=SkylakeX /usr/bin/python3 scripts/backbone_ablation.py [--city out/cities/queens.gpkg]
+Usage: OPENBLAS_CORETYPE=SkylakeX /usr/bin/python3 scripts/bvae_ablation.py [--city out/cities/queens.gpkg]
        [--epochs 25]
-Each backbone trains on the city's training cells with the same seed and settings and is scored on its test
+Each variant trains on the city's training cells with the same seed and settings and is scored on its test
 cells (the dimq_l20 row of bvae-eval). A relative comparison, far smaller than the shipped model's training.
 """
 
@@ -30,14 +31,15 @@ def main() -> int:
     args = parser.parse_args()
     graph = read_city_graph(args.city)
     arrays = encode_graphs([graph])
-    print("| backbone | " + " | ".join(KEYS) + " | train s |")
-    print("|---" * (len(KEYS) + 2) + "|")
-    for layer in ("gat", "gcn", "sage"):
+    print("| backbone | readout | " + " | ".join(KEYS) + " | train s |")
+    print("|---" * (len(KEYS) + 3) + "|")
+    for layer, readout in (("gat", "slotwise"), ("gcn", "slotwise"), ("sage", "slotwise"), ("gat", "pooled")):
         with tempfile.TemporaryDirectory() as folder:
-            path = f"{folder}/{layer}.pt"
-            meta = train_bvae(arrays, path, BVAEConfig(layer=layer), TrainConfig(epochs=args.epochs))
+            path = f"{folder}/model.pt"
+            meta = train_bvae(arrays, path, BVAEConfig(layer=layer, readout=readout), TrainConfig(epochs=args.epochs))
             row = evaluate_bvae(load_model(path), [graph], train_arrays=arrays, levels=(20,), vq_epochs=0)["dimq_l20"]
-        print(f"| {layer} | " + " | ".join(f"{row[k]:.2f}" for k in KEYS) + f" | {meta['seconds']:.0f} |", flush=True)
+        print(f"| {layer} | {readout} | " + " | ".join(f"{row[k]:.2f}" for k in KEYS) + f" | {meta['seconds']:.0f} |",
+              flush=True)
     return 0
 
 
