@@ -20,15 +20,21 @@ from .citygraph import CityGraph
 from .codec import block_frame, decode_block_rings
 from .dimq import DimQ, sample_sigma
 from .metrics import ReconstructionMetrics
+from .runtime import torch_threads
 from .tidy import CONVEX, tidy_block
 from .train_bvae import LoadedBVAE, encode_all
 
 
 def decode_latents(loaded: LoadedBVAE, arrays: BlockArrays, index: np.ndarray, z: np.ndarray,
-                   batch: int = 256) -> np.ndarray:
-    """Raw slot grids (n, S, 9) decoded from latents z for the blocks ``index``."""
+                   batch: int = 64) -> np.ndarray:
+    """Raw slot grids (n, S, 9) decoded from latents z for the blocks ``index``.
+
+    The slot grid's graph layers are many small element-wise operations: on one thread, in batches that
+    stay in the CPU's caches, they run faster than spread over two cores (2,048 blocks: 2.07 s against
+    2.87 s for two threads and batches of 256, a one-off timing on this project's machine).
+    """
     model, out_slots = loaded.model, []
-    with torch.no_grad():
+    with torch.inference_mode(), torch_threads(1):
         for start in range(0, len(index), batch):
             part = index[start:start + batch]
             cond = model.condition(torch.from_numpy(arrays.mask[part]), torch.from_numpy(arrays.frame[part]))

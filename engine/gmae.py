@@ -66,7 +66,9 @@ class GMAE(nn.Module):
 
     def encode(self, q, masked, s, graph: TableNeighbours, distance: torch.Tensor) -> torch.Tensor:
         """The context features F (N, hidden); ``distance`` (N, K) in km per neighbour entry."""
-        bias = self.distance_bias(distance.unsqueeze(-1))                                   # (N, K, heads)
+        # (N, K, heads); the MLP runs on the real entries only (the table is padded to the largest degree)
+        bias = distance.new_zeros(distance.shape + (self.config.heads,))
+        bias[graph.mask] = self.distance_bias(distance[graph.mask].unsqueeze(-1))
         h = self.embed(q, masked, s).unsqueeze(0)
         for layer, norm in zip(self.layers, self.norms):
             out = layer(h, graph, bias) if isinstance(layer, GATLayer) else layer(h, graph)

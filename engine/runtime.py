@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import os
-from typing import Optional
+from contextlib import contextmanager
+from typing import Iterator, Optional
 
 
 def available_cores() -> int:
@@ -20,3 +21,15 @@ def use_threads(threads: Optional[int] = None) -> int:
     count = max(1, threads if threads else available_cores())
     torch.set_num_threads(count)
     return count
+
+
+@contextmanager
+def torch_threads(count: int) -> Iterator[None]:
+    """torch's intra-op threads set to ``count`` inside the block and restored after it."""
+    import torch
+    before = torch.get_num_threads()
+    torch.set_num_threads(max(1, count))
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
