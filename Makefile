@@ -74,7 +74,7 @@ TRAIN_CITIES := queens vancouver liechtenstein monaco bayreuth kotka krems helsi
 TRAIN_EPOCHS ?= 100
 MODELS := resources/models
 # OPENBLAS_CORETYPE=SkylakeX: Debian's OpenBLAS misdetects this Xeon; for this long run only (never in tests)
-train:  ## train the shipped block VAE on the shared cities (about 30 minutes on 2 cores), evaluate it, write its card
+train:  ## train the shipped block VAE on the shared cities (about 45 minutes on 2 cores; then the GMAE and its benchmark), evaluate it, write its card
 	mkdir -p $(MODELS) out/train
 	$(PY) scripts/prepare_cities.py $(TRAIN_CITIES)
 	OPENBLAS_CORETYPE=SkylakeX $(PY) -m engine train-bvae $(TRAIN_CITIES:%=out/cities/%.gpkg) \
