@@ -4,8 +4,8 @@ Rows: ``bvae`` decodes the continuous mu; ``dimq_lL`` decodes the de-quantised m
 per dimension) plus a sigma drawn from the training bank times standard normal noise, as COHO samples;
 ``kmeans`` replaces mu by the nearest of K cluster centres of the training mu; ``vq`` by the nearest entry
 of a codebook trained through the frozen decoder (``vq.py``); ``dimq_lL_tidied`` is the shipped codebook's
-row with the footprints tidied as generation writes them (inside the block, no overlaps). Each row gives the six codec
-metrics (``metrics.py``) against the real buildings of the blocks, so codec losses count too.
+row with the footprints tidied as generation writes them (inside the block, no overlaps). Each row gives the
+six codec metrics (``metrics.py``) against the real buildings of the blocks, so codec losses count too.
 """
 
 from __future__ import annotations
