@@ -99,17 +99,16 @@ class BVAE(nn.Module):
         self.encoder = GraphStack(config, config.hidden)
         if config.readout == "slotwise":
             self.slot_out = nn.Linear(config.hidden, config.slot_code)
-            pooled = config.slots * config.slot_code
+            pooled, width = config.slots * config.slot_code, 4 * config.hidden
             self.slot_in = nn.Sequential(nn.Linear(config.latent + config.cond, config.slots * config.slot_code),
                                          nn.Unflatten(1, (config.slots, config.slot_code)),
                                          nn.Linear(config.slot_code, config.hidden))
         elif config.readout == "pooled":
-            pooled = 2 * config.hidden
+            pooled, width = 2 * config.hidden, config.hidden
             self.slot_in = nn.Sequential(nn.Linear(config.latent + config.cond, config.hidden),
                                          nn.Unflatten(1, (1, config.hidden)))
         else:
             raise ValueError(f"unknown readout {config.readout!r}: slotwise or pooled")
-        width = 4 * config.hidden if config.readout == "slotwise" else config.hidden
         self.to_latent = nn.Sequential(nn.Linear(pooled + config.cond, width), nn.ReLU(),
                                        nn.Linear(width, 2 * config.latent))
         self.decoder = GraphStack(config, config.hidden)
