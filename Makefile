@@ -74,7 +74,7 @@ TRAIN_CITIES := queens vancouver liechtenstein monaco bayreuth kotka krems helsi
 TRAIN_EPOCHS ?= 100
 MODELS := resources/models
 # OPENBLAS_CORETYPE=SkylakeX: Debian's OpenBLAS misdetects this Xeon; for this long run only (never in tests)
-train:  ## train the shipped block VAE on the shared cities (about 45 minutes on 2 cores; then the GMAE and its benchmark), evaluate it, write its card
+train:  ## train the shipped block VAE on the shared cities (about 40 minutes on 2 cores; then the GMAE and its benchmark), evaluate it, write its card
 	mkdir -p $(MODELS) out/train
 	$(PY) scripts/prepare_cities.py $(TRAIN_CITIES)
 	OPENBLAS_CORETYPE=SkylakeX $(PY) -m engine train-bvae $(TRAIN_CITIES:%=out/cities/%.gpkg) \
@@ -108,7 +108,7 @@ ablate:  ## the GMAE ablation (backbone, depth, mask range, schedule, T) on held
 	OPENBLAS_CORETYPE=SkylakeX $(PY) scripts/gmae_ablation.py --json out/eval/ablation.json > out/eval/ablation.md
 	cat out/eval/ablation.md
 
-heldout:  ## the generation benchmark (every method, F = 0 / 0.1 / 0.5, 5 seeds) on held-out cells (about 8 min)
+heldout:  ## the generation benchmark (every method, F = 0 / 0.1 / 0.5, 5 seeds) on held-out cells (about 11 min)
 	mkdir -p out/eval
 	$(PY) scripts/heldout_eval.py --json out/eval/heldout.json > out/eval/heldout.md
 	cat out/eval/heldout.md

@@ -38,8 +38,10 @@ class BVAEConfig:
     # (mean and max) and gives every slot the same vector plus its embedding
     readout: str = "slotwise"
     slot_code: int = 16
+    # dropout on the slot codes on both sides of the latent (slot-wise readout; training only)
+    dropout: float = 0.0
     # loss weights (per slot means): existence, continuous attributes, shape class, height, KL
-    w_exists: float = 8.0
+    w_exists: float = 16.0
     w_continuous: float = 8.0
     w_shape: float = 0.2
     w_height: float = 1.0
@@ -126,14 +128,21 @@ class BVAE(nn.Module):
         h = self.encode_in(slots) + self.slot_embedding
         h = self.encoder(h, self.graph)
         if self.config.readout == "slotwise":
-            pooled = torch.cat([self.slot_out(h).flatten(1), cond], dim=1)
+            codes = nn.functional.dropout(self.slot_out(h), self.config.dropout, self.training)
+            pooled = torch.cat([codes.flatten(1), cond], dim=1)
         else:
             pooled = torch.cat([h.mean(1), h.max(1).values, cond], dim=1)
         mu, log_sigma = self.to_latent(pooled).chunk(2, dim=1)
         return mu, log_sigma.clamp(-10.0, 4.0)
 
     def decode(self, z: torch.Tensor, cond: torch.Tensor) -> Dict[str, torch.Tensor]:
-        h = self.slot_in(torch.cat([z, cond], dim=1)) + self.slot_embedding
+        zc = torch.cat([z, cond], dim=1)
+        if self.config.readout == "slotwise":          # the slot codes, dropped out in training
+            to_codes, to_hidden = self.slot_in[:2], self.slot_in[2]
+            h = to_hidden(nn.functional.dropout(to_codes(zc), self.config.dropout, self.training))
+        else:
+            h = self.slot_in(zc)
+        h = h + self.slot_embedding
         h = self.decoder(h, self.graph)
         out = {"exists": self.exists_head(h).squeeze(-1), "continuous": self.continuous_head(h),
                "shape": self.shape_head(h), "height": self.height_head(h).squeeze(-1)}

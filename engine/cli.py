@@ -177,6 +177,10 @@ def add_train_bvae(commands) -> None:
     p.add_argument("--readout", choices=("slotwise", "pooled"), default=BVAEConfig.readout,
                    help="slot-wise: each slot reads and writes its own part of the latent; pooled: mean and max "
                         "pooling, one vector for every slot (default %(default)s)")
+    p.add_argument("--dropout", type=float, default=BVAEConfig.dropout,
+                   help="dropout on the slot codes of the slot-wise readout (default %(default)s)")
+    p.add_argument("--weight-decay", type=float, default=TrainConfig.weight_decay,
+                   help="AdamW weight decay (default %(default)s)")
     p.add_argument("--no-augment", action="store_true", help="no flips in the canonical frame")
     p.add_argument("--row-counts", action="store_true", help="predict each row's building count (packed columns)")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint")
@@ -216,8 +220,9 @@ def run_train_bvae(args) -> int:
         import torch.distributed as dist
         dist.barrier()
     config = BVAEConfig(layer=args.layer, hidden=args.hidden, heads=args.heads, depth=args.depth, latent=args.latent,
-                        readout=args.readout, row_counts=args.row_counts)
-    train = TrainConfig(epochs=args.epochs, batch=args.batch, lr=args.lr, seed=args.seed, threads=args.threads,
+                        readout=args.readout, row_counts=args.row_counts, dropout=args.dropout)
+    train = TrainConfig(epochs=args.epochs, batch=args.batch, lr=args.lr, weight_decay=args.weight_decay,
+                        seed=args.seed, threads=args.threads,
                         augment=not args.no_augment, levels=args.levels)
     log = open(args.log, "a", encoding="utf-8") if args.log and ranks.main else None
     try:
@@ -338,7 +343,7 @@ def _load_models(args, gmae_needed: bool = True):
 
 def add_generate(commands) -> None:
     from .generate import CHOICE_NOISE, SCHEDULES
-    from .layout import METHODS
+    from .layout import CANDIDATES, CODE_SOURCES, METHODS
     p = commands.add_parser("generate", help="complete or generate a city's building layout",
                             description="Keep the priors (blocks with buildings, or a share of them) and generate "
                                         "every other block by priority-scheduled GMAE generation; write buildings "
@@ -354,6 +359,12 @@ def add_generate(commands) -> None:
     p.add_argument("--schedule", choices=SCHEDULES, default="cosine")
     p.add_argument("--choice-noise", type=float, default=CHOICE_NOISE,
                    help="Gumbel noise on the confidence ranking, annealed to 0 (default %(default)s; 0: greedy)")
+    p.add_argument("--codes-from", choices=CODE_SOURCES,
+                   help="gmae: give each block the most likely real code of the known blocks most similar in shape "
+                        "(pool, the default), or draw each dimension's bin from the prediction (bins, as COHO; the "
+                        "default with --style-from)")
+    p.add_argument("--candidates", type=int, default=CANDIDATES,
+                   help="with --codes-from pool: how many known blocks of the most similar shape (default %(default)s)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--raw", action="store_true",
                    help="write the decoder's footprints as they are (default: cut to the block, overlaps removed)")
@@ -390,7 +401,8 @@ def run_generate(args) -> int:
                            prior_fraction=args.prior_fraction, steps=args.steps,
                            schedule=args.schedule, method=args.method, seed=args.seed, style=style,
                            style_strength=args.style_strength if style is not None else 0,
-                           choice_noise=args.choice_noise, tidy=not args.raw, timings=timings)
+                           choice_noise=args.choice_noise, tidy=not args.raw, codes_from=args.codes_from,
+                           candidates=args.candidates, timings=timings)
     clock = time.perf_counter()
     write_layout(args.output, graph, layout)
     timings["write GeoPackage"] = time.perf_counter() - clock

@@ -8,12 +8,17 @@ noise scaled by ``choice_noise`` x (1 - t / T) x the spread of the step's scores
 are not only the most typical ones. The share after step t is, for
 ``cosine``, 1 - cos(pi/2 * t / T) (the paper's 1 - cos(t / T), scaled so that it is 1 at t = T: every block is
 accepted at the last step); ``linear`` t / T; ``log`` log(1 + t) / log(1 + T).
+
+Instead of its drawn bins an accepted block can take a real code (``CodePool``): of a few candidates (in
+``layout``: the known blocks most similar in shape), the one its prediction finds most likely.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Optional
+
 import numpy as np
 import torch
 
@@ -78,6 +83,36 @@ def draw_codes(model: GMAE, features: torch.Tensor, blocks: np.ndarray, temperat
 
 
 @dataclass
+class CodePool:
+    """Real codes to choose from instead of drawn bins: ``q`` (M, D), and for each node of the graph the
+    indices (n, K) into ``q`` of its candidates (e.g. the K known blocks of the most similar shape)."""
+
+    q: np.ndarray
+    candidates: np.ndarray
+
+
+def pick_from_pool(model: GMAE, features: torch.Tensor, blocks: np.ndarray, pool: CodePool, temperature: float,
+                   chunk: int = CHUNK):
+    """For each of ``blocks``, the candidate code most likely under its predicted bin distributions, and
+    its mean log-probability per dimension."""
+    codes, scores = [], []
+    with torch.inference_mode():
+        for start in range(0, len(blocks), chunk):
+            part = blocks[start:start + chunk]
+            logp = torch.log_softmax(model.logits(features[torch.from_numpy(part)]) / temperature, dim=-1)
+            options = torch.from_numpy(pool.q[pool.candidates[part]])                # (n, K, D)
+            expanded = logp.unsqueeze(1).expand(-1, options.shape[1], -1, -1)        # (n, K, D, L), a view
+            score = torch.gather(expanded, 3, options.unsqueeze(-1)).squeeze(-1).mean(-1)   # (n, K)
+            best = score.argmax(1)
+            rows = torch.arange(len(part))
+            codes.append(options[rows, best].numpy())
+            scores.append(score[rows, best].numpy())
+    if not codes:
+        return np.zeros((0, pool.q.shape[1]), np.int64), np.zeros(0, np.float32)
+    return np.concatenate(codes), np.concatenate(scores)
+
+
+@dataclass
 class Generated:
     q: np.ndarray            # (n, D) codes of every block (priors included)
     step: np.ndarray         # (n,) the step a block was accepted at (0 for priors, -1 never)
@@ -86,10 +121,13 @@ class Generated:
 
 def scheduled_generation(model: GMAE, q: np.ndarray, prior: np.ndarray, generate: np.ndarray, s: np.ndarray,
                          edges, centroids: np.ndarray, steps: int = 12, schedule: str = "cosine",
-                         seed: int = 0, temperature: float = 1.0, choice_noise: float = CHOICE_NOISE) -> Generated:
+                         seed: int = 0, temperature: float = 1.0, choice_noise: float = CHOICE_NOISE,
+                         pool: Optional[CodePool] = None) -> Generated:
     """Generate the blocks ``generate`` (bool) given the ``prior`` (bool) codes in ``q``.
 
     Blocks that are neither priors nor generated (no code: unknown, cut by the extent) stay masked context.
+    With a ``pool`` each accepted block takes the candidate real code most likely under its prediction
+    instead of its drawn bins; the ranking still uses the drawn bins' confidence.
     """
     n = len(q)
     q = q.copy()
@@ -118,8 +156,10 @@ def scheduled_generation(model: GMAE, q: np.ndarray, prior: np.ndarray, generate
                 rank = score + choice_noise * (1.0 - t / steps) * score.std() * gumbel
             best = np.argsort(-rank, kind="stable")[:take]
             chosen = left[best]
-            q[chosen] = drawn[best]
-            confidence[chosen] = score[best]
+            if pool is None:
+                q[chosen], confidence[chosen] = drawn[best], score[best]
+            else:
+                q[chosen], confidence[chosen] = pick_from_pool(model, features, chosen, pool, temperature)
             step[chosen] = t
             masked[torch.from_numpy(chosen)] = False
             done += len(chosen)

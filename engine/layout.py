@@ -29,13 +29,18 @@ from .codec import block_frame, decode_block_rings
 from .crs import srs_from_user
 from .dimq import sample_sigma
 from .errors import InputError
-from .generate import CHOICE_NOISE, scheduled_generation
+from .generate import CHOICE_NOISE, CodePool, scheduled_generation
 from .gpkg import add_layer, write_geopackage, write_records
 from .tidy import CONVEX, tidy_block
 from .train_bvae import LoadedBVAE
 from .train_gmae import city_codes
 
 METHODS = ("gmae", "random", "copy", "independent")
+#: where the GMAE's accepted codes come from: the most likely of the real codes of the ``CANDIDATES`` known
+#: blocks most similar in shape (the default: docs/gmae.md), or bins drawn per dimension (COHO's sampling,
+#: and what a style city's super nodes steer)
+CODE_SOURCES = ("pool", "bins")
+CANDIDATES = 8
 #: generated blocks decoded at once: bounds the memory of their frames and slot grids in a large city
 DECODE_CHUNK = 2048
 
@@ -72,20 +77,31 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
                   prior_fraction: Optional[float] = None, steps: int = 12, schedule: str = "cosine",
                   method: str = "gmae", seed: int = 0, style=None, style_strength: int = 0,
                   decode: Optional[np.ndarray] = None, choice_noise: float = CHOICE_NOISE,
-                  temperature: float = 1.0, tidy: bool = True,
-                  timings: Optional[Dict[str, float]] = None) -> Layout:
+                  temperature: float = 1.0, tidy: bool = True, codes_from: Optional[str] = None,
+                  candidates: int = CANDIDATES, timings: Optional[Dict[str, float]] = None) -> Layout:
     """``style`` (a ``style.StyleSource``) with ``style_strength`` > 0 steers the GMAE by super nodes.
 
     ``decode`` (bool per block): decode only these generated blocks to footprints (an evaluation of part of
     a city); every block is still generated, so the schedule and the codes do not change. ``tidy``: cut
     generated footprints to their block and remove overlaps (``tidy.tidy_block``). ``timings``, if given,
-    receives the seconds of each stage (codes, generation, BVAE decoding, footprints).
+    receives the seconds of each stage (codes, generation, BVAE decoding, footprints). ``codes_from``
+    (gmae only): ``pool`` gives each accepted block the most likely code of the ``candidates`` known blocks
+    most similar in shape (the GMAE's training blocks and the priors, as ``copy`` uses); ``bins`` draws every
+    dimension's bin from the prediction (COHO). None: ``pool``, or ``bins`` when a style steers generation.
     """
     clock = Stopwatch(timings)
     if method not in METHODS:
         raise InputError(f"unknown method {method!r}: one of {', '.join(METHODS)}")
     if method != "random" and gmae is None:
         raise InputError(f"the {method} method needs a GMAE model (--model)")
+    steered = style is not None and style_strength > 0
+    codes_from = codes_from or ("bins" if steered else "pool")
+    if codes_from not in CODE_SOURCES:
+        raise InputError(f"unknown code source {codes_from!r}: one of {', '.join(CODE_SOURCES)}")
+    if steered and codes_from == "pool":
+        raise InputError("a style city steers the drawn bins: generate with it using the bins code source")
+    if candidates < 1:
+        raise InputError(f"--candidates must be at least 1, not {candidates}")
     rng = np.random.default_rng(seed)
     has_code = np.zeros(graph.n_blocks, dtype=bool)
     has_code[trainable_blocks(graph)] = True
@@ -95,13 +111,20 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
     generate = ~prior                        # priors without a code (at the extent's edge) are context only
     known = prior & codes.has_code
     block_step, block_confidence = np.where(prior, 0, 1), np.zeros(graph.n_blocks)
+    if gmae is not None:                     # the known layouts that copy and the code pool take from
+        pool_s, pool_q = np.concatenate([gmae.bank.s, codes.s[known]]), np.concatenate([gmae.bank.q, codes.q[known]])
     if method == "gmae":
         inputs = (codes.q, known, generate, codes.s, [tuple(e) for e in graph.edges], graph.centroids)
-        if style is not None and style_strength > 0:
+        if steered:
             from .style import with_super_nodes
             inputs = with_super_nodes(*inputs, style, style_strength, rng)
+        pool = None
+        if codes_from == "pool":
+            options = np.zeros((len(inputs[0]), min(candidates, len(pool_q))), dtype=np.int64)  # super nodes: unused
+            options[np.flatnonzero(generate)] = nearest_rows(codes.s[generate], pool_s, options.shape[1])
+            pool = CodePool(pool_q, options)
         result = scheduled_generation(gmae, *inputs, steps, schedule, seed, temperature=temperature,
-                                      choice_noise=choice_noise)
+                                      choice_noise=choice_noise, pool=pool)
         n = graph.n_blocks                       # super nodes (beyond n) are dropped here
         q, block_step, block_confidence = result.q[:n], result.step[:n], result.confidence[:n]
     elif method == "independent":
@@ -109,8 +132,7 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
         q, block_confidence = result.q, result.confidence
     elif method == "copy":
         q = codes.q.copy()
-        q[generate] = nearest_codes(codes.s[generate], np.concatenate([gmae.bank.s, codes.s[known]]),
-                                    np.concatenate([gmae.bank.q, codes.q[known]]))
+        q[generate] = pool_q[nearest_rows(codes.s[generate], pool_s, 1)[:, 0]]
     else:
         q = codes.q.copy()
         q[generate] = rng.integers(0, bvae.dimq.levels, size=(int(generate.sum()), q.shape[1]))
@@ -177,18 +199,24 @@ class Stopwatch:
         self.last = now
 
 
-def nearest_codes(s: np.ndarray, pool_s: np.ndarray, pool_q: np.ndarray) -> np.ndarray:
-    """For each row of ``s``, the code of the pool block with the nearest standardised shape inputs."""
+def nearest_rows(s: np.ndarray, pool_s: np.ndarray, k: int) -> np.ndarray:
+    """For each row of ``s``, the indices (n, k) of the ``k`` pool blocks with the nearest standardised shape
+    inputs, nearest first."""
     if len(pool_s) == 0:
-        raise InputError("the copy method has no known block to copy from")
+        raise InputError("no known block to take a layout from (copy, or codes from the pool)")
     scale = pool_s.std(0) + 1e-6
     pool, wanted = pool_s / scale, s / scale
-    nearest = np.empty(len(s), dtype=int)
+    k = min(k, len(pool))
+    nearest = np.empty((len(s), k), dtype=np.int64)
     for start in range(0, len(s), 1024):          # chunks keep the distance matrix small
-        part = wanted[start:start + 1024]
-        d = ((part[:, None, :] - pool[None, :, :]) ** 2).sum(-1)
-        nearest[start:start + 1024] = d.argmin(1)
-    return pool_q[nearest]
+        d = ((wanted[start:start + 1024, None, :] - pool[None, :, :]) ** 2).sum(-1)
+        if k == 1:
+            nearest[start:start + 1024, 0] = d.argmin(1)
+            continue
+        part = np.argpartition(d, k - 1, axis=1)[:, :k] if k < len(pool) else np.tile(np.arange(len(pool)), (len(d), 1))
+        order = np.argsort(np.take_along_axis(d, part, axis=1), axis=1, kind="stable")
+        nearest[start:start + 1024] = np.take_along_axis(part, order, axis=1)
+    return nearest
 
 
 def write_layout(path: str, graph: CityGraph, layout: Layout) -> None:

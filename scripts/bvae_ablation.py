@@ -1,10 +1,12 @@
-"""The BVAE ablation under one small budget, as a markdown table: the backbone (GAT / GCN / GraphSAGE) and
-how the latent meets the slots (slot-wise or pooled readout).
+"""The BVAE ablation under one small budget, as a markdown table: the backbone (GAT / GCN / GraphSAGE), how
+the latent meets the slots (slot-wise or pooled readout), and the settings that might limit the codes (the
+existence weight, KL weight, latent size, dropout and weight decay, a row-count head).
 
 Usage: OPENBLAS_CORETYPE=SkylakeX /usr/bin/python3 scripts/bvae_ablation.py [--city out/cities/queens.gpkg]
-       [--epochs 25]
+       [--epochs 25] [--only NAME ...] [--threads 2]
 Each variant trains on the city's training cells with the same seed and settings and is scored on its test
-cells (the dimq_l20 row of bvae-eval). A relative comparison, far smaller than the shipped model's training.
+cells (the bvae row: the continuous mu; the dimq_l20 row: the shipped codebook's way of decoding). A
+relative comparison, far smaller than the shipped model's training.
 """
 
 from __future__ import annotations
@@ -16,6 +18,19 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 KEYS = ("overlap_pct", "out_block_pct", "pos_err_pct", "geom_err_pct", "count_err_pct", "coverage_err_pct")
+#: name -> (BVAEConfig changes, TrainConfig changes) from the defaults
+VARIANTS = {
+    "gat": ({}, {}),
+    "gcn": ({"layer": "gcn"}, {}),
+    "sage": ({"layer": "sage"}, {}),
+    "gat-pooled": ({"readout": "pooled"}, {}),
+    "exists-8": ({"w_exists": 8.0}, {}),
+    "kl-1e-4": ({"w_kl": 1e-4}, {}),
+    "latent-512": ({"latent": 512}, {}),
+    "dropout-wd": ({"dropout": 0.2}, {"weight_decay": 0.05}),
+    "row-counts": ({"row_counts": True}, {}),
+}
+DEFAULT = ("gat", "gcn", "sage", "gat-pooled")
 
 
 def main() -> int:
@@ -28,18 +43,24 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--city", default=str(ROOT / "out" / "cities" / "queens.gpkg"))
     parser.add_argument("--epochs", type=int, default=25)
+    parser.add_argument("--threads", type=int, default=TrainConfig.threads)
+    parser.add_argument("--only", nargs="+", choices=sorted(VARIANTS), default=list(DEFAULT),
+                        help="variants to train (default: %(default)s)")
     args = parser.parse_args()
     graph = read_city_graph(args.city)
     arrays = encode_graphs([graph])
-    print("| backbone | readout | " + " | ".join(KEYS) + " | train s |")
+    print("| variant | row | " + " | ".join(KEYS) + " | train s |")
     print("|---" * (len(KEYS) + 3) + "|")
-    for layer, readout in (("gat", "slotwise"), ("gcn", "slotwise"), ("sage", "slotwise"), ("gat", "pooled")):
+    for name in args.only:
+        model_changes, train_changes = VARIANTS[name]
         with tempfile.TemporaryDirectory() as folder:
             path = f"{folder}/model.pt"
-            meta = train_bvae(arrays, path, BVAEConfig(layer=layer, readout=readout), TrainConfig(epochs=args.epochs))
-            row = evaluate_bvae(load_model(path), [graph], train_arrays=arrays, levels=(20,), vq_epochs=0)["dimq_l20"]
-        print(f"| {layer} | {readout} | " + " | ".join(f"{row[k]:.2f}" for k in KEYS) + f" | {meta['seconds']:.0f} |",
-              flush=True)
+            meta = train_bvae(arrays, path, BVAEConfig(**model_changes),
+                              TrainConfig(epochs=args.epochs, threads=args.threads, **train_changes))
+            rows = evaluate_bvae(load_model(path), [graph], train_arrays=arrays, levels=(20,), vq_epochs=0)
+        for row in ("bvae", "dimq_l20"):
+            print(f"| {name} | {row} | " + " | ".join(f"{rows[row][k]:.2f}" for k in KEYS)
+                  + f" | {meta['seconds']:.0f} |", flush=True)
     return 0
 
 

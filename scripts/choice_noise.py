@@ -42,7 +42,8 @@ def main() -> int:
             rows = []
             for seed in range(args.seeds):
                 layout = complete_city(graph, bvae, gmae, keep_existing=False, prior_fraction=0.0, seed=seed,
-                                       choice_noise=noise, temperature=temperature, tidy=False)
+                                       choice_noise=noise, temperature=temperature, tidy=False,
+                                       codes_from="bins")
                 generated = {int(b): True for b in layout.generated_blocks if test[b]}
                 rows.append(evaluate_layout(graph, list(zip(layout.footprints, layout.block, layout.height)),
                                             generated))

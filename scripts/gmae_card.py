@@ -58,6 +58,8 @@ blocks' shape features and codes ({len(model.bank.s)} blocks), which the `copy` 
 Generation of the whole city with a random share F of its occupied blocks kept as priors; only generated
 blocks inside the held-out test cells (never seen in training, by either model) are scored. Means over the
 seeds; metrics as defined in `docs/metrics.md`; every method tidied (`docs/gmae.md`) except `gmae_raw`.
+`gmae`, `gmae_T1` and `gmae_raw` draw every code dimension's bin (COHO); `gmae_pool`, what `generate` does by
+default, gives each accepted block the most likely real code of the known blocks most similar in shape.
 
 | city | F | method | abs cts | {" | ".join(KEYS)} |
 |---|---|---|---|{"---|" * len(KEYS)}

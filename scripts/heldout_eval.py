@@ -1,14 +1,15 @@
 """The generation benchmark of the paper's Tab. 1 on held-out real data, as markdown tables and JSON.
 
 Usage: /usr/bin/python3 scripts/heldout_eval.py [--cities queens liechtenstein] [--fractions 0 0.1 0.5]
-       [--seeds 5] [--methods gmae gmae_T1 copy independent random] [--json out/eval/heldout.json]
-       [--bvae MODEL] [--model MODEL]
+       [--seeds 5] [--methods gmae gmae_pool gmae_T1 copy independent random] [--json out/eval/heldout.json]
+       [--bvae MODEL] [--model MODEL] [--split test|val] [--candidates K]
 
 For every city, prior fraction F, seed and method the whole city is generated (a random share F of its
 occupied blocks kept as priors, every other block generated) and only the generated blocks of the city's
 held-out test cells (the spatial split that both models were trained without) are scored with
 ``evaluate_layout``. ``gmae_T1`` is the GMAE with one step, ``gmae_raw`` the GMAE without tidying (the
-decoder's footprints as they are; every other row is tidied). The table gives the mean over seeds and, for
+decoder's footprints as they are; every other row is tidied), ``gmae_pool`` the GMAE whose accepted blocks
+take the most likely real code of the known blocks most similar in shape (``generate --codes-from pool``). The table gives the mean over seeds and, for
 |CTS|, the standard deviation.
 """
 
@@ -28,14 +29,16 @@ KEYS = ("cts", "ct_real", "ct_gen", "wd_5d", "wd_co", "overlap_pct", "out_block_
 METHODS = {"gmae": ("gmae", 12, "cosine"), "gmae_T1": ("gmae", 1, "cosine"), "gmae_T20": ("gmae", 20, "cosine"),
            "gmae_linear": ("gmae", 12, "linear"), "gmae_log": ("gmae", 12, "log"), "gmae_raw": ("gmae", 12, "cosine"),
            "copy": ("copy", 1, "cosine"), "independent": ("independent", 1, "cosine"),
-           "random": ("random", 1, "cosine")}
+           "random": ("random", 1, "cosine"), "gmae_pool": ("gmae", 12, "cosine")}
+POOL = ("gmae_pool",)  # each accepted block takes the most likely code of its pool (generate --codes-from pool)
 RAW = ("gmae_raw",)   # the decoder's footprints untidied (overlaps and buildings outside their block kept)
 
 
 def score_heldout(graph, bvae, gmae, fraction: float, seed: int, method: str, test: np.ndarray,
-                  steps: int = 0, schedule: str = "") -> dict:
-    """Generate ``graph`` and score its generated blocks inside ``test`` (bool per block); ``steps`` and
-    ``schedule``, where given, replace the method's own."""
+                  steps: int = 0, schedule: str = "", candidates: int = 0) -> dict:
+    """Generate ``graph`` and score its generated blocks inside ``test`` (bool per block); ``steps``,
+    ``schedule`` and (gmae_pool) ``candidates``, where given, replace the defaults."""
+    from engine.layout import CANDIDATES
     from engine.evaluate import evaluate_layout
     from engine.layout import complete_city
     kind, method_steps, method_schedule = METHODS[method]
@@ -45,7 +48,8 @@ def score_heldout(graph, bvae, gmae, fraction: float, seed: int, method: str, te
         around[i] |= test[j]
         around[j] |= test[i]
     layout = complete_city(graph, bvae, gmae, keep_existing=False, prior_fraction=fraction, steps=steps,
-                           schedule=schedule, method=kind, seed=seed, decode=around, tidy=method not in RAW)
+                           schedule=schedule, method=kind, seed=seed, decode=around, tidy=method not in RAW,
+                           codes_from="pool" if method in POOL else "bins", candidates=candidates or CANDIDATES)
     generated = {int(b): True for b in layout.generated_blocks if test[b]}
     return evaluate_layout(graph, list(zip(layout.footprints, layout.block, layout.height)), generated)
 
@@ -59,7 +63,7 @@ def summarise(rows: list) -> dict:
 
 def main() -> int:
     sys.path.insert(0, str(ROOT))
-    from engine.bvae_data import TEST, block_split
+    from engine.bvae_data import TEST, VAL, block_split
     from engine.citygraph import read_city_graph
     from engine.resources import shipped_model
     from engine.train_bvae import load_model
@@ -70,11 +74,16 @@ def main() -> int:
     parser.add_argument("--fractions", nargs="+", type=float, default=[0.0, 0.1, 0.5])
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--methods", nargs="+",
-                        default=["gmae", "gmae_T1", "gmae_raw", "copy", "independent", "random"],
+                        default=["gmae", "gmae_pool", "gmae_T1", "gmae_raw", "copy", "independent", "random"],
                         choices=sorted(METHODS))
     parser.add_argument("--bvae", default=shipped_model("bvae.pt"))
     parser.add_argument("--model", default=shipped_model("gmae.pt"))
     parser.add_argument("--json", default=str(ROOT / "out" / "eval" / "heldout.json"))
+    parser.add_argument("--split", choices=("test", "val"), default="test",
+                        help="score the test cells (the acceptance set) or the validation cells (for choosing "
+                             "settings); default %(default)s")
+    parser.add_argument("--candidates", type=int, default=0, help="gmae_pool: candidates per block "
+                                                                   "(default: the shipped setting)")
     args = parser.parse_args()
     torch.set_num_threads(2)
     bvae, gmae = load_model(args.bvae), load_gmae(args.model)
@@ -82,13 +91,14 @@ def main() -> int:
     started = time.monotonic()
     for city in args.cities:
         graph = read_city_graph(str(ROOT / "out" / "cities" / f"{city}.gpkg"))
-        test = block_split(graph) == TEST
+        test = block_split(graph) == (TEST if args.split == "test" else VAL)
         for fraction in args.fractions:
-            print(f"\n### {city}, held-out test cells, prior fraction {fraction:g}, {args.seeds} seeds\n")
+            print(f"\n### {city}, held-out {args.split} cells, prior fraction {fraction:g}, {args.seeds} seeds\n")
             print("| method | |cts| (sd) | " + " | ".join(KEYS) + " |")
             print("|---" * (len(KEYS) + 2) + "|")
             for method in args.methods:
-                rows = [score_heldout(graph, bvae, gmae, fraction, seed, method, test) for seed in range(args.seeds)]
+                rows = [score_heldout(graph, bvae, gmae, fraction, seed, method, test, candidates=args.candidates)
+                        for seed in range(args.seeds)]
                 summary = summarise(rows)
                 results[f"{city}/{fraction:g}/{method}"] = {"summary": summary, "runs": rows}
                 print(f"| {method} | {summary['abs_cts']:.3f} ({summary['abs_cts_std']:.3f}) | " + " | ".join(

@@ -62,7 +62,7 @@ def main() -> int:
         curves[name] = {"real": own, "points": []}
         for strength in (int(v) for v in args.strengths.split(",")):
             layout = complete_city(target, bvae, gmae, keep_existing=False, prior_fraction=0.0, seed=0,
-                                   style=source, style_strength=strength)
+                                   style=source, style_strength=strength, codes_from="bins")
             g = stats(target, layout)
             curves[name]["points"].append((strength, *g))
             print(f"| {name} | {strength} | {g[0]:.1f} | {g[1]:.1f} | {g[2]:.1f} |", flush=True)

@@ -15,9 +15,11 @@ BUILDING_FIELDS = [("building_id", "int"), ("block_id", "int"), ("height", "real
 class LayoutTool(QgsProcessingAlgorithm):
     BVAE_MODEL, GMAE_MODEL, STEPS, SCHEDULE, SEED, OUTPUT = "BVAE_MODEL", "GMAE_MODEL", "STEPS", "SCHEDULE", "SEED", \
         "OUTPUT"
-    METHOD, TIDY = "METHOD", "TIDY"
+    METHOD, TIDY, CODES = "METHOD", "TIDY", "CODES"
     SCHEDULES = ("cosine", "linear", "log")
     METHODS = ("gmae", "random", "copy", "independent")     # engine.layout.METHODS, without importing torch
+    CODE_SOURCES = ("pool", "bins")                         # engine.layout.CODE_SOURCES
+    CODE_CHOICES = ("automatic",) + CODE_SOURCES             # automatic: pool, or bins with a style city
 
     def group(self) -> str:
         return "Layouts"
@@ -41,11 +43,22 @@ class LayoutTool(QgsProcessingAlgorithm):
                                             list(self.METHODS), defaultValue=0)
         method.setFlags(method.flags() | QgsProcessingParameterDefinition.FlagAdvanced)
         self.addParameter(method)
+        codes = QgsProcessingParameterEnum(
+            self.CODES, "GMAE codes (pool: the most likely real code of the known blocks most similar in shape; "
+                        "bins: drawn per dimension, as COHO; automatic: pool, or bins with a style city)",
+            list(self.CODE_CHOICES), defaultValue=0)
+        codes.setFlags(codes.flags() | QgsProcessingParameterDefinition.FlagAdvanced)
+        self.addParameter(codes)
         tidy = QgsProcessingParameterBoolean(self.TIDY, "Cut generated buildings to their block and remove overlaps",
                                              defaultValue=True)
         tidy.setFlags(tidy.flags() | QgsProcessingParameterDefinition.FlagAdvanced)
         self.addParameter(tidy)
         self.addParameter(QgsProcessingParameterFeatureSink(self.OUTPUT, "Buildings", QgsProcessing.TypeVectorPolygon))
+
+    def code_source(self, parameters, context):
+        """The engine's ``codes_from``: None (automatic) or one of ``CODE_SOURCES``."""
+        choice = self.CODE_CHOICES[self.parameterAsEnum(parameters, self.CODES, context)]
+        return None if choice == "automatic" else choice
 
     def models(self, parameters, context):
         from ..deps import MissingDependency, require
@@ -83,7 +96,8 @@ class LayoutTool(QgsProcessingAlgorithm):
                                    seed=self.parameterAsInt(parameters, self.SEED, context), style=style,
                                    style_strength=style_strength if style is not None else 0,
                                    method=self.METHODS[self.parameterAsEnum(parameters, self.METHOD, context)],
-                                   tidy=self.parameterAsBool(parameters, self.TIDY, context))
+                                   tidy=self.parameterAsBool(parameters, self.TIDY, context),
+                                   codes_from=self.code_source(parameters, context))
         except InputError as err:
             raise QgsProcessingException(str(err)) from err
         if feedback.isCanceled():

@@ -126,12 +126,18 @@ def test_super_nodes_steer_but_never_appear(tiny_models, queens_window_graph):
 
 
 def test_baselines_generate_every_block_and_copy_takes_the_nearest_shape(tiny_models, queens_window_graph):
-    from engine.layout import complete_city, nearest_codes
+    from engine.layout import complete_city, nearest_rows
     bvae, gmae, codes, _, _ = tiny_models
     bank = gmae.bank
     assert len(bank.s) == int((codes.has_code & (codes.split == 0)).sum()) and bank.q.shape[1] == 8
-    # the nearest code of a bank block's own shape is its own code
-    assert np.array_equal(nearest_codes(bank.s[:5], bank.s, bank.q), bank.q[:5])
+    # the nearest shape of a bank block's own shape is itself; with k, nearest first and then the next ones
+    assert np.array_equal(nearest_rows(bank.s[:5], bank.s, 1)[:, 0], np.arange(5))
+    rows = nearest_rows(bank.s[:5], bank.s, 4)
+    scale = bank.s.std(0) + 1e-6
+    d = (((bank.s[:5, None] - bank.s[None]) / scale) ** 2).sum(-1)
+    assert np.array_equal(rows[:, 0], np.arange(5))
+    assert np.all(np.diff(np.take_along_axis(d, rows, 1), axis=1) >= 0)
+    assert np.allclose(np.take_along_axis(d, rows, 1)[:, -1], np.sort(d, axis=1)[:, 3])
     n = queens_window_graph.n_blocks
     for method in ("copy", "independent", "random"):
         layout = complete_city(queens_window_graph, bvae, gmae, keep_existing=False, prior_fraction=0.5,
@@ -197,3 +203,36 @@ def test_gmae_training_resumes_to_the_same_model(tmp_path, tiny_models):
     whole, resumed = load_gmae(str(tmp_path / "whole.pt")), load_gmae(str(tmp_path / "resumed.pt"))
     for key, value in whole.state_dict().items():
         assert torch.allclose(value, resumed.state_dict()[key]), key
+
+
+def test_pool_codes_come_from_the_candidates_and_keep_the_priors(tiny_models, queens_window_graph):
+    """--codes-from pool: every generated block's code is one of its candidates' real codes, the most likely
+    one under the GMAE's prediction; priors keep theirs; one candidate gives the copy baseline's codes."""
+    from engine.generate import CodePool, pick_from_pool
+    from engine.layout import complete_city, nearest_rows
+    bvae, gmae, codes, _, _ = tiny_models
+    pool_q = gmae.bank.q
+    options = nearest_rows(codes.s, gmae.bank.s, 3)
+    pool = CodePool(pool_q, options)
+    prior = codes.has_code.copy()
+    prior[::2] = False
+    out = scheduled_generation(gmae, codes.q, prior, ~prior, codes.s, [tuple(e) for e in codes.edges],
+                               codes.centroids, 4, seed=2, pool=pool)
+    assert np.array_equal(out.q[prior], codes.q[prior])
+    for b in np.flatnonzero(~prior):
+        assert any(np.array_equal(out.q[b], pool_q[k]) for k in options[b])
+    # the pick is the candidate with the highest mean log-probability of its bins
+    features = torch.zeros(len(codes.q), gmae.config.hidden)
+    blocks = np.arange(4)
+    picked, score = pick_from_pool(gmae, features, blocks, pool, 1.0)
+    with torch.inference_mode():
+        logp = torch.log_softmax(gmae.logits(features[:4]), -1).numpy()
+    for i, b in enumerate(blocks):
+        scores = [logp[i, np.arange(pool_q.shape[1]), pool_q[k]].mean() for k in options[b]]
+        assert np.isclose(score[i], max(scores), atol=1e-5)
+        assert np.array_equal(picked[i], pool_q[options[b][int(np.argmax(scores))]])
+    one = complete_city(queens_window_graph, bvae, gmae, keep_existing=False, prior_fraction=0.0,
+                        candidates=1, seed=1)                               # pool: the default
+    copy = complete_city(queens_window_graph, bvae, gmae, keep_existing=False, prior_fraction=0.0,
+                         method="copy", seed=1)
+    assert [f.wkb for f in one.footprints] == [f.wkb for f in copy.footprints]

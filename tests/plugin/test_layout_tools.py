@@ -33,6 +33,12 @@ def test_generate_layout_from_roads_alone(coho_provider, helsinki_pbf, tiny_mode
         "GMAE_MODEL": str(folder / "gmae.pt"), "STEPS": 3, "OUTPUT": "memory:"})
     sources = {f["source"] for f in result["OUTPUT"].getFeatures()}
     assert sources <= {"generated"}
+    # an explicit code source (advanced parameter: 2 = bins, COHO's drawn bins) also writes a complete layer
+    pooled = run_tool("coho:generatelayout", {
+        "ROADS": osm_layer(helsinki_pbf, "lines"), "BVAE_MODEL": str(folder / "bvae.pt"),
+        "GMAE_MODEL": str(folder / "gmae.pt"), "STEPS": 3, "CODES": 2, "OUTPUT": "memory:"})["OUTPUT"]
+    assert pooled.featureCount() > 0
+    assert all(f["source"] == "generated" and 1 <= f["step"] <= 3 for f in pooled.getFeatures())
 
 
 def test_a_corrupt_model_file_is_refused(coho_provider, helsinki_pbf, tmp_path):
@@ -94,5 +100,6 @@ def test_generate_layout_with_a_style_city(coho_provider, helsinki_pbf, tiny_mod
 def test_layout_tools_offer_every_engine_method_and_schedule():
     from coho_qgis.processing.layout_tool import LayoutTool
     from engine.generate import SCHEDULES
-    from engine.layout import METHODS
+    from engine.layout import CODE_SOURCES, METHODS
     assert LayoutTool.METHODS == METHODS and LayoutTool.SCHEDULES == SCHEDULES
+    assert LayoutTool.CODE_SOURCES == CODE_SOURCES and LayoutTool.CODE_CHOICES[1:] == CODE_SOURCES
