@@ -21,7 +21,7 @@ from .codec import block_frame, decode_block_rings
 from .dimq import DimQ, sample_sigma
 from .metrics import ReconstructionMetrics
 from .runtime import torch_threads
-from .tidy import CONVEX, tidy_block
+from .tidy import block_footprints
 from .train_bvae import LoadedBVAE, encode_all
 
 
@@ -48,7 +48,7 @@ def decode_latents(loaded: LoadedBVAE, arrays: BlockArrays, index: np.ndarray, z
 def layout_metrics(graphs: Sequence[CityGraph], arrays: BlockArrays, index: np.ndarray, slots: np.ndarray,
                    loaded: LoadedBVAE, tidy: bool = False) -> Dict[str, float]:
     """The six metrics of decoded slot grids against the real buildings of their blocks; ``tidy``: of the
-    footprints as generation writes them (cut to the block, overlaps removed: ``tidy.tidy_block``)."""
+    footprints as generation writes them (cut to the block, overlaps removed: ``tidy.block_footprints``)."""
     metrics = ReconstructionMetrics()
     for k, i in enumerate(index):
         graph = graphs[arrays.city[i]]
@@ -59,11 +59,8 @@ def layout_metrics(graphs: Sequence[CityGraph], arrays: BlockArrays, index: np.n
         real = [graph.buildings[m] for m in members]
         frame = block_frame(graph.blocks[b], loaded.codec)
         rings = decode_block_rings(frame, slots[k])
-        if tidy:
-            footprints, kept = tidy_block(graph.blocks[b], rings, convex=graph.features[b, 2] > CONVEX)
-            heights, live = rings.heights[kept], rings.live[kept]
-        else:
-            footprints, heights, live = rings.polygons(), rings.heights, rings.live
+        footprints, kept = block_footprints(graph, b, rings, tidy)
+        heights, live = rings.heights[kept], rings.live[kept]
         # the slot a real building was encoded in says which real building a decoded slot stands for
         position = {int(m): n for n, m in enumerate(members)}
         pairs = [(position[int(arrays.building[i, s])], j) for j, s in enumerate(live) if arrays.building[i, s] >= 0]

@@ -31,7 +31,7 @@ from .dimq import sample_sigma
 from .errors import InputError
 from .generate import CHOICE_NOISE, CodePool, scheduled_generation
 from .gpkg import add_layer, write_geopackage, write_records
-from .tidy import CONVEX, tidy_block
+from .tidy import block_footprints
 from .train_bvae import LoadedBVAE
 from .train_gmae import city_codes
 
@@ -156,12 +156,8 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
         clock.lap("block frames and BVAE decoding")
         for b, frame, grid in zip(todo[part], frames, slots):
             rings = decode_block_rings(frame, grid)
-            if tidy:
-                footprints, kept = tidy_block(graph.blocks[b], rings, convex=graph.features[b, 2] > CONVEX)
-                heights = rings.heights[kept]
-            else:
-                footprints, heights = rings.polygons(), rings.heights
-            for footprint, height in zip(footprints, heights):
+            footprints, kept = block_footprints(graph, b, rings, tidy)
+            for footprint, height in zip(footprints, rings.heights[kept]):
                 layout.footprints.append(footprint)
                 layout.block.append(int(b))
                 layout.height.append(float(height))

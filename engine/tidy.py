@@ -79,3 +79,11 @@ def tidy_block(block: Polygon, decoded: DecodedRings, convex: bool,
         placed[i] = True
     order = np.array(sorted(kept), dtype=int)
     return [shapes[i] for i in order], order
+
+
+def block_footprints(graph, block: int, rings: DecodedRings, tidy: bool = True) -> Tuple[List[Polygon], np.ndarray]:
+    """The footprints of one decoded block of ``graph`` (a ``CityGraph``) as generation writes them, and the
+    indices (into ``rings``) they come from: tidied (``tidy_block``), or the decoder's own with ``tidy`` off."""
+    if not tidy:
+        return rings.polygons(), np.arange(len(rings.outers))
+    return tidy_block(graph.blocks[block], rings, convex=graph.features[block, 2] > CONVEX)
