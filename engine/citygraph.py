@@ -19,7 +19,6 @@ from typing import Dict, Iterator, List, Optional, Sequence, Tuple
 
 import numpy as np
 from osgeo import ogr
-from shapely import wkb
 from shapely.geometry import Polygon
 
 from . import __version__
@@ -32,6 +31,7 @@ from .gpkg import add_layer, segment_wkb, write_geopackage, write_records
 from .errors import InputError
 from .features import FEATURE_NAMES, block_centroids, shape_features
 from .geometry import hull_rings, min_area_rects
+from .polygon_store import PolygonStore, wkb_at
 from .progress import ProgressCallback, silent
 from .sources import ReadOptions, SourceData, read_sources
 
@@ -57,14 +57,14 @@ class CityGraph:
 
     name: str
     crs: str
-    blocks: List[Polygon]
+    blocks: Sequence[Polygon]       # a list, or a PolygonStore when read from a file
     centroids: np.ndarray           # (n, 2) block centroids
     features: np.ndarray            # (n, 4) s_i
     at_edge: np.ndarray             # (n,) bool: bounded by the data extent, not by roads alone
     known: np.ndarray               # (n,) bool
     known_reason: List[str]
     green_share: np.ndarray         # (n,)
-    buildings: List[Polygon]
+    buildings: Sequence[Polygon]
     building_block: np.ndarray      # (k,) block index or -1
     heights: np.ndarray             # (k,) metres, nan if unknown
     height_sources: List[str]
@@ -191,19 +191,19 @@ BUILDING_FIELDS: List[Tuple[str, str]] = [("building_id", "int"), ("block_id", "
 EDGE_FIELDS: List[Tuple[str, str]] = [("src", "int"), ("dst", "int"), ("distance", "real"), ("kind", "str")]
 
 
-def block_records(graph: CityGraph) -> Iterator[Tuple[Polygon, List]]:
+def block_records(graph: CityGraph) -> Iterator[Tuple[bytes, List]]:
     """(geometry, row in BLOCK_FIELDS order) of every block."""
     n_buildings = graph.n_buildings_per_block
     for i in range(graph.n_blocks):
-        yield graph.blocks[i], [i, *map(float, graph.features[i]), int(graph.at_edge[i]), int(n_buildings[i]),
+        yield wkb_at(graph.blocks, i), [i, *map(float, graph.features[i]), int(graph.at_edge[i]), int(n_buildings[i]),
                                 int(graph.known[i]), graph.known_reason[i], float(graph.green_share[i])]
 
 
-def building_records(graph: CityGraph) -> Iterator[Tuple[Polygon, List]]:
+def building_records(graph: CityGraph) -> Iterator[Tuple[bytes, List]]:
     """(geometry, row in BUILDING_FIELDS order) of every building; block_id None where unassigned."""
-    for i, building in enumerate(graph.buildings):
+    for i in range(len(graph.buildings)):
         block = int(graph.building_block[i])
-        yield building, [i, block if block >= 0 else None, float(graph.heights[i]), graph.height_sources[i],
+        yield wkb_at(graph.buildings, i), [i, block if block >= 0 else None, float(graph.heights[i]), graph.height_sources[i],
                          graph.building_source_ids[i], float(graph.inside_share[i])]
 
 
@@ -228,8 +228,8 @@ def write_city_graph(graph: CityGraph, path: str) -> None:
     write_geopackage(path, fill)
 
 
-def _read_layer(dataset, name: str, path: str) -> Tuple[Dict[str, np.ndarray], List]:
-    """The columns (numpy arrays, text decoded, NULL as ``None`` / NaN) and shapely geometries of a layer,
+def _read_layer(dataset, name: str, path: str) -> Tuple[Dict[str, np.ndarray], List[Optional[bytes]]]:
+    """The columns (numpy arrays, text decoded, NULL as ``None`` / NaN) and the WKB geometries of a layer,
     read in batches through GDAL's Arrow stream (no Python work per field)."""
     layer = dataset.GetLayerByName(name)
     if layer is None:
@@ -251,7 +251,7 @@ def _read_layer(dataset, name: str, path: str) -> Tuple[Dict[str, np.ndarray], L
         elif mask.any():
             data = np.where(mask, np.nan, data.astype(float))
         columns[key] = data
-    geometries = [wkb.loads(bytes(g)) if g is not None else None
+    geometries = [bytes(g) if g is not None else None
                   for chunk in parts.get(geometry_name, []) for g in chunk] if geometry_name else []
     return columns, geometries
 
@@ -274,12 +274,12 @@ def read_city_graph(path: str) -> CityGraph:
     block, blocks = _read_layer(dataset, "blocks", path)
     order = np.argsort(block["block_id"], kind="stable")
     block = {k: v[order] for k, v in block.items()}
-    blocks = [blocks[i] for i in order]
+    blocks = PolygonStore(blocks[i] for i in order)
     features = np.column_stack([block[n].astype(float) for n in FEATURE_NAMES]).reshape(-1, 4)
     building, buildings = _read_layer(dataset, "buildings", path)
     order = np.argsort(building["building_id"], kind="stable")
     building = {k: v[order] for k, v in building.items()}
-    buildings = [buildings[i] for i in order]
+    buildings = PolygonStore(buildings[i] for i in order)   # made shapely only where read
     edge, _ = _read_layer(dataset, "block_edges", path)
     edges = np.column_stack([edge["src"], edge["dst"]]).astype(np.int64).reshape(-1, 2)
     srs = dataset.GetLayerByName("blocks").GetSpatialRef()

@@ -31,6 +31,7 @@ from shapely.geometry import Polygon
 
 from .geometry import exterior_rings, hull_rect, min_area_rects
 from .medial_axis import Axis, medial_axis
+from .polygon_store import polygon_wkb
 
 SLOT_FEATURES = ("exists", "pos_x", "pos_y", "size_x", "size_y", "rotation", "fill", "shape", "height")
 SHAPES = ("rectangle", "l_corner_1", "l_corner_2", "l_corner_3", "l_corner_4", "courtyard")
@@ -284,6 +285,10 @@ class DecodedRings:
 
     def polygons(self) -> List[Polygon]:
         return [Polygon(outer, self.holes.get(j, [])) for j, outer in enumerate(self.outers)]
+
+    def wkb(self, j: int) -> bytes:
+        """Footprint ``j`` as WKB, the bytes of ``polygons()[j].wkb`` without making the polygon."""
+        return polygon_wkb(self.outers[j], self.holes.get(j, []))
 
 
 def decode_block(frame: BlockFrame, slots: np.ndarray) -> Tuple[List[Polygon], np.ndarray, np.ndarray]:

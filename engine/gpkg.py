@@ -47,19 +47,37 @@ def add_layer(dataset: ogr.DataSource, name: str, srs: Optional[osr.SpatialRefer
 
 
 def write_records(layer: ogr.Layer, records: Iterable[Tuple[object, List]]) -> None:
-    """One feature per (geometry, row); a geometry is a shapely geometry, WKB bytes or None."""
+    """One feature per (geometry, row); a geometry is a shapely geometry, WKB bytes or None. Each value is
+    set with the setter of its field's type (OGR's generic ``SetField`` inspects every value in Python)."""
     definition = layer.GetLayerDefn()
+    setters = [_SETTERS[definition.GetFieldDefn(i).GetType()] for i in range(definition.GetFieldCount())]
     for geometry, row in records:
         feature = ogr.Feature(definition)
         if geometry is not None:
             data = geometry if isinstance(geometry, bytes) else geometry.wkb
             feature.SetGeometryDirectly(ogr.CreateGeometryFromWkb(data))
-        for index, value in enumerate(row):
-            if value is None or (isinstance(value, float) and np.isnan(value)):
+        for index, (setter, value) in enumerate(zip(setters, row)):
+            if value is None or (isinstance(value, float) and value != value):   # NaN: NULL
                 feature.SetFieldNull(index)
             else:
-                feature.SetField(index, value)
+                setter(feature, index, value)
         layer.CreateFeature(feature)
+
+
+def _set_integer(feature: ogr.Feature, index: int, value) -> None:
+    feature.SetFieldInteger64(index, int(value))
+
+
+def _set_real(feature: ogr.Feature, index: int, value) -> None:
+    feature.SetField(index, float(value))
+
+
+def _set_text(feature: ogr.Feature, index: int, value) -> None:
+    feature.SetFieldString(index, str(value))
+
+
+_SETTERS = {ogr.OFTInteger: _set_integer, ogr.OFTInteger64: _set_integer, ogr.OFTReal: _set_real,
+            ogr.OFTString: _set_text}
 
 
 def segment_wkb(a: np.ndarray, b: np.ndarray) -> bytes:

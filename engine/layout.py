@@ -20,7 +20,6 @@ from typing import Dict, List, Optional
 
 import numpy as np
 from osgeo import ogr
-from shapely.geometry import Polygon
 
 from .bvae_data import BlockArrays, axis_frame_mask, frame_vector, trainable_blocks
 from .bvae_eval import decode_latents
@@ -31,6 +30,7 @@ from .dimq import sample_sigma
 from .errors import InputError
 from .generate import CHOICE_NOISE, CodePool, scheduled_generation
 from .gpkg import add_layer, write_geopackage, write_records
+from .polygon_store import PolygonStore, wkb_at
 from .tidy import block_footprints
 from .train_bvae import LoadedBVAE
 from .train_gmae import city_codes
@@ -47,7 +47,7 @@ DECODE_CHUNK = 2048
 
 @dataclass
 class Layout:
-    footprints: List[Polygon] = field(default_factory=list)
+    footprints: PolygonStore = field(default_factory=PolygonStore)   # shapely to readers, WKB to writers
     block: List[int] = field(default_factory=list)
     height: List[float] = field(default_factory=list)
     source: List[str] = field(default_factory=list)
@@ -143,7 +143,7 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
     layout = Layout(generated_blocks=todo, block_step=block_step, block_confidence=block_confidence)
     for b in np.flatnonzero(prior):
         for i in graph.buildings_of(b):
-            layout.footprints.append(graph.buildings[i])
+            layout.footprints.append(wkb_at(graph.buildings, i))
             layout.block.append(int(b))
             layout.height.append(float(graph.heights[i]))
             layout.source.append("prior")
@@ -157,8 +157,8 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
         for b, frame, grid in zip(todo[part], frames, slots):
             rings = decode_block_rings(frame, grid)
             footprints, kept = block_footprints(graph, b, rings, tidy)
-            for footprint, height in zip(footprints, rings.heights[kept]):
-                layout.footprints.append(footprint)
+            for k, height in enumerate(rings.heights[kept]):
+                layout.footprints.append_from(footprints, k)
                 layout.block.append(int(b))
                 layout.height.append(float(height))
                 layout.source.append("generated")
@@ -225,12 +225,12 @@ def write_layout(path: str, graph: CityGraph, layout: Layout) -> None:
         buildings = add_layer(dataset, "buildings", srs, ogr.wkbPolygon, [
             ("building_id", "int"), ("block_id", "int"), ("height", "real"), ("source", "str"),
             ("confidence", "real"), ("step", "int")])
-        write_records(buildings, ((f, [i, layout.block[i], layout.height[i], layout.source[i],
-                                       layout.confidence[i], layout.step[i]])
-                                  for i, f in enumerate(layout.footprints)))
+        write_records(buildings, ((layout.footprints.wkb(i), [i, layout.block[i], layout.height[i], layout.source[i],
+                                                              layout.confidence[i], layout.step[i]])
+                                  for i in range(len(layout.footprints))))
         blocks = add_layer(dataset, "blocks", srs, ogr.wkbPolygon, [
             ("block_id", "int"), ("generated", "int"), ("step", "int"), ("confidence", "real")])
-        write_records(blocks, ((graph.blocks[b], [b, int(generated[b]), int(layout.block_step[b]),
+        write_records(blocks, ((wkb_at(graph.blocks, b), [b, int(generated[b]), int(layout.block_step[b]),
                                                   float(layout.block_confidence[b])]) for b in range(graph.n_blocks)))
 
     write_geopackage(path, fill)

@@ -13,15 +13,18 @@ only works on the few footprints that need it.
 
 from __future__ import annotations
 
-from typing import List, Tuple
+from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
+from shapely.errors import TopologicalError
 from shapely.geometry import MultiPolygon, Polygon
+from shapely.geometry.base import BaseGeometry
 from shapely.ops import unary_union
 from shapely.prepared import prep
 from shapely import vectorized
 
 from .codec import DecodedRings
+from .polygon_store import PolygonStore
 
 KEEP_SHARE = 0.5
 CONVEX = 1.0 - 1e-9      # s_i's area / convex hull area above this: the block is its own hull
@@ -37,13 +40,68 @@ def largest_polygon(geometry) -> Polygon:
     return max(polygons, key=lambda p: p.area) if polygons else Polygon()
 
 
+def shoelace_areas(rings: Sequence[np.ndarray]) -> np.ndarray:
+    """The area of each ring ((vertices, 2), closed or not), all at once: the shoelace formula on
+    coordinates relative to the ring's first vertex, as GEOS computes it (products of world coordinates of
+    1e6 m would lose their last millimetres)."""
+    if len(rings) == 0:
+        return np.zeros(0)
+    counts = np.array([len(r) for r in rings])
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    xy = np.concatenate(rings)
+    k = np.arange(len(xy))
+    first = np.repeat(starts, counts)
+    last = first + np.repeat(counts, counts) - 1
+    after, before = np.where(k == last, first, k + 1), np.where(k == first, last, k - 1)
+    terms = (xy[:, 0] - xy[first, 0]) * (xy[after, 1] - xy[before, 1])
+    return 0.5 * np.abs(np.add.reduceat(terms, starts))
+
+
+def ring_areas(rings: DecodedRings) -> np.ndarray:
+    """The area of each decoded footprint: its outline less its holes."""
+    areas = shoelace_areas(rings.outers)
+    for j, holes in rings.holes.items():
+        areas[j] -= shoelace_areas(holes).sum()
+    return areas
+
+
+def overlay(shape: Polygon, operation: str, other) -> BaseGeometry:
+    """``shape.intersection(other)`` or ``.difference``; a footprint GEOS finds invalid is repaired
+    (``buffer(0)``) and tried again. (Decoded templates of at least ``MIN_AREA_M2`` are valid polygons,
+    and so is what GEOS cuts from them.)"""
+    try:
+        return getattr(shape, operation)(other)
+    except TopologicalError:
+        return getattr(shape.buffer(0), operation)(other)
+
+
+def separated(outers: Sequence[np.ndarray], pairs: np.ndarray, tolerance: float = 1e-6) -> np.ndarray:
+    """For each pair (i, j) of footprints, whether an edge normal of either outline separates their
+    vertices by more than ``tolerance`` metres: then their convex hulls, and so the footprints and anything
+    cut from them, cannot meet. (For two convex outlines this is the separating-axis test; ``False`` only
+    means GEOS must decide.)"""
+    if len(pairs) == 0:
+        return np.zeros(0, dtype=bool)
+    longest = max(len(o) for o in outers)
+    padded = np.stack([np.concatenate([o, np.repeat(o[-1:], longest - len(o), 0)]) for o in outers])   # (n, V, 2)
+    edges = np.roll(padded, -1, axis=1) - padded
+    normals = np.stack([-edges[..., 1], edges[..., 0]], -1)                                      # (n, V, 2)
+    a, b = padded[pairs[:, 0]], padded[pairs[:, 1]]                                              # (P, V, 2)
+    axes = np.concatenate([normals[pairs[:, 0]], normals[pairs[:, 1]]], 1)                      # (P, 2V, 2)
+    project_a, project_b = np.einsum("pvc,pac->pav", a, axes), np.einsum("pvc,pac->pav", b, axes)
+    gap = np.maximum(project_b.min(2) - project_a.max(2), project_a.min(2) - project_b.max(2))  # (P, 2V)
+    return (gap > tolerance * np.hypot(axes[..., 0], axes[..., 1]) + 1e-12).any(1)
+
+
 def tidy_block(block: Polygon, decoded: DecodedRings, convex: bool,
-               keep_share: float = KEEP_SHARE) -> Tuple[List[Polygon], np.ndarray]:
-    """The tidied footprints of one block and the indices (into ``decoded``) they come from. ``convex``:
-    the block equals its convex hull, so vertices inside mean the whole footprint is inside."""
+               keep_share: float = KEEP_SHARE) -> Tuple[PolygonStore, np.ndarray]:
+    """The tidied footprints of one block and the indices (into ``decoded``) they come from. A footprint
+    that needed no change is held as its WKB (made from the coordinates: no shapely object unless it is
+    read). ``convex``: the block equals its convex hull, so vertices inside mean the whole footprint is
+    inside."""
     n = len(decoded.outers)
     if n == 0:
-        return [], np.zeros(0, dtype=int)
+        return PolygonStore(), np.zeros(0, dtype=int)
     counts = np.array([len(o) for o in decoded.outers])
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
     xy = np.concatenate(decoded.outers)
@@ -51,39 +109,55 @@ def tidy_block(block: Polygon, decoded: DecodedRings, convex: bool,
     all_inside = np.logical_and.reduceat(vertex_inside, starts)
     bounds = np.column_stack([np.minimum.reduceat(xy[:, 0], starts), np.minimum.reduceat(xy[:, 1], starts),
                               np.maximum.reduceat(xy[:, 0], starts), np.maximum.reduceat(xy[:, 1], starts)])
-    shapes = decoded.polygons()
-    areas = np.array([s.area for s in shapes])
+    areas = ring_areas(decoded)
+    shapes: List[Optional[Polygon]] = [None] * n       # made only for the footprints GEOS must work on
+
+    def shape(j: int) -> Polygon:
+        if shapes[j] is None:
+            shapes[j] = Polygon(decoded.outers[j], decoded.holes.get(j, []))
+        return shapes[j]
+
     inside = None if convex else prep(block)
     for j in range(n):
-        if not all_inside[j] or (inside is not None and not inside.contains(shapes[j])):
-            shapes[j] = largest_polygon(shapes[j].buffer(0).intersection(block))
+        if areas[j] < MIN_AREA_M2:                    # dropped below in any case
+            continue
+        if not all_inside[j] or (inside is not None and not inside.contains(shape(j))):
+            shapes[j] = largest_polygon(overlay(shape(j), "intersection", block))
             bounds[j] = shapes[j].bounds if not shapes[j].is_empty else (0.0, 0.0, 0.0, 0.0)
     overlapping = ((bounds[:, None, 0] < bounds[None, :, 2]) & (bounds[:, None, 2] > bounds[None, :, 0]) &
                    (bounds[:, None, 1] < bounds[None, :, 3]) & (bounds[:, None, 3] > bounds[None, :, 1]))
     np.fill_diagonal(overlapping, False)
+    pairs = np.argwhere(np.triu(overlapping))
+    apart = pairs[separated(decoded.outers, pairs)]
+    overlapping[apart[:, 0], apart[:, 1]] = overlapping[apart[:, 1], apart[:, 0]] = False
     kept: List[int] = []
     placed = np.zeros(n, dtype=bool)
-    for i in np.argsort(-areas, kind="stable"):
-        shape = shapes[i]
-        if shape.is_empty or shape.area < max(keep_share * areas[i], MIN_AREA_M2):
-            continue
+    for i in np.argsort(-np.round(areas, 6), kind="stable"):    # largest first; equal areas by index
         near = np.flatnonzero(overlapping[i] & placed)
-        test = prep(shape) if len(near) > 2 else shape
-        touching = [shapes[j] for j in near if test.intersects(shapes[j])]
+        if shapes[i] is None and len(near) == 0:     # untouched and nothing placed near it
+            if areas[i] >= MIN_AREA_M2:
+                kept.append(int(i))
+                placed[i] = True
+            continue
+        current = shape(i)
+        if current.is_empty or current.area < max(keep_share * areas[i], MIN_AREA_M2):
+            continue
+        test = prep(current) if len(near) > 2 else current
+        touching = [shape(j) for j in near if test.intersects(shape(j))]
         if touching:
-            shape = largest_polygon(shape.buffer(0).difference(unary_union(touching)))
-            if shape.is_empty or shape.area < max(keep_share * areas[i], MIN_AREA_M2):
+            current = largest_polygon(overlay(current, "difference", unary_union(touching)))
+            if current.is_empty or current.area < max(keep_share * areas[i], MIN_AREA_M2):
                 continue
-            shapes[i] = shape
+            shapes[i] = current
         kept.append(int(i))
         placed[i] = True
     order = np.array(sorted(kept), dtype=int)
-    return [shapes[i] for i in order], order
+    return PolygonStore(decoded.wkb(i) if shapes[i] is None else shapes[i] for i in order), order
 
 
-def block_footprints(graph, block: int, rings: DecodedRings, tidy: bool = True) -> Tuple[List[Polygon], np.ndarray]:
+def block_footprints(graph, block: int, rings: DecodedRings, tidy: bool = True) -> Tuple[PolygonStore, np.ndarray]:
     """The footprints of one decoded block of ``graph`` (a ``CityGraph``) as generation writes them, and the
     indices (into ``rings``) they come from: tidied (``tidy_block``), or the decoder's own with ``tidy`` off."""
     if not tidy:
-        return rings.polygons(), np.arange(len(rings.outers))
+        return PolygonStore(rings.wkb(j) for j in range(len(rings.outers))), np.arange(len(rings.outers))
     return tidy_block(graph.blocks[block], rings, convex=graph.features[block, 2] > CONVEX)

@@ -105,8 +105,8 @@ class LayoutTool(QgsProcessingAlgorithm):
         feedback.setProgress(90.0)
         fields = qgis_io.qgs_fields(BUILDING_FIELDS)
         sink, dest = self.parameterAsSink(parameters, self.OUTPUT, context, fields, QgsWkbTypes.Polygon, output_crs)
-        records = ((f, [i, layout.block[i], layout.height[i], layout.source[i], layout.confidence[i], layout.step[i]])
-                   for i, f in enumerate(layout.footprints))
+        records = ((layout.footprints.wkb(i), [i, layout.block[i], layout.height[i], layout.source[i],
+                                               layout.confidence[i], layout.step[i]]) for i in range(len(layout.footprints)))
         qgis_io.write_records(sink, fields, records, qgis_io.transform(working, output_crs), feedback)
         feedback.pushInfo(f"{len(layout.generated_blocks)} blocks generated, {len(layout.footprints)} buildings")
         self._buildings_dest = dest

@@ -49,3 +49,30 @@ def test_generated_city_has_no_overlap_and_nothing_outside(tiny_models, queens_w
                                                                      layout.height)), generated)
     assert scores[True]["overlap_pct"] < 1e-6 and scores[True]["out_block_pct"] < 1e-6
     assert len(layouts[True].footprints) <= len(layouts[False].footprints)
+
+
+def test_separating_axes_rule_out_only_footprints_that_cannot_meet():
+    from engine.tidy import separated
+    square = np.asarray(box(0, 0, 10, 10).exterior.coords)[:-1]
+    def moved(dx, dy):
+        return square + (dx, dy)
+    diamond = np.array([(5.0, 0.0), (0.0, 5.0), (-5.0, 0.0), (0.0, -5.0)])
+    tilted_gap = diamond + (7.0, 7.0)                 # bounding boxes overlap, the diamonds do not
+    ell = np.array([(0, 0), (10, 0), (10, 4), (4, 4), (4, 10), (0, 10)], dtype=float)   # an L
+    in_notch = np.array([(6, 6), (9, 6), (9, 9), (6, 9)], dtype=float)
+    outers = [square, moved(20, 0), moved(10, 0), moved(5, 5), diamond, tilted_gap, ell, in_notch]
+    pairs = np.array([(0, 1), (0, 2), (0, 3), (4, 5), (6, 7)])
+    # apart / touching (GEOS decides) / overlapping / a gap only a tilted axis shows / inside the L's hull
+    assert separated(outers, pairs).tolist() == [True, False, False, True, False]
+
+
+def test_areas_match_geos_on_world_coordinates():
+    from shapely.geometry import Polygon
+    from engine.tidy import ring_areas
+    rng = np.random.default_rng(3)
+    outers = [np.array([(605000.0, 4506000.0)]) + box(0, 0, *rng.uniform(1, 30, 2)).exterior.coords[:-1]
+              + rng.uniform(0, 500, 2) for _ in range(20)]
+    hole = outers[0].mean(0) + (outers[0] - outers[0].mean(0)) * 0.4
+    decoded = DecodedRings(outers, {0: [hole]}, np.zeros(20), np.arange(20))
+    expected = [Polygon(o, decoded.holes.get(j, [])).area for j, o in enumerate(outers)]
+    assert np.allclose(ring_areas(decoded), expected, rtol=1e-12, atol=1e-9)

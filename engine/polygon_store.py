@@ -1,0 +1,69 @@
+"""Polygons held as WKB and made shapely objects only when read.
+
+Shapely 1.8 costs tens of microseconds per object, and a city has tens of thousands of buildings: reading
+a city graph and writing a generated layout would spend seconds turning WKB into shapely objects and back
+that nothing looks at (generation from roads never reads the real buildings; most generated footprints go
+from the decoder's coordinates straight to the file). ``PolygonStore`` is a sequence of shapely geometries
+to its readers that keeps WKB for the writers; ``polygon_wkb`` writes the WKB of a polygon's coordinate
+arrays exactly as shapely would.
+"""
+
+from __future__ import annotations
+
+from typing import Dict, Iterable, List, Optional, Sequence, Union
+
+import numpy as np
+from shapely import wkb
+from shapely.geometry.base import BaseGeometry
+
+Item = Union[bytes, BaseGeometry]
+
+
+def polygon_wkb(outer: np.ndarray, holes: Sequence[np.ndarray] = ()) -> bytes:
+    """Little-endian 2-D WKB of the polygon with rings ``outer`` and ``holes`` ((vertices, 2)): the bytes
+    shapely's ``Polygon(outer, holes).wkb`` gives (a ring is closed unless its last vertex is its first)."""
+    parts = [np.array([1], np.uint8).tobytes(), np.array([3, 1 + len(holes)], "<u4").tobytes()]
+    for ring in (outer, *holes):
+        closed = (ring if np.array_equal(ring[0], ring[-1]) else np.concatenate([ring, ring[:1]])).astype("<f8")
+        parts.append(np.array([len(closed)], "<u4").tobytes())
+        parts.append(closed.tobytes())
+    return b"".join(parts)
+
+
+class PolygonStore(Sequence):
+    """A list of geometries, each given as WKB or as a shapely object: ``store[i]`` is always shapely (made
+    once, on first read), ``store.wkb(i)`` always bytes (no shapely object made for WKB items)."""
+
+    def __init__(self, items: Iterable[Optional[Item]] = ()) -> None:
+        self._items: List[Optional[Item]] = list(items)
+        self._shapes: Dict[int, BaseGeometry] = {}
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return [self[i] for i in range(*index.indices(len(self)))]
+        item = self._items[index]
+        if not isinstance(item, bytes):
+            return item
+        index = index % len(self._items)
+        if index not in self._shapes:
+            self._shapes[index] = wkb.loads(item)
+        return self._shapes[index]
+
+    def wkb(self, index: int) -> Optional[bytes]:
+        item = self._items[index]
+        return item if item is None or isinstance(item, bytes) else item.wkb
+
+    def append(self, item: Optional[Item]) -> None:
+        self._items.append(item)
+
+    def append_from(self, other: "PolygonStore", index: int) -> None:
+        """Append ``other``'s item ``index`` as it is held there (WKB stays WKB)."""
+        self._items.append(other._items[index])
+
+
+def wkb_at(polygons: Sequence[BaseGeometry], index: int) -> Optional[bytes]:
+    """The WKB of ``polygons[index]``, without making a shapely object where ``polygons`` holds WKB."""
+    return polygons.wkb(index) if isinstance(polygons, PolygonStore) else polygons[index].wkb
