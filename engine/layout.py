@@ -40,7 +40,7 @@ METHODS = ("gmae", "random", "copy", "independent")
 #: blocks most similar in shape (the default: docs/gmae.md), or bins drawn per dimension (COHO's sampling,
 #: and what a style city's super nodes steer)
 CODE_SOURCES = ("pool", "bins")
-CANDIDATES = 8
+CANDIDATES = 4
 #: generated blocks decoded at once: bounds the memory of their frames and slot grids in a large city
 DECODE_CHUNK = 2048
 

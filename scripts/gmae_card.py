@@ -28,6 +28,7 @@ def held_out_rows(results: dict) -> str:
 
 def main() -> int:
     sys.path.insert(0, str(ROOT))
+    from engine.layout import CANDIDATES
     from engine.train_gmae import load_gmae
     model_path, heldout_path = sys.argv[1], sys.argv[2]
     model = load_gmae(model_path)
@@ -59,7 +60,8 @@ Generation of the whole city with a random share F of its occupied blocks kept a
 blocks inside the held-out test cells (never seen in training, by either model) are scored. Means over the
 seeds; metrics as defined in `docs/metrics.md`; every method tidied (`docs/gmae.md`) except `gmae_raw`.
 `gmae`, `gmae_T1` and `gmae_raw` draw every code dimension's bin (COHO); `gmae_pool`, what `generate` does by
-default, gives each accepted block the most likely real code of the known blocks most similar in shape.
+default, gives each accepted block the most likely real code of the {CANDIDATES} known blocks most similar in
+shape (`layout.CANDIDATES`, chosen on the validation cells).
 
 | city | F | method | abs cts | {" | ".join(KEYS)} |
 |---|---|---|---|{"---|" * len(KEYS)}
