@@ -82,8 +82,10 @@ def separated(outers: Sequence[np.ndarray], pairs: np.ndarray, tolerance: float 
     means GEOS must decide.)"""
     if len(pairs) == 0:
         return np.zeros(0, dtype=bool)
-    longest = max(len(o) for o in outers)
-    padded = np.stack([np.concatenate([o, np.repeat(o[-1:], longest - len(o), 0)]) for o in outers])   # (n, V, 2)
+    counts = np.array([len(o) for o in outers])
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    # (n, V, 2): every outline padded to the longest by repeating its last vertex
+    padded = np.concatenate(outers)[first[:, None] + np.minimum(np.arange(counts.max()), counts[:, None] - 1)]
     edges = np.roll(padded, -1, axis=1) - padded
     normals = np.stack([-edges[..., 1], edges[..., 0]], -1)                                      # (n, V, 2)
     a, b = padded[pairs[:, 0]], padded[pairs[:, 1]]                                              # (P, V, 2)
