@@ -143,7 +143,7 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
     layout = Layout(generated_blocks=todo, block_step=block_step, block_confidence=block_confidence)
     for b in np.flatnonzero(prior):
         for i in graph.buildings_of(b):
-            layout.footprints.append(wkb_at(graph.buildings, i))
+            layout.footprints.append_from(graph.buildings, i)
             layout.block.append(int(b))
             layout.height.append(float(graph.heights[i]))
             layout.source.append("prior")

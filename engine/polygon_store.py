@@ -59,9 +59,10 @@ class PolygonStore(Sequence):
     def append(self, item: Optional[Item]) -> None:
         self._items.append(item)
 
-    def append_from(self, other: "PolygonStore", index: int) -> None:
-        """Append ``other``'s item ``index`` as it is held there (WKB stays WKB)."""
-        self._items.append(other._items[index])
+    def append_from(self, other: Sequence, index: int) -> None:
+        """Append item ``index`` of ``other`` (a PolygonStore or a list) as it is held there: WKB stays WKB,
+        a shapely object stays that object."""
+        self._items.append(other._items[index] if isinstance(other, PolygonStore) else other[index])
 
 
 def wkb_at(polygons: Sequence[BaseGeometry], index: int) -> Optional[bytes]:

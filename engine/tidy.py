@@ -7,8 +7,9 @@ each gives up what overlaps the ones already placed. A footprint is kept (as its
 only while it keeps ``keep_share`` of its area and at least ``MIN_AREA_M2``; otherwise it is dropped. The raw
 decoder output stays available (``tidy=False``, ``generate --raw``); docs/gmae.md reports both.
 
-Coordinates are tested with numpy first (all vertices inside a convex block, bounding boxes apart), so GEOS
-only works on the few footprints that need it.
+Coordinates are tested with numpy first (all vertices inside a convex block; bounding boxes apart, or an
+edge normal that separates two outlines), so GEOS only works on the footprints that need it, and a shapely
+object is made only for those: the others stay WKB written from their coordinates.
 """
 
 from __future__ import annotations
@@ -75,7 +76,7 @@ def overlay(shape: Polygon, operation: str, other) -> BaseGeometry:
         return getattr(shape.buffer(0), operation)(other)
 
 
-def separated(outers: Sequence[np.ndarray], pairs: np.ndarray, tolerance: float = 1e-6) -> np.ndarray:
+def separated(outers: Sequence[np.ndarray], pairs: np.ndarray, tolerance: float = 1e-3) -> np.ndarray:
     """For each pair (i, j) of footprints, whether an edge normal of either outline separates their
     vertices by more than ``tolerance`` metres: then their convex hulls, and so the footprints and anything
     cut from them, cannot meet. (For two convex outlines this is the separating-axis test; ``False`` only
@@ -134,7 +135,7 @@ def tidy_block(block: Polygon, decoded: DecodedRings, convex: bool,
     overlapping[apart[:, 0], apart[:, 1]] = overlapping[apart[:, 1], apart[:, 0]] = False
     kept: List[int] = []
     placed = np.zeros(n, dtype=bool)
-    for i in np.argsort(-np.round(areas, 6), kind="stable"):    # largest first; equal areas by index
+    for i in np.argsort(-areas, kind="stable"):                 # largest first
         near = np.flatnonzero(overlapping[i] & placed)
         if shapes[i] is None and len(near) == 0:     # untouched and nothing placed near it
             if areas[i] >= MIN_AREA_M2:

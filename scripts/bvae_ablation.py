@@ -29,7 +29,15 @@ VARIANTS = {
     "latent-512": ({"latent": 512}, {}),
     "dropout-wd": ({"dropout": 0.2}, {"weight_decay": 0.05}),
     "row-counts": ({"row_counts": True}, {}),
+    "spread-columns": ({}, {}),
+    "spread-exists-4": ({"w_exists": 4.0}, {}),
+    "spread-exists-32": ({"w_exists": 32.0}, {}),
+    "spread-exists-64": ({"w_exists": 64.0}, {}),
 }
+#: variants of the codec (the slot grid the model reads and writes): spread columns give each building the
+#: column nearest its position along the axis, so a building more or less in a row moves no other one
+CODEC_VARIANTS = {name: {"columns": "spread"} for name in ("spread-columns", "spread-exists-4", "spread-exists-32",
+                                                            "spread-exists-64")}
 DEFAULT = ("gat", "gcn", "sage", "gat-pooled")
 
 
@@ -39,6 +47,7 @@ def main() -> int:
     from engine.bvae_data import encode_graphs
     from engine.bvae_eval import evaluate_bvae
     from engine.citygraph import read_city_graph
+    from engine.codec import CodecConfig
     from engine.train_bvae import TrainConfig, load_model, train_bvae
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--city", default=str(ROOT / "out" / "cities" / "queens.gpkg"))
@@ -48,15 +57,19 @@ def main() -> int:
                         help="variants to train (default: %(default)s)")
     args = parser.parse_args()
     graph = read_city_graph(args.city)
-    arrays = encode_graphs([graph])
+    encoded = {}
     print("| variant | row | " + " | ".join(KEYS) + " | train s |")
     print("|---" * (len(KEYS) + 3) + "|")
     for name in args.only:
         model_changes, train_changes = VARIANTS[name]
+        codec = CodecConfig(**CODEC_VARIANTS.get(name, {}))
+        if codec not in encoded:
+            encoded[codec] = encode_graphs([graph], codec)
+        arrays = encoded[codec]
         with tempfile.TemporaryDirectory() as folder:
             path = f"{folder}/model.pt"
             meta = train_bvae(arrays, path, BVAEConfig(**model_changes),
-                              TrainConfig(epochs=args.epochs, threads=args.threads, **train_changes))
+                              TrainConfig(epochs=args.epochs, threads=args.threads, **train_changes), codec=codec)
             rows = evaluate_bvae(load_model(path), [graph], train_arrays=arrays, levels=(20,), vq_epochs=0)
         for row in ("bvae", "dimq_l20"):
             print(f"| {name} | {row} | " + " | ".join(f"{rows[row][k]:.2f}" for k in KEYS)

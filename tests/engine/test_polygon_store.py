@@ -24,7 +24,8 @@ def test_store_reads_shapely_and_writes_wkb_without_converting():
     assert store.wkb(0) == store.wkb(1) == square.wkb
     copy = PolygonStore()
     copy.append_from(store, 0)
-    assert copy.wkb(0) == square.wkb and wkb_at([square], 0) == square.wkb
+    copy.append_from([square], 0)                                  # from a list: the object itself
+    assert copy.wkb(0) == square.wkb and copy[1] is square and wkb_at([square], 0) == square.wkb
 
 
 def test_city_graph_round_trip_keeps_every_geometry(queens_window_graph, tmp_path):
