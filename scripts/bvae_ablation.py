@@ -1,12 +1,14 @@
 """The BVAE ablation under one small budget, as a markdown table: the backbone (GAT / GCN / GraphSAGE), how
 the latent meets the slots (slot-wise or pooled readout), and the settings that might limit the codes (the
-existence weight, KL weight, latent size, dropout and weight decay, a row-count head).
+existence weight, KL weight, latent size, dropout and weight decay, a row-count head, the codec's spread
+columns).
 
 Usage: OPENBLAS_CORETYPE=SkylakeX /usr/bin/python3 scripts/bvae_ablation.py [--city out/cities/queens.gpkg]
        [--epochs 25] [--only NAME ...] [--threads 2]
 Each variant trains on the city's training cells with the same seed and settings and is scored on its test
-cells (the bvae row: the continuous mu; the dimq_l20 row: the shipped codebook's way of decoding). A
-relative comparison, far smaller than the shipped model's training.
+cells (the bvae row: the continuous mu; the dimq_l20 row: the shipped codebook's way of decoding;
+dimq_l20_tidied: its footprints as generation writes them). A relative comparison, far smaller than the
+shipped model's training.
 """
 
 from __future__ import annotations
@@ -33,11 +35,12 @@ VARIANTS = {
     "spread-exists-4": ({"w_exists": 4.0}, {}),
     "spread-exists-32": ({"w_exists": 32.0}, {}),
     "spread-exists-64": ({"w_exists": 64.0}, {}),
+    "spread-exists-128": ({"w_exists": 128.0}, {}),
+    "spread-exists-256": ({"w_exists": 256.0}, {}),
 }
 #: variants of the codec (the slot grid the model reads and writes): spread columns give each building the
 #: column nearest its position along the axis, so a building more or less in a row moves no other one
-CODEC_VARIANTS = {name: {"columns": "spread"} for name in ("spread-columns", "spread-exists-4", "spread-exists-32",
-                                                            "spread-exists-64")}
+CODEC_VARIANTS = {name: {"columns": "spread"} for name in VARIANTS if name.startswith("spread")}
 DEFAULT = ("gat", "gcn", "sage", "gat-pooled")
 
 
@@ -71,7 +74,7 @@ def main() -> int:
             meta = train_bvae(arrays, path, BVAEConfig(**model_changes),
                               TrainConfig(epochs=args.epochs, threads=args.threads, **train_changes), codec=codec)
             rows = evaluate_bvae(load_model(path), [graph], train_arrays=arrays, levels=(20,), vq_epochs=0)
-        for row in ("bvae", "dimq_l20"):
+        for row in ("bvae", "dimq_l20", "dimq_l20_tidied"):   # tidied: as generation writes the footprints
             print(f"| {name} | {row} | " + " | ".join(f"{rows[row][k]:.2f}" for k in KEYS)
                   + f" | {meta['seconds']:.0f} |", flush=True)
     return 0
