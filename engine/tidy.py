@@ -41,15 +41,19 @@ def largest_polygon(geometry) -> Polygon:
     return max(polygons, key=lambda p: p.area) if polygons else Polygon()
 
 
+def packed(rings: Sequence[np.ndarray]) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rings ((vertices, 2) each) as one (N, 2) array, with each ring's vertex count and first row."""
+    counts = np.array([len(r) for r in rings])
+    return np.concatenate(rings), counts, np.concatenate([[0], np.cumsum(counts)[:-1]])
+
+
 def shoelace_areas(rings: Sequence[np.ndarray]) -> np.ndarray:
     """The area of each ring ((vertices, 2), closed or not), all at once: the shoelace formula on
     coordinates relative to the ring's first vertex, as GEOS computes it (products of world coordinates of
     1e6 m would lose their last millimetres)."""
     if len(rings) == 0:
         return np.zeros(0)
-    counts = np.array([len(r) for r in rings])
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    xy = np.concatenate(rings)
+    xy, counts, starts = packed(rings)
     k = np.arange(len(xy))
     first = np.repeat(starts, counts)
     last = first + np.repeat(counts, counts) - 1
@@ -83,10 +87,9 @@ def separated(outers: Sequence[np.ndarray], pairs: np.ndarray, tolerance: float 
     means GEOS must decide.)"""
     if len(pairs) == 0:
         return np.zeros(0, dtype=bool)
-    counts = np.array([len(o) for o in outers])
-    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    xy, counts, first = packed(outers)
     # (n, V, 2): every outline padded to the longest by repeating its last vertex
-    padded = np.concatenate(outers)[first[:, None] + np.minimum(np.arange(counts.max()), counts[:, None] - 1)]
+    padded = xy[first[:, None] + np.minimum(np.arange(counts.max()), counts[:, None] - 1)]
     edges = np.roll(padded, -1, axis=1) - padded
     normals = np.stack([-edges[..., 1], edges[..., 0]], -1)                                      # (n, V, 2)
     a, b = padded[pairs[:, 0]], padded[pairs[:, 1]]                                              # (P, V, 2)
@@ -105,9 +108,7 @@ def tidy_block(block: Polygon, decoded: DecodedRings, convex: bool,
     n = len(decoded.outers)
     if n == 0:
         return PolygonStore(), np.zeros(0, dtype=int)
-    counts = np.array([len(o) for o in decoded.outers])
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    xy = np.concatenate(decoded.outers)
+    xy, _, starts = packed(decoded.outers)
     vertex_inside = vectorized.contains(block, xy[:, 0], xy[:, 1])
     all_inside = np.logical_and.reduceat(vertex_inside, starts)
     bounds = np.column_stack([np.minimum.reduceat(xy[:, 0], starts), np.minimum.reduceat(xy[:, 1], starts),

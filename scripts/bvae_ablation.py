@@ -20,27 +20,23 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 KEYS = ("overlap_pct", "out_block_pct", "pos_err_pct", "geom_err_pct", "count_err_pct", "coverage_err_pct")
-#: name -> (BVAEConfig changes, TrainConfig changes) from the defaults
+#: name -> (BVAEConfig, TrainConfig, CodecConfig changes) from the defaults; the codec's spread columns give
+#: each building the column nearest its position along the axis, so a building more or less in a row moves no
+#: other one
+SPREAD = {"columns": "spread"}
 VARIANTS = {
-    "gat": ({}, {}),
-    "gcn": ({"layer": "gcn"}, {}),
-    "sage": ({"layer": "sage"}, {}),
-    "gat-pooled": ({"readout": "pooled"}, {}),
-    "exists-8": ({"w_exists": 8.0}, {}),
-    "kl-1e-4": ({"w_kl": 1e-4}, {}),
-    "latent-512": ({"latent": 512}, {}),
-    "dropout-wd": ({"dropout": 0.2}, {"weight_decay": 0.05}),
-    "row-counts": ({"row_counts": True}, {}),
-    "spread-columns": ({}, {}),
-    "spread-exists-4": ({"w_exists": 4.0}, {}),
-    "spread-exists-32": ({"w_exists": 32.0}, {}),
-    "spread-exists-64": ({"w_exists": 64.0}, {}),
-    "spread-exists-128": ({"w_exists": 128.0}, {}),
-    "spread-exists-256": ({"w_exists": 256.0}, {}),
+    "gat": ({}, {}, {}),
+    "gcn": ({"layer": "gcn"}, {}, {}),
+    "sage": ({"layer": "sage"}, {}, {}),
+    "gat-pooled": ({"readout": "pooled"}, {}, {}),
+    "exists-8": ({"w_exists": 8.0}, {}, {}),
+    "kl-1e-4": ({"w_kl": 1e-4}, {}, {}),
+    "latent-512": ({"latent": 512}, {}, {}),
+    "dropout-wd": ({"dropout": 0.2}, {"weight_decay": 0.05}, {}),
+    "row-counts": ({"row_counts": True}, {}, {}),
+    "spread-columns": ({}, {}, SPREAD),
+    **{f"spread-exists-{w}": ({"w_exists": float(w)}, {}, SPREAD) for w in (4, 32, 64, 128, 256)},
 }
-#: variants of the codec (the slot grid the model reads and writes): spread columns give each building the
-#: column nearest its position along the axis, so a building more or less in a row moves no other one
-CODEC_VARIANTS = {name: {"columns": "spread"} for name in VARIANTS if name.startswith("spread")}
 DEFAULT = ("gat", "gcn", "sage", "gat-pooled")
 
 
@@ -64,8 +60,8 @@ def main() -> int:
     print("| variant | row | " + " | ".join(KEYS) + " | train s |")
     print("|---" * (len(KEYS) + 3) + "|")
     for name in args.only:
-        model_changes, train_changes = VARIANTS[name]
-        codec = CodecConfig(**CODEC_VARIANTS.get(name, {}))
+        model_changes, train_changes, codec_changes = VARIANTS[name]
+        codec = CodecConfig(**codec_changes)
         if codec not in encoded:
             encoded[codec] = encode_graphs([graph], codec)
         arrays = encoded[codec]
