@@ -51,6 +51,14 @@ class BVAEConfig:
     # instead of deciding every slot's existence on its own
     row_counts: bool = False
     w_counts: float = 1.0
+    # a block-level head that predicts the block's log built share (``bvae_data.built_share``); decoding
+    # scales each block's sizes to it
+    share_head: bool = False
+    w_share: float = 1.0
+    # a block-level head that predicts log(1 + the block's building count); decoding keeps that many slots,
+    # those of the highest existence probability
+    block_count: bool = False
+    w_block_count: float = 1.0
 
     @property
     def slots(self) -> int:
@@ -120,6 +128,12 @@ class BVAE(nn.Module):
         self.shape_head = nn.Linear(config.hidden, SHAPE_CLASSES)
         self.height_head = nn.Sequential(nn.Linear(config.hidden, config.hidden // 2), nn.ReLU(),
                                          nn.Linear(config.hidden // 2, 1))
+        if config.share_head:
+            self.share_head = nn.Sequential(nn.Linear(config.latent + config.cond, config.hidden), nn.ReLU(),
+                                            nn.Linear(config.hidden, 1))
+        if config.block_count:
+            self.block_count_head = nn.Sequential(nn.Linear(config.latent + config.cond, config.hidden), nn.ReLU(),
+                                                  nn.Linear(config.hidden, 1))
         if config.row_counts:
             self.count_head = nn.Sequential(nn.Linear(2 * config.hidden + config.latent, config.hidden), nn.ReLU(),
                                             nn.Linear(config.hidden, config.cols + 1))
@@ -146,6 +160,10 @@ class BVAE(nn.Module):
         h = self.decoder(h, self.graph)
         out = {"exists": self.exists_head(h).squeeze(-1), "continuous": self.continuous_head(h),
                "shape": self.shape_head(h), "height": self.height_head(h).squeeze(-1)}
+        if self.config.share_head:
+            out["log_share"] = self.share_head(zc).squeeze(-1)
+        if self.config.block_count:
+            out["log_count"] = self.block_count_head(zc).squeeze(-1)
         if self.config.row_counts:
             rows = h.view(h.shape[0], self.config.rows, self.config.cols, -1)
             pooled = torch.cat([rows.mean(2), rows.max(2).values,
@@ -154,7 +172,11 @@ class BVAE(nn.Module):
         return out
 
     def existence(self, out: Dict[str, torch.Tensor]) -> torch.Tensor:
-        """Existence logits per slot; from the row counts where the model predicts them."""
+        """Existence logits per slot; from the row counts or the block's count where the model predicts them."""
+        if self.config.block_count:
+            count = (out["log_count"].exp() - 1.0).round().clamp(0, self.config.slots).long()     # (B,)
+            rank = out["exists"].argsort(1, descending=True).argsort(1)
+            return torch.where(rank < count[:, None], 10.0, -10.0)
         if not self.config.row_counts:
             return out["exists"]
         count = out["row_counts"].argmax(-1)                                      # (B, rows)
@@ -191,7 +213,17 @@ def losses(config: BVAEConfig, out: Dict[str, torch.Tensor], target: Dict[str, t
         parts["counts"] = nn.functional.cross_entropy(out["row_counts"].reshape(-1, config.cols + 1), counts.reshape(-1))
     else:
         parts["counts"] = torch.zeros(())
+    if "log_share" in out:
+        built = target["built"]
+        parts["share"] = (((out["log_share"] - target["log_share"]) ** 2) * built).sum() / built.sum().clamp(min=1)
+    else:
+        parts["share"] = torch.zeros(())
+    if "log_count" in out:
+        parts["block_count"] = ((out["log_count"] - torch.log1p(exists.sum(1))) ** 2).mean()
+    else:
+        parts["block_count"] = torch.zeros(())
     parts["total"] = (config.w_exists * parts["exists"] + config.w_continuous * parts["continuous"]
                       + config.w_shape * parts["shape"] + config.w_height * parts["height"]
-                      + config.w_kl * parts["kl"] + config.w_counts * parts["counts"])
+                      + config.w_kl * parts["kl"] + config.w_counts * parts["counts"] + config.w_share * parts["share"]
+                      + config.w_block_count * parts["block_count"])
     return parts

@@ -197,6 +197,8 @@ class Normaliser:
         return nominal_positions(exists, self.rows, self.cols, self.columns)
 
 
+#: the most a predicted built share may scale a block's decoded sizes, either way
+SHARE_SCALE_LIMIT = 1.5
 CONTINUOUS_INDEX = [F[k] for k in ("pos_x", "pos_y", "size_x", "size_y", "rotation", "fill")]
 
 
@@ -210,6 +212,15 @@ def continuous_raw(slots: np.ndarray, nominal: np.ndarray) -> np.ndarray:
     return np.concatenate([values, log_height[..., None]], axis=-1)
 
 
+def built_share(slots: np.ndarray) -> np.ndarray:
+    """(n,) each block's built area in its frame's units (length x width = 1): the sum over existing slots of
+    size_x * size_y times the share of its rectangle that the slot's shape fills (1 for a rectangle)."""
+    live = slots[..., F["exists"]] > 0.5
+    rectangle = (np.rint(slots[..., F["shape"]]) == 0) & (slots[..., F["fill"]] >= 0.5)
+    filled = np.where(rectangle, 1.0, np.clip(slots[..., F["fill"]], 0.05, 1.0))
+    return (slots[..., F["size_x"]] * slots[..., F["size_y"]] * filled * live).sum(-1)
+
+
 def model_inputs(slots: np.ndarray, norm: Normaliser) -> Dict[str, np.ndarray]:
     """Network inputs and targets from raw slots: features (.., 15) and the loss targets."""
     exists = (slots[..., F["exists"]] > 0.5).astype(np.float32)
@@ -219,13 +230,18 @@ def model_inputs(slots: np.ndarray, norm: Normaliser) -> Dict[str, np.ndarray]:
     shape = np.clip(np.round(slots[..., F["shape"]]), 0, 5).astype(np.int64)
     one_hot = np.eye(6, dtype=np.float32)[shape] * exists[..., None]
     features = np.concatenate([exists[..., None], raw, height_known[..., None].astype(np.float32), one_hot], -1)
+    share = built_share(slots)
     return {"features": features.astype(np.float32), "exists": exists, "continuous": raw[..., :6].astype(np.float32),
-            "height": raw[..., 6].astype(np.float32), "height_known": height_known, "shape": shape}
+            "height": raw[..., 6].astype(np.float32), "height_known": height_known, "shape": shape,
+            "log_share": np.log(np.maximum(share, 1e-6)).astype(np.float32), "built": share > 0}
 
 
 def slots_from_outputs(exists_logit: np.ndarray, continuous: np.ndarray, shape_logits: np.ndarray,
-                       height: np.ndarray, norm: Normaliser, threshold: float = 0.5) -> np.ndarray:
-    """Raw slot grids (n, S, 9) from decoder outputs (inverse of ``model_inputs``)."""
+                       height: np.ndarray, norm: Normaliser, threshold: float = 0.5,
+                       log_share: Optional[np.ndarray] = None) -> np.ndarray:
+    """Raw slot grids (n, S, 9) from decoder outputs (inverse of ``model_inputs``); with ``log_share`` (n,),
+    a predicted log ``built_share`` per block, each block's sizes are scaled by one factor so that its decoded
+    built share equals it (by at most a factor of 1.5 either way)."""
     n, s = exists_logit.shape
     slots = np.zeros((n, s, len(F)), dtype=np.float32)
     slots[..., F["exists"]] = (1.0 / (1.0 + np.exp(-exists_logit)) >= threshold)
@@ -238,6 +254,12 @@ def slots_from_outputs(exists_logit: np.ndarray, continuous: np.ndarray, shape_l
     slots[..., F["size_y"]] = np.maximum(slots[..., F["size_y"]], 1e-4)
     slots[..., F["shape"]] = shape_logits.argmax(-1)
     slots[..., F["height"]] = np.exp(values[..., 6])
+    if log_share is not None:
+        decoded = built_share(slots)
+        scale = np.sqrt(np.exp(log_share) / np.maximum(decoded, 1e-9))
+        scale = np.where(decoded > 0, np.clip(scale, 1 / SHARE_SCALE_LIMIT, SHARE_SCALE_LIMIT), 1.0).astype(np.float32)
+        slots[..., F["size_x"]] *= scale[:, None]
+        slots[..., F["size_y"]] *= scale[:, None]
     return slots
 
 
@@ -278,3 +300,15 @@ def flip(slots: np.ndarray, mask: np.ndarray, frame: np.ndarray, rows: int, cols
         mask = mask[:, ::-1]
         frame[:, 4:] *= -1
     return np.ascontiguousarray(grid.reshape(slots.shape)), np.ascontiguousarray(mask), frame
+
+
+def drop_buildings(slots: np.ndarray, rows: int, cols: int, share: float, rng: np.random.Generator,
+                   columns: str = "packed") -> np.ndarray:
+    """Blocks with each building removed at random with probability ``share`` (a layout with fewer buildings
+    is still a valid layout of the block); packed rows are packed again."""
+    slots = slots.copy()
+    gone = (slots[..., F["exists"]] > 0.5) & (rng.random(slots.shape[:2]) < share)
+    slots[gone] = 0.0
+    if columns == "packed":
+        slots = pack_rows(slots.reshape(len(slots), rows, cols, -1)).reshape(slots.shape)
+    return np.ascontiguousarray(slots)

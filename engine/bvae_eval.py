@@ -39,9 +39,10 @@ def decode_latents(loaded: LoadedBVAE, arrays: BlockArrays, index: np.ndarray, z
             part = index[start:start + batch]
             cond = model.condition(torch.from_numpy(arrays.mask[part]), torch.from_numpy(arrays.frame[part]))
             out = model.decode(torch.from_numpy(z[start:start + batch].astype(np.float32)), cond)
+            share = out["log_share"].numpy() if "log_share" in out else None
             out_slots.append(slots_from_outputs(model.existence(out).numpy(), out["continuous"].numpy(),
                                                 out["shape"].numpy(), out["height"].numpy(), loaded.norm,
-                                                loaded.exists_threshold))
+                                                loaded.exists_threshold, share))
     return np.concatenate(out_slots) if out_slots else np.zeros((0,) + arrays.slots.shape[1:], np.float32)
 
 
@@ -58,7 +59,7 @@ def layout_metrics(graphs: Sequence[CityGraph], arrays: BlockArrays, index: np.n
             continue
         real = [graph.buildings[m] for m in members]
         frame = block_frame(graph.blocks[b], loaded.codec)
-        rings = decode_block_rings(frame, slots[k])
+        rings = decode_block_rings(frame, slots[k], loaded.codec.cols)
         footprints, kept = block_footprints(graph, b, rings, tidy)
         heights, live = rings.heights[kept], rings.live[kept]
         # the slot a real building was encoded in says which real building a decoded slot stands for

@@ -297,8 +297,40 @@ def decode_block(frame: BlockFrame, slots: np.ndarray) -> Tuple[List[Polygon], n
     return rings.polygons(), rings.heights, rings.live
 
 
-def decode_block_rings(frame: BlockFrame, slots: np.ndarray) -> DecodedRings:
-    """``decode_block`` as coordinate arrays."""
+def isotonic(y: np.ndarray) -> np.ndarray:
+    """The non-decreasing sequence nearest to ``y`` in least squares (pool adjacent violators)."""
+    sums, counts = [], []
+    for value in y:
+        sums.append(float(value))
+        counts.append(1)
+        while len(sums) > 1 and sums[-2] / counts[-2] > sums[-1] / counts[-1]:
+            total, count = sums.pop(), counts.pop()
+            sums[-1] += total
+            counts[-1] += count
+    return np.repeat(np.array(sums) / np.array(counts), counts)
+
+
+def separate_row_neighbours(s: np.ndarray, t: np.ndarray, along: np.ndarray, across: np.ndarray,
+                            row: np.ndarray) -> np.ndarray:
+    """Positions along the axis ``s`` moved as little as possible (least squares) so that neighbours of the
+    same grid ``row`` that meet across the axis (offsets ``t`` closer than their half depths ``across``) do
+    not overlap along it (centres at least their half lengths ``along`` apart); sizes are kept."""
+    s = s.copy()
+    order = np.lexsort((s, row))                       # by row, then along the axis
+    gap = along[order[:-1]] + along[order[1:]]
+    linked = (row[order[:-1]] == row[order[1:]]) & (
+        np.abs(np.diff(t[order])) < across[order[:-1]] + across[order[1:]])
+    # runs of linked neighbours; in s - offset (offset: the gaps summed along the run) a run must not decrease
+    for run in np.split(np.arange(len(order)), np.flatnonzero(~linked) + 1):
+        if len(run) > 1 and np.any(np.diff(s[order[run]]) < gap[run[:-1]]):
+            offset = np.concatenate([[0.0], np.cumsum(gap[run[:-1]])])
+            s[order[run]] = isotonic(s[order[run]] - offset) + offset
+    return s
+
+
+def decode_block_rings(frame: BlockFrame, slots: np.ndarray, separate_cols: int = 0) -> DecodedRings:
+    """``decode_block`` as coordinate arrays; with ``separate_cols`` (the grid's columns) overlapping
+    neighbours of a grid row are moved apart along the axis (``separate_row_neighbours``)."""
     live = np.flatnonzero(slots[:, F["exists"]] > 0.5)
     if len(live) == 0:
         return DecodedRings([], {}, np.zeros(0), live)
@@ -307,9 +339,12 @@ def decode_block_rings(frame: BlockFrame, slots: np.ndarray) -> DecodedRings:
     v = slots[live].astype(float)
     s = (v[:, F["pos_x"]] + 1.0) / 2.0 * length
     t = v[:, F["pos_y"]] * width / 2.0
+    sx, sy = v[:, F["size_x"]] * length, v[:, F["size_y"]] * width
+    if separate_cols:
+        cos_r = np.abs(np.cos(v[:, F["rotation"]] * QUARTER))     # the sides' share along and across the axis
+        s = separate_row_neighbours(s, t, sx * cos_r / 2, sy * cos_r / 2, live // separate_cols)
     centre, tangent = axis.from_axis(s, t)
     angle = tangent + v[:, F["rotation"]] * QUARTER
-    sx, sy = v[:, F["size_x"]] * length, v[:, F["size_y"]] * width
     c, sn = np.cos(angle), np.sin(angle)
     wc, ws = np.cos(frame.angle), np.sin(frame.angle)
     shapes = np.rint(v[:, F["shape"]]).astype(int)

@@ -155,7 +155,7 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
         frames, slots = decode_codes(graph, bvae, todo[part], z[part])
         clock.lap("block frames and BVAE decoding")
         for b, frame, grid in zip(todo[part], frames, slots):
-            rings = decode_block_rings(frame, grid)
+            rings = decode_block_rings(frame, grid, bvae.codec.cols)
             footprints, kept = block_footprints(graph, b, rings, tidy)
             for k, height in enumerate(rings.heights[kept]):
                 layout.footprints.append_from(footprints, k)

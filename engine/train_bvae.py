@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from .bvae import BVAE, BVAEConfig, losses
-from .bvae_data import TRAIN, VAL, BlockArrays, Normaliser, flip, model_inputs
+from .bvae_data import TRAIN, VAL, BlockArrays, Normaliser, drop_buildings, flip, model_inputs
 from .codec import CodecConfig
 from .dimq import DimQ
 from .errors import InputError
@@ -38,6 +38,8 @@ class TrainConfig:
     seed: int = 0
     threads: int = 2
     augment: bool = True
+    # augmentation: the share of buildings removed at random from each training block (0: none)
+    drop: float = 0.0
     levels: int = 20
 
 
@@ -48,12 +50,16 @@ def set_determinism(seed: int, threads: int) -> torch.Generator:
 
 
 def to_tensors(arrays: BlockArrays, index: np.ndarray, norm: Normaliser, codec: CodecConfig,
-               rng: Optional[np.random.Generator] = None) -> Dict[str, torch.Tensor]:
+               rng: Optional[np.random.Generator] = None, drop: float = 0.0) -> Dict[str, torch.Tensor]:
+    """Model inputs and targets of the blocks ``index``; with ``rng`` augmented (flips, and buildings
+    removed at random with probability ``drop``)."""
     slots, mask, frame = arrays.slots[index], arrays.mask[index], arrays.frame[index]
     if rng is not None:
         along, across = rng.random() < 0.5, rng.random() < 0.5
         if along or across:
             slots, mask, frame = flip(slots, mask, frame, codec.rows, codec.cols, along, across, codec.columns)
+        if drop > 0:
+            slots = drop_buildings(slots, codec.rows, codec.cols, drop, rng, codec.columns)
     inputs = model_inputs(slots, norm)
     out = {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in inputs.items()}
     out["mask"], out["frame"] = torch.from_numpy(np.ascontiguousarray(mask)), torch.from_numpy(frame)
@@ -205,7 +211,7 @@ def train_bvae(arrays: BlockArrays, output: str, config: BVAEConfig = BVAEConfig
             part = order[step * local_batch:(step + 1) * local_batch]
             if len(part) == 0:                   # a rank whose share ran out still joins the step
                 part = order[:1]
-            t = to_tensors(arrays, part, norm, codec, rng if train.augment else None)
+            t = to_tensors(arrays, part, norm, codec, rng if train.augment else None, train.drop)
             out, mu, log_sigma, _ = model(t["features"], t["mask"], t["frame"])
             parts = losses(config, out, t, mu, log_sigma)
             optimiser.zero_grad()

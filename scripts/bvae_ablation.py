@@ -14,6 +14,7 @@ shipped model's training.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import tempfile
 from pathlib import Path
@@ -36,6 +37,9 @@ VARIANTS = {
     "row-counts": ({"row_counts": True}, {}, {}),
     "spread-columns": ({}, {}, SPREAD),
     **{f"spread-exists-{w}": ({"w_exists": float(w)}, {}, SPREAD) for w in (4, 32, 64, 128, 256)},
+    **{f"drop-{p}": ({}, {"drop": p / 100}, {}) for p in (5, 10, 20)},
+    "share-head": ({"share_head": True}, {}, {}),
+    "share-count-heads": ({"share_head": True, "block_count": True}, {}, {}),
 }
 DEFAULT = ("gat", "gcn", "sage", "gat-pooled")
 
@@ -54,7 +58,10 @@ def main() -> int:
     parser.add_argument("--threads", type=int, default=TrainConfig.threads)
     parser.add_argument("--only", nargs="+", choices=sorted(VARIANTS), default=list(DEFAULT),
                         help="variants to train (default: %(default)s)")
+    parser.add_argument("--keep", metavar="DIR", help="keep each variant's model as DIR/VARIANT.pt")
     args = parser.parse_args()
+    if args.keep:
+        os.makedirs(args.keep, exist_ok=True)
     graph = read_city_graph(args.city)
     encoded = {}
     print("| variant | row | " + " | ".join(KEYS) + " | train s |")
@@ -66,7 +73,7 @@ def main() -> int:
             encoded[codec] = encode_graphs([graph], codec)
         arrays = encoded[codec]
         with tempfile.TemporaryDirectory() as folder:
-            path = f"{folder}/model.pt"
+            path = f"{args.keep or folder}/{name}.pt"
             meta = train_bvae(arrays, path, BVAEConfig(**model_changes),
                               TrainConfig(epochs=args.epochs, threads=args.threads, **train_changes), codec=codec)
             rows = evaluate_bvae(load_model(path), [graph], train_arrays=arrays, levels=(20,), vq_epochs=0)

@@ -1,13 +1,13 @@
 """The generation benchmark of the paper's Tab. 1 on held-out real data, as markdown tables and JSON.
 
 Usage: /usr/bin/python3 scripts/heldout_eval.py [--cities queens liechtenstein] [--fractions 0 0.1 0.5]
-       [--seeds 5] [--methods gmae gmae_pool gmae_T1 copy independent random] [--json out/eval/heldout.json]
+       [--seeds 5] [--methods gmae gmae_pool gmae_T1 gmae_pool_T1 copy independent random] [--json out/eval/heldout.json]
        [--bvae MODEL] [--model MODEL] [--split test|val] [--candidates K]
 
 For every city, prior fraction F, seed and method the whole city is generated (a random share F of its
 occupied blocks kept as priors, every other block generated) and only the generated blocks of the city's
 held-out test cells (the spatial split that both models were trained without) are scored with
-``evaluate_layout``. ``gmae_T1`` is the GMAE with one step, ``gmae_raw`` the GMAE without tidying (the
+``evaluate_layout``. ``gmae_T1`` is the GMAE with one step (``gmae_pool_T1`` the same with codes from the pool), ``gmae_raw`` the GMAE without tidying (the
 decoder's footprints as they are; every other row is tidied), ``gmae_pool`` the GMAE whose accepted blocks
 take the most likely real code of the known blocks most similar in shape (``generate --codes-from pool``). The table gives the mean over seeds and, for
 |CTS|, the standard deviation.
@@ -29,8 +29,9 @@ KEYS = ("cts", "ct_real", "ct_gen", "wd_5d", "wd_co", "overlap_pct", "out_block_
 METHODS = {"gmae": ("gmae", 12, "cosine"), "gmae_T1": ("gmae", 1, "cosine"), "gmae_T20": ("gmae", 20, "cosine"),
            "gmae_linear": ("gmae", 12, "linear"), "gmae_log": ("gmae", 12, "log"), "gmae_raw": ("gmae", 12, "cosine"),
            "copy": ("copy", 1, "cosine"), "independent": ("independent", 1, "cosine"),
-           "random": ("random", 1, "cosine"), "gmae_pool": ("gmae", 12, "cosine")}
-POOL = ("gmae_pool",)  # each accepted block takes the most likely code of its pool (generate --codes-from pool)
+           "random": ("random", 1, "cosine"), "gmae_pool": ("gmae", 12, "cosine"),
+           "gmae_pool_T1": ("gmae", 1, "cosine")}
+POOL = ("gmae_pool", "gmae_pool_T1")  # each accepted block takes the most likely code of its pool (generate --codes-from pool)
 RAW = ("gmae_raw",)   # the decoder's footprints untidied (overlaps and buildings outside their block kept)
 
 
@@ -74,7 +75,8 @@ def main() -> int:
     parser.add_argument("--fractions", nargs="+", type=float, default=[0.0, 0.1, 0.5])
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--methods", nargs="+",
-                        default=["gmae", "gmae_pool", "gmae_T1", "gmae_raw", "copy", "independent", "random"],
+                        default=["gmae", "gmae_pool", "gmae_T1", "gmae_pool_T1", "gmae_raw", "copy", "independent",
+                                 "random"],
                         choices=sorted(METHODS))
     parser.add_argument("--bvae", default=shipped_model("bvae.pt"))
     parser.add_argument("--model", default=shipped_model("gmae.pt"))

@@ -5,8 +5,8 @@ import pytest
 import torch
 
 from engine.bvae import BVAEConfig
-from engine.bvae_data import TEST, TRAIN, VAL, BlockArrays, Normaliser, encode_graphs, flip, model_inputs, \
-    slots_from_outputs, split_of
+from engine.bvae_data import TEST, TRAIN, VAL, BlockArrays, Normaliser, built_share, drop_buildings, encode_graphs, \
+    flip, model_inputs, slots_from_outputs, split_of
 from engine.codec import F, CodecConfig, decode_block, encode_block
 from engine.dimq import DimQ, sample_sigma
 from engine.errors import InputError
@@ -153,18 +153,22 @@ def test_bad_model_files(tmp_path):
         load_model(str(other))
 
 
-def test_row_count_head_decides_existence(queens_arrays):
-    """With row counts, a row's first n columns exist, n predicted per row; it trains without errors."""
-    import torch
+def tiny_step(arrays, **changes):
+    """A tiny model with ``changes`` to its config, one forward and backward pass over 8 real blocks."""
     from engine.bvae import BVAE, losses
     from engine.train_bvae import to_tensors
-    config = BVAEConfig(hidden=16, heads=2, depth=1, latent=8, cond=16, row_counts=True)
+    config = BVAEConfig(hidden=16, heads=2, depth=1, latent=8, cond=16, **changes)
     model = BVAE(config, 15)
-    norm = Normaliser.fit(queens_arrays.slots, 6, 40)
-    t = to_tensors(queens_arrays, np.arange(8), norm, CodecConfig())
+    t = to_tensors(arrays, np.arange(8), Normaliser.fit(arrays.slots, 6, 40), CodecConfig())
     out, mu, log_sigma, _ = model(t["features"], t["mask"], t["frame"])
     parts = losses(config, out, t, mu, log_sigma)
     parts["total"].backward()
+    return model, out, parts
+
+
+def test_row_count_head_decides_existence(queens_arrays):
+    """With row counts, a row's first n columns exist, n predicted per row; it trains without errors."""
+    model, out, parts = tiny_step(queens_arrays, row_counts=True)
     assert float(parts["counts"]) > 0
     live = model.existence(out).view(8, 6, 40) > 0
     counts = live.sum(-1)
@@ -183,3 +187,53 @@ def test_evaluation_rows_on_a_tiny_model(tmp_path, queens_arrays, queens_window_
         assert {"pos_err_pct", "count_err_pct", "coverage_err_pct"} <= set(row) and row["n_test_blocks"] > 10
     tidied = results["dimq_l20_tidied"]        # as generation writes them: inside the block, no overlaps
     assert tidied["overlap_pct"] < 1e-6 and tidied["out_block_pct"] < 1e-6
+
+
+def test_dropping_buildings_keeps_the_others_packed_in_order(queens_arrays):
+    """The augmentation removes about its share of the buildings; the rest keep their features and order,
+    packed at the start of their rows."""
+    slots = queens_arrays.slots
+    dropped = drop_buildings(slots, 6, 40, 0.2, np.random.default_rng(0))
+    before, after = slots[..., F["exists"]] > 0.5, dropped[..., F["exists"]] > 0.5
+    assert 0.75 < after.sum() / before.sum() < 0.85
+    rows_before, rows_after = slots.reshape(len(slots), 6, 40, -1), dropped.reshape(len(slots), 6, 40, -1)
+    live = rows_after[..., F["exists"]] > 0.5
+    assert not np.any(~live[..., :-1] & live[..., 1:])                    # packed: no gap before a building
+    for b in range(0, len(slots), 7):
+        for r in range(6):
+            kept = rows_after[b, r][live[b, r], F["pos_x"]]
+            original = rows_before[b, r][rows_before[b, r][:, F["exists"]] > 0.5, F["pos_x"]]
+            position = [int(np.flatnonzero(original == x)[0]) for x in kept]
+            assert position == sorted(position)                           # a subsequence of the row
+    assert np.array_equal(drop_buildings(slots, 6, 40, 0.0, np.random.default_rng(0)), slots, equal_nan=True)
+
+
+def test_a_predicted_built_share_scales_the_decoded_sizes(queens_arrays):
+    """Decoding with a block's log built share gives back that share (up to the scaling limit), by one size
+    factor per block; blocks without buildings are left as they are."""
+    slots = queens_arrays.slots
+    norm = Normaliser.fit(slots, 6, 40)
+    t = model_inputs(slots, norm)
+    logits, shape_logits = np.where(t["exists"] > 0.5, 10.0, -10.0), np.eye(6)[t["shape"]] * 10
+    share = built_share(slots)
+    assert np.all(share[t["built"]] > 0) and np.all(share[~t["built"]] == 0)
+    target = np.log(np.maximum(share * 1.2, 1e-6))                       # 20 % more built area
+    back = slots_from_outputs(logits, t["continuous"], shape_logits, t["height"], norm, log_share=target)
+    assert np.allclose(built_share(back)[t["built"]], 1.2 * share[t["built"]], rtol=1e-3)
+    live = slots[..., F["exists"]] > 0.5
+    ratio = back[..., F["size_x"]][live] / slots[..., F["size_x"]][live]
+    assert np.allclose(ratio, np.sqrt(1.2), rtol=1e-3)
+    far = slots_from_outputs(logits, t["continuous"], shape_logits, t["height"], norm, log_share=target + 3.0)
+    assert np.allclose(built_share(far)[t["built"]], 1.5 ** 2 * share[t["built"]], rtol=1e-3)   # the limit
+
+
+def test_block_heads_train_and_the_count_head_decides_how_many_exist(queens_arrays):
+    model, out, parts = tiny_step(queens_arrays, share_head=True, block_count=True)
+    assert float(parts["share"]) > 0 and float(parts["block_count"]) > 0
+    assert model.share_head[0].weight.grad.abs().sum() > 0
+    out["log_count"] = torch.log1p(torch.tensor([0.0, 1, 2, 3, 5, 8, 13, 240]))
+    live = model.existence(out) > 0
+    assert live.sum(1).tolist() == [0, 1, 2, 3, 5, 8, 13, 240]
+    for b in range(8):                       # the kept slots are the most probable ones
+        kept, rest = out["exists"][b][live[b]], out["exists"][b][~live[b]]
+        assert len(kept) == 0 or len(rest) == 0 or kept.min() >= rest.max()

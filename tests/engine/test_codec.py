@@ -135,3 +135,44 @@ def test_batched_templates_equal_the_single_ones():
             np.testing.assert_allclose(outline, template(int(shapes[j]), fills[j]), atol=1e-12)
             seen.add(int(j))
     assert seen == set(range(300))
+
+
+def overlap_area(footprints):
+    from shapely.ops import unary_union
+    return sum(f.area for f in footprints) - unary_union(footprints).area
+
+
+def test_separating_row_neighbours_removes_their_overlap_and_keeps_sizes(queens_window_graph):
+    """Real Queens blocks with every footprint made 15 % wider along its row (a decoder's typical error):
+    moving row neighbours apart removes most of the overlap it causes and keeps every footprint's area; the
+    real layouts (which do not overlap) move little."""
+    from engine.codec import decode_block_rings
+    g = queens_window_graph
+    occupied = [b for b in np.flatnonzero(g.n_buildings_per_block >= 8)][:25]
+    overlap_before = overlap_after = 0.0
+    shifts = []
+    for b in occupied:
+        members = g.buildings_of(b)
+        encoded = encode_block(g.blocks[b], [g.buildings[i] for i in members], g.heights[members])
+        real = decode_block_rings(encoded.frame, encoded.slots).polygons()
+        kept = decode_block_rings(encoded.frame, encoded.slots, 40).polygons()
+        assert sum(abs(p.area - q.area) for p, q in zip(real, kept)) < 1e-6 * sum(p.area for p in real)
+        shifts += [p.centroid.distance(q.centroid) for p, q in zip(real, kept)]
+        wide = encoded.slots.copy()
+        wide[:, F["size_x"]] *= 1.15
+        plain = decode_block_rings(encoded.frame, wide).polygons()
+        moved = decode_block_rings(encoded.frame, wide, 40).polygons()
+        assert [round(p.area, 6) for p in plain] == [round(q.area, 6) for q in moved]
+        overlap_before += overlap_area(plain)
+        overlap_after += overlap_area(moved)
+    assert overlap_before > 100.0 and overlap_after < 0.25 * overlap_before
+    assert np.mean(shifts) < 0.5 and np.median(shifts) < 1e-6
+
+
+def test_isotonic_fit_is_the_nearest_non_decreasing_sequence():
+    from engine.codec import isotonic
+    assert isotonic(np.array([1.0, 3.0, 2.0, 4.0])).tolist() == [1.0, 2.5, 2.5, 4.0]
+    assert isotonic(np.array([3.0, 2.0, 1.0])).tolist() == [2.0, 2.0, 2.0]
+    y = np.random.default_rng(0).normal(size=30)
+    fit = isotonic(y)
+    assert np.all(np.diff(fit) >= 0) and fit.sum() == pytest.approx(y.sum())
