@@ -2,10 +2,12 @@
 
 The decoder places buildings from continuous predictions, so some cross the block's edge (onto the road) or
 overlap a neighbour. A planner cannot use such a layout, so ``complete_city`` tidies each generated block by
-default: a footprint that leaves the block is cut to it, then footprints are taken from the largest down and
-each gives up what overlaps the ones already placed. A footprint is kept (as its largest remaining part)
-only while it keeps ``keep_share`` of its area and at least ``MIN_AREA_M2``; otherwise it is dropped. The raw
-decoder output stays available (``tidy=False``, ``generate --raw``); docs/gmae.md reports both.
+default: a footprint that leaves the block is moved inside it whole where a short translation does it (at
+most its own size: ``shift_inside``) and cut to it otherwise, then footprints are taken from the largest
+down and each gives up what overlaps the ones already placed. A footprint is kept (as its largest
+remaining part) only while it keeps ``keep_share`` of its area and at least ``MIN_AREA_M2``; otherwise it
+is dropped. The raw decoder output stays available (``tidy=False``, ``generate --raw``); docs/gmae.md
+reports both.
 
 Coordinates are tested with numpy first (all vertices inside a convex block; bounding boxes apart, or an
 edge normal that separates two outlines), so GEOS only works on the footprints that need it, and a shapely
@@ -30,6 +32,7 @@ from .polygon_store import PolygonStore
 KEEP_SHARE = 0.5
 CONVEX = 1.0 - 1e-9      # s_i's area / convex hull area above this: the block is its own hull
 MIN_AREA_M2 = 4.0
+INSIDE_MARGIN = 0.05     # m: how far past the block's edge a footprint moved inside goes
 
 
 def largest_polygon(geometry) -> Polygon:
@@ -99,6 +102,43 @@ def separated(outers: Sequence[np.ndarray], pairs: np.ndarray, tolerance: float 
     return (gap > tolerance * np.hypot(axes[..., 0], axes[..., 1]) + 1e-12).any(1)
 
 
+def boundary_segments(block: Polygon) -> Tuple[np.ndarray, np.ndarray]:
+    """The block's boundary as segments: starts (m, 2) and their vectors (m, 2), every ring."""
+    rings = [np.asarray(block.exterior.coords)] + [np.asarray(r.coords) for r in block.interiors]
+    starts = np.concatenate([r[:-1, :2] for r in rings])
+    return starts, np.concatenate([r[1:, :2] - r[:-1, :2] for r in rings])
+
+
+def shift_inside(block, ring: np.ndarray, limit: float, tries: int = 3,
+                 segments: Optional[Tuple[np.ndarray, np.ndarray]] = None) -> Optional[np.ndarray]:
+    """The translation (2,) that brings every vertex of ``ring`` inside ``block``, found by moving the
+    vertex farthest outside onto the nearest point of the block's boundary (and ``INSIDE_MARGIN`` past it)
+    up to ``tries`` times; None if that takes more than ``limit`` metres or does not succeed.
+    ``block`` may be prepared (``shapely.prepared.prep``), then ``segments`` (its ``boundary_segments``) must
+    be given."""
+    starts, vectors = boundary_segments(block) if segments is None else segments
+    length2 = np.maximum((vectors ** 2).sum(1), 1e-18)
+    shift = np.zeros(2)
+    for attempt in range(tries + 1):
+        points = ring + shift
+        outside = ~vectorized.contains(block, points[:, 0], points[:, 1])
+        if not outside.any():
+            return shift
+        if attempt == tries:
+            return None
+        p = points[outside]                                                   # (k, 2)
+        along = np.clip((((p[:, None, :] - starts[None]) * vectors[None]).sum(-1)) / length2, 0.0, 1.0)
+        nearest = starts[None] + along[..., None] * vectors[None]              # (k, m, 2)
+        distance = np.hypot(*(nearest - p[:, None, :]).transpose(2, 0, 1))     # (k, m)
+        closest = distance.argmin(1)
+        far = int(np.argmax(distance[np.arange(len(p)), closest]))
+        step = nearest[far, closest[far]] - p[far]
+        shift = shift + step * (1.0 + INSIDE_MARGIN / max(np.hypot(*step), 1e-9))
+        if np.hypot(*shift) > limit:
+            return None
+    return None
+
+
 def tidy_block(block: Polygon, decoded: DecodedRings, convex: bool,
                keep_share: float = KEEP_SHARE) -> Tuple[PolygonStore, np.ndarray]:
     """The tidied footprints of one block and the indices (into ``decoded``) they come from. A footprint
@@ -111,6 +151,19 @@ def tidy_block(block: Polygon, decoded: DecodedRings, convex: bool,
     xy, _, starts = packed(decoded.outers)
     vertex_inside = vectorized.contains(block, xy[:, 0], xy[:, 1])
     all_inside = np.logical_and.reduceat(vertex_inside, starts)
+    if not all_inside.all():                 # move footprints that leave the block inside where they fit
+        outers, holes = list(decoded.outers), dict(decoded.holes)
+        segments, prepared = boundary_segments(block), prep(block)
+        for j in np.flatnonzero(~all_inside):
+            ring = outers[j]
+            shift = shift_inside(prepared, ring, limit=float(np.ptp(ring, axis=0).max()), segments=segments)
+            if shift is not None:
+                outers[j] = ring + shift
+                if j in holes:
+                    holes[j] = [hole + shift for hole in holes[j]]
+                all_inside[j] = True
+        decoded = DecodedRings(outers, holes, decoded.heights, decoded.live)
+        xy, _, starts = packed(decoded.outers)
     bounds = np.column_stack([np.minimum.reduceat(xy[:, 0], starts), np.minimum.reduceat(xy[:, 1], starts),
                               np.maximum.reduceat(xy[:, 0], starts), np.maximum.reduceat(xy[:, 1], starts)])
     areas = ring_areas(decoded)

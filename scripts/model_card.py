@@ -65,7 +65,7 @@ conditioned on the block's shape. Made by `make train`; CPU only.
 
 Metrics as defined in `docs/metrics.md`, against the real buildings of each block (codec losses included).
 `dimq_lL` rows decode the de-quantised mu plus a training sigma times standard normal noise (COHO's sampling);
-`dimq_l{loaded.dimq.levels}_tidied` is that row with the footprints as generation writes them (cut to the block,
+`dimq_l{loaded.dimq.levels}_tidied` is that row with the footprints as generation writes them (moved inside or cut to the block,
 overlaps removed); every other row is the decoder's output untidied (overlapping neighbours of a grid row
 moved apart along the axis since version 0.5.0, `docs/codec.md`).
 """)

@@ -49,8 +49,9 @@ class LayoutTool(QgsProcessingAlgorithm):
             list(self.CODE_CHOICES), defaultValue=0)
         codes.setFlags(codes.flags() | QgsProcessingParameterDefinition.FlagAdvanced)
         self.addParameter(codes)
-        tidy = QgsProcessingParameterBoolean(self.TIDY, "Cut generated buildings to their block and remove overlaps",
-                                             defaultValue=True)
+        tidy = QgsProcessingParameterBoolean(
+            self.TIDY, "Keep generated buildings inside their block (moved, or cut) and remove overlaps",
+            defaultValue=True)
         tidy.setFlags(tidy.flags() | QgsProcessingParameterDefinition.FlagAdvanced)
         self.addParameter(tidy)
         self.addParameter(QgsProcessingParameterFeatureSink(self.OUTPUT, "Buildings", QgsProcessing.TypeVectorPolygon))

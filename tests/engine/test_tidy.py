@@ -14,16 +14,19 @@ def rings(*boxes):
     return DecodedRings(outers, {}, np.arange(len(boxes), dtype=float), np.arange(len(boxes)))
 
 
-def test_cut_to_the_block_and_overlaps_removed():
+def test_moved_inside_or_cut_to_the_block_and_overlaps_removed():
     block = box(0, 0, 100, 50)
-    decoded = rings((10, 10, 30, 30), (90, 10, 110, 30), (25, 10, 45, 30), (60, 10, 61, 13), (35, 12, 40, 28))
+    decoded = rings((10, 10, 30, 30), (90, 10, 110, 30), (25, 10, 45, 30), (60, 10, 61, 13), (35, 12, 40, 28),
+                    (-20, 38, 120, 46))
     shapes, kept = tidy_block(block, decoded, convex=True)
     by_index = dict(zip(kept.tolist(), shapes))
     assert by_index[0].equals(box(10, 10, 30, 30))                # inside and untouched
-    assert by_index[1].area == pytest.approx(200.0)               # half outside: cut to the block, kept
+    moved = by_index[1]                                           # half outside: moved inside whole
+    assert moved.area == pytest.approx(400.0) and 99.9 < moved.bounds[2] < 100.0
     assert by_index[2].area == pytest.approx(300.0)               # overlapped a quarter by 0: gives it up
     assert 3 not in by_index                                      # 3 m2: below the smallest building kept
     assert 4 not in by_index                                      # inside building 2: nothing left, dropped
+    assert by_index[5].area == pytest.approx(800.0)               # longer than the block: cut to it
     assert all(block.contains(s) for s in shapes)
     union = unary_union(shapes)
     assert sum(s.area for s in shapes) == pytest.approx(union.area)
@@ -31,9 +34,24 @@ def test_cut_to_the_block_and_overlaps_removed():
 
 def test_a_concave_block_is_tested_exactly():
     block = box(0, 0, 100, 100).difference(box(40, 40, 100, 100))   # L-shaped block
-    decoded = rings((30, 30, 50, 50))                                # one corner in the notch
-    shapes, kept = tidy_block(block, decoded, convex=False)
-    assert kept.tolist() == [0] and shapes[0].area == pytest.approx(300.0) and block.contains(shapes[0])
+    corner = rings((30, 30, 50, 50))                                 # one corner in the notch: moved out of it
+    shapes, kept = tidy_block(block, corner, convex=False)
+    assert kept.tolist() == [0] and shapes[0].area == pytest.approx(400.0) and block.contains(shapes[0])
+    triangle = np.array([(30.0, 30.0), (90.0, 30.0), (30.0, 90.0)])  # every vertex inside, an edge across
+    shapes, kept = tidy_block(block, DecodedRings([triangle], {}, np.zeros(1), np.zeros(1, int)), convex=False)
+    assert kept.tolist() == [0] and block.contains(shapes[0]) and shapes[0].area < 1800.0 - 100.0
+
+
+def test_shift_inside_moves_a_footprint_as_little_as_it_needs():
+    from engine.tidy import INSIDE_MARGIN, shift_inside
+    block = box(0, 0, 100, 50)
+    ring = np.asarray(box(95, 45, 105, 55).exterior.coords)[:-1]     # over a corner
+    shift = shift_inside(block, ring, limit=20.0)
+    corner = 5.0 + INSIDE_MARGIN / np.sqrt(2.0)                       # to the corner and the margin past it
+    assert shift == pytest.approx([-corner, -corner], abs=1e-6)
+    assert shift_inside(block, ring, limit=5.0) is None               # further than allowed
+    wide = np.asarray(box(-10, 10, 120, 20).exterior.coords)[:-1]     # cannot fit
+    assert shift_inside(block, wide, limit=200.0) is None
 
 
 def test_generated_city_has_no_overlap_and_nothing_outside(tiny_models, queens_window_graph):
