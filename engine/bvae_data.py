@@ -214,10 +214,9 @@ def continuous_raw(slots: np.ndarray, nominal: np.ndarray) -> np.ndarray:
 
 def built_share(slots: np.ndarray) -> np.ndarray:
     """(n,) each block's built area in its frame's units (length x width = 1): the sum over existing slots of
-    size_x * size_y times the share of its rectangle that the slot's shape fills (1 for a rectangle)."""
+    size_x * size_y * fill (every shape template has the area its fill says: ``codec.template``)."""
     live = slots[..., F["exists"]] > 0.5
-    rectangle = (np.rint(slots[..., F["shape"]]) == 0) & (slots[..., F["fill"]] >= 0.5)
-    filled = np.where(rectangle, 1.0, np.clip(slots[..., F["fill"]], 0.05, 1.0))
+    filled = np.clip(slots[..., F["fill"]], 0.05, 1.0)
     return (slots[..., F["size_x"]] * slots[..., F["size_y"]] * filled * live).sum(-1)
 
 

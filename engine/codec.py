@@ -314,7 +314,9 @@ def separate_row_neighbours(s: np.ndarray, t: np.ndarray, along: np.ndarray, acr
                             row: np.ndarray) -> np.ndarray:
     """Positions along the axis ``s`` moved as little as possible (least squares) so that neighbours of the
     same grid ``row`` that meet across the axis (offsets ``t`` closer than their half depths ``across``) do
-    not overlap along it (centres at least their half lengths ``along`` apart); sizes are kept."""
+    not overlap along it (centres at least their half lengths ``along`` apart); sizes are kept. Neighbours are
+    taken in order along the axis: one at an offset apart from both sides of it ends the run, so the two it
+    separates are not tested against each other."""
     s = s.copy()
     order = np.lexsort((s, row))                       # by row, then along the axis
     gap = along[order[:-1]] + along[order[1:]]
@@ -341,7 +343,10 @@ def decode_block_rings(frame: BlockFrame, slots: np.ndarray, separate_cols: int 
     t = v[:, F["pos_y"]] * width / 2.0
     sx, sy = v[:, F["size_x"]] * length, v[:, F["size_y"]] * width
     if separate_cols:
-        cos_r = np.abs(np.cos(v[:, F["rotation"]] * QUARTER))     # the sides' share along and across the axis
+        # the sides' cosine share along and across the axis; a rotated rectangle reaches further (by the other
+        # side's sine share), but gaps from the full projection moved real layouts, which do not overlap, by
+        # 1.0 m on average over 300 Queens blocks (0.2 m with the cosine share; docs/bvae.md)
+        cos_r = np.abs(np.cos(v[:, F["rotation"]] * QUARTER))
         s = separate_row_neighbours(s, t, sx * cos_r / 2, sy * cos_r / 2, live // separate_cols)
     centre, tangent = axis.from_axis(s, t)
     angle = tangent + v[:, F["rotation"]] * QUARTER
