@@ -49,7 +49,8 @@ def decode_latents(loaded: LoadedBVAE, arrays: BlockArrays, index: np.ndarray, z
 def layout_metrics(graphs: Sequence[CityGraph], arrays: BlockArrays, index: np.ndarray, slots: np.ndarray,
                    loaded: LoadedBVAE, tidy: bool = False) -> Dict[str, float]:
     """The six metrics of decoded slot grids against the real buildings of their blocks; ``tidy``: of the
-    footprints as generation writes them (moved inside or cut to the block, overlaps removed: ``tidy.block_footprints``)."""
+    footprints as generation writes them (moved inside or cut to the block, overlaps removed:
+    ``tidy.block_footprints``)."""
     metrics = ReconstructionMetrics()
     for k, i in enumerate(index):
         graph = graphs[arrays.city[i]]

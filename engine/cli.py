@@ -367,7 +367,8 @@ def add_generate(commands) -> None:
                    help="with --codes-from pool: how many known blocks of the most similar shape (default %(default)s)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--raw", action="store_true",
-                   help="write the decoder's footprints as they are (default: moved inside or cut to the block, overlaps removed)")
+                   help="write the decoder's footprints as they are (default: moved inside or cut to the block, "
+                        "overlaps removed)")
     p.add_argument("--png", metavar="OUT.png", help="also draw the layout (the blocks nearest the centre)")
     p.add_argument("--timings", metavar="OUT.json", help="write the seconds of each stage (make bench reads it)")
     p.add_argument("--style-from", metavar="OTHER.gpkg", help="steer generation towards this city's blocks")
