@@ -148,15 +148,23 @@ def tidy_block(block: Polygon, decoded: DecodedRings, convex: bool,
     n = len(decoded.outers)
     if n == 0:
         return PolygonStore(), np.zeros(0, dtype=int)
+    cache: List = []
+
+    def prepared_block():
+        """The block prepared for repeated tests, once."""
+        if not cache:
+            cache.append(prep(block))
+        return cache[0]
+
     xy, _, starts = packed(decoded.outers)
     vertex_inside = vectorized.contains(block, xy[:, 0], xy[:, 1])
     all_inside = np.logical_and.reduceat(vertex_inside, starts)
     if not all_inside.all():                 # move footprints that leave the block inside where they fit
         outers, holes = list(decoded.outers), dict(decoded.holes)
-        segments, prepared = boundary_segments(block), prep(block)
+        segments = boundary_segments(block)
         for j in np.flatnonzero(~all_inside):
             ring = outers[j]
-            shift = shift_inside(prepared, ring, limit=float(np.ptp(ring, axis=0).max()), segments=segments)
+            shift = shift_inside(prepared_block(), ring, limit=float(np.ptp(ring, axis=0).max()), segments=segments)
             if shift is not None:
                 outers[j] = ring + shift
                 if j in holes:
@@ -174,7 +182,7 @@ def tidy_block(block: Polygon, decoded: DecodedRings, convex: bool,
             shapes[j] = Polygon(decoded.outers[j], decoded.holes.get(j, []))
         return shapes[j]
 
-    inside = None if convex else prep(block)
+    inside = None if convex else prepared_block()
     for j in range(n):
         if areas[j] < MIN_AREA_M2:                    # dropped below in any case
             continue
