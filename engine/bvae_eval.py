@@ -25,8 +25,13 @@ from .tidy import block_footprints
 from .train_bvae import LoadedBVAE, encode_all
 
 
+#: blocks decoded at once: a block's decoded grid can differ in its last bits with the other blocks of its
+#: batch (the matrix kernels), so whoever splits the decoding keeps these batches whole
+DECODE_BATCH = 64
+
+
 def decode_latents(loaded: LoadedBVAE, arrays: BlockArrays, index: np.ndarray, z: np.ndarray,
-                   batch: int = 64) -> np.ndarray:
+                   batch: int = DECODE_BATCH) -> np.ndarray:
     """Raw slot grids (n, S, 9) decoded from latents z for the blocks ``index``.
 
     The slot grid's graph layers are many small element-wise operations: on one thread, in batches that

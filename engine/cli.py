@@ -20,7 +20,12 @@ from .crs import label as crs_label
 from .errors import InputError
 from .progress import TerminalBar, silent
 from .resources import shipped_model
+from .runtime import available_cores
 from .sources import DEFAULT_ROAD_CLASSES, ReadOptions, split_uri
+
+#: ``generate``'s default number of processes for decoding and tidying (each holds a copy-on-write view of
+#: the city and its own decoded blocks)
+MAX_WORKERS = 4
 
 
 def _bbox(text: str):
@@ -371,6 +376,9 @@ def add_generate(commands) -> None:
                         "overlaps removed)")
     p.add_argument("--png", metavar="OUT.png", help="also draw the layout (the blocks nearest the centre)")
     p.add_argument("--timings", metavar="OUT.json", help="write the seconds of each stage (make bench reads it)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="processes that decode and tidy the generated blocks (default: the available cores, at "
+                        f"most {MAX_WORKERS}; the output is the same for any number)")
     p.add_argument("--style-from", metavar="OTHER.gpkg", help="steer generation towards this city's blocks")
     p.add_argument("--style-blocks", metavar="IDS", help="comma-separated block ids of the style city to use")
     p.add_argument("--style-strength", type=int, default=4, help="super nodes per generated block (default 4)")
@@ -403,7 +411,8 @@ def run_generate(args) -> int:
                            schedule=args.schedule, method=args.method, seed=args.seed, style=style,
                            style_strength=args.style_strength if style is not None else 0,
                            choice_noise=args.choice_noise, tidy=not args.raw, codes_from=args.codes_from,
-                           candidates=args.candidates, timings=timings)
+                           candidates=args.candidates, timings=timings,
+                           workers=min(MAX_WORKERS, available_cores()) if args.workers is None else args.workers)
     clock = time.perf_counter()
     write_layout(args.output, graph, layout)
     timings["write GeoPackage"] = time.perf_counter() - clock

@@ -58,10 +58,16 @@ def accepted_counts(n: int, steps: int, schedule: str = "cosine") -> np.ndarray:
 
 def draw_bins(probabilities: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
     """One bin per (block, dimension) from (n, D, L) probabilities, by inverting the cumulative sum at a
-    uniform draw (the same distribution as ``torch.multinomial``, several times faster here)."""
+    uniform draw (the same distribution as ``torch.multinomial``, several times faster here): the number of
+    cumulative sums below the draw, found by binary search."""
     cumulative = probabilities.cumsum(-1)
     u = torch.rand(probabilities.shape[:-1] + (1,), generator=generator) * cumulative[..., -1:]
-    return (cumulative < u).sum(-1).clamp(max=probabilities.shape[-1] - 1)
+    return torch.searchsorted(cumulative, u).squeeze(-1).clamp(max=probabilities.shape[-1] - 1)
+
+
+def tempered(logits: torch.Tensor, temperature: float) -> torch.Tensor:
+    """``logits / temperature`` (no pass over the logits at temperature 1)."""
+    return logits if temperature == 1.0 else logits / temperature
 
 
 def draw_codes(model: GMAE, features: torch.Tensor, blocks: np.ndarray, temperature: float,
@@ -72,7 +78,7 @@ def draw_codes(model: GMAE, features: torch.Tensor, blocks: np.ndarray, temperat
     with torch.inference_mode():
         for start in range(0, len(blocks), chunk):
             logits = model.logits(features[torch.from_numpy(blocks[start:start + chunk])])
-            probabilities = torch.softmax(logits / temperature, dim=-1)
+            probabilities = torch.softmax(tempered(logits, temperature), dim=-1)
             drawn = draw_bins(probabilities, generator)
             logp = torch.log(torch.gather(probabilities, 2, drawn.unsqueeze(-1)).squeeze(-1).clamp(min=1e-12))
             codes.append(drawn.numpy())
@@ -99,7 +105,7 @@ def pick_from_pool(model: GMAE, features: torch.Tensor, blocks: np.ndarray, pool
     with torch.inference_mode():
         for start in range(0, len(blocks), chunk):
             part = blocks[start:start + chunk]
-            logp = torch.log_softmax(model.logits(features[torch.from_numpy(part)]) / temperature, dim=-1)
+            logp = torch.log_softmax(tempered(model.logits(features[torch.from_numpy(part)]), temperature), dim=-1)
             options = torch.from_numpy(pool.q[pool.candidates[part]])                # (n, K, D)
             expanded = logp.unsqueeze(1).expand(-1, options.shape[1], -1, -1)        # (n, K, D, L), a view
             score = torch.gather(expanded, 3, options.unsqueeze(-1)).squeeze(-1).mean(-1)   # (n, K)

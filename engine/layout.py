@@ -22,12 +22,13 @@ import numpy as np
 from osgeo import ogr
 
 from .bvae_data import BlockArrays, axis_frame_mask, frame_vector, trainable_blocks
-from .bvae_eval import decode_latents
+from .bvae_eval import DECODE_BATCH, decode_latents
 from .citygraph import CityGraph
 from .codec import block_frame, decode_block_rings
 from .crs import srs_from_user
 from .dimq import sample_sigma
 from .errors import InputError
+from .forked import forked_map
 from .generate import CHOICE_NOISE, CodePool, scheduled_generation
 from .gpkg import add_layer, write_geopackage, write_records
 from .polygon_store import PolygonStore, wkb_at
@@ -41,7 +42,8 @@ METHODS = ("gmae", "random", "copy", "independent")
 #: and what a style city's super nodes steer)
 CODE_SOURCES = ("pool", "bins")
 CANDIDATES = 4
-#: generated blocks decoded at once: bounds the memory of their frames and slot grids in a large city
+#: generated blocks decoded at once: bounds the memory of their frames and slot grids in a large city (a
+#: multiple of ``DECODE_BATCH``)
 DECODE_CHUNK = 2048
 
 
@@ -78,7 +80,8 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
                   method: str = "gmae", seed: int = 0, style=None, style_strength: int = 0,
                   decode: Optional[np.ndarray] = None, choice_noise: float = CHOICE_NOISE,
                   temperature: float = 1.0, tidy: bool = True, codes_from: Optional[str] = None,
-                  candidates: int = CANDIDATES, timings: Optional[Dict[str, float]] = None) -> Layout:
+                  candidates: int = CANDIDATES, timings: Optional[Dict[str, float]] = None,
+                  workers: int = 1) -> Layout:
     """``style`` (a ``style.StyleSource``) with ``style_strength`` > 0 steers the GMAE by super nodes.
 
     ``decode`` (bool per block): decode only these generated blocks to footprints (an evaluation of part of
@@ -88,6 +91,8 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
     (gmae only): ``pool`` gives each accepted block the most likely code of the ``candidates`` known blocks
     most similar in shape (the GMAE's training blocks and the priors, as ``copy`` uses); ``bins`` draws every
     dimension's bin from the prediction (COHO). None: ``pool``, or ``bins`` when a style steers generation.
+    ``workers`` > 1: the generated blocks are decoded and tidied in that many processes (``forked``; the
+    same output as one, in the same order).
     """
     clock = Stopwatch(timings)
     if method not in METHODS:
@@ -102,6 +107,8 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
         raise InputError("a style city steers the drawn bins: generate with it using the bins code source")
     if candidates < 1:
         raise InputError(f"--candidates must be at least 1, not {candidates}")
+    if workers < 1:
+        raise InputError(f"--workers must be at least 1, not {workers}")
     rng = np.random.default_rng(seed)
     has_code = np.zeros(graph.n_blocks, dtype=bool)
     has_code[trainable_blocks(graph)] = True
@@ -150,22 +157,56 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
             layout.confidence.append(0.0)
             layout.step.append(0)
     clock.lap("prior buildings")
-    for start in range(0, len(todo), DECODE_CHUNK):
+    # whole decoding batches dealt in turn, so each block is decoded with the same neighbours in its batch
+    # as in one process (the same bits), and the processes get a similar mix of blocks
+    turn = (np.arange(len(todo)) // DECODE_BATCH) % workers
+    parts = [(todo[turn == k], z[turn == k]) for k in range(workers) if k == 0 or (turn == k).any()]
+    decoded = forked_map(lambda part: decode_generated(graph, bvae, part[0], part[1], tidy,
+                                                       timings if len(parts) == 1 else None), parts)
+    if len(parts) > 1:                       # (one process: its stages are timed inside decode_generated)
+        clock.lap(f"block frames, BVAE decoding, footprints{' and tidying' if tidy else ''} ({len(parts)} processes)")
+    clock = Stopwatch(timings)
+    block, height = np.concatenate([d["block"] for d in decoded]), np.concatenate([d["height"] for d in decoded])
+    wkb = []
+    for d in decoded:
+        data, ends = d["wkb"].tobytes(), d["wkb_end"].tolist()
+        wkb.extend(data[start:end] for start, end in zip([0] + ends[:-1], ends))
+    rank = np.zeros(graph.n_blocks, dtype=np.int64)
+    rank[todo] = np.arange(len(todo))
+    for i in np.argsort(rank[block], kind="stable"):        # the blocks in ``todo``'s order, whatever the split
+        layout.footprints.append(wkb[i])
+        layout.block.append(int(block[i]))
+        layout.height.append(float(height[i]))
+        layout.source.append("generated")
+        layout.confidence.append(float(block_confidence[block[i]]))
+        layout.step.append(int(block_step[block[i]]))
+    clock.lap("collecting footprints")
+    return layout
+
+
+def decode_generated(graph: CityGraph, bvae: LoadedBVAE, blocks: np.ndarray, z: np.ndarray, tidy: bool,
+                     timings: Optional[Dict[str, float]] = None) -> Dict[str, np.ndarray]:
+    """The footprints of generated ``blocks`` decoded from their latents ``z``, as arrays (what a worker
+    process sends back): ``block`` and ``height`` per footprint, ``wkb`` every footprint's WKB one after
+    the other (uint8) and ``wkb_end`` where each ends."""
+    clock = Stopwatch(timings)
+    block: List[int] = []
+    height: List[float] = []
+    wkb: List[bytes] = []
+    for start in range(0, len(blocks), DECODE_CHUNK):
         part = slice(start, start + DECODE_CHUNK)
-        frames, slots = decode_codes(graph, bvae, todo[part], z[part])
+        frames, slots = decode_codes(graph, bvae, blocks[part], z[part])
         clock.lap("block frames and BVAE decoding")
-        for b, frame, grid in zip(todo[part], frames, slots):
+        for b, frame, grid in zip(blocks[part], frames, slots):
             rings = decode_block_rings(frame, grid, bvae.codec.cols)
             footprints, kept = block_footprints(graph, b, rings, tidy)
-            for k, height in enumerate(rings.heights[kept]):
-                layout.footprints.append_from(footprints, k)
-                layout.block.append(int(b))
-                layout.height.append(float(height))
-                layout.source.append("generated")
-                layout.confidence.append(float(block_confidence[b]))
-                layout.step.append(int(block_step[b]))
+            wkb.extend(footprints.wkb(k) for k in range(len(kept)))
+            height.extend(rings.heights[kept].tolist())
+            block.extend([int(b)] * len(kept))
         clock.lap("footprints" + (" and tidying" if tidy else ""))
-    return layout
+    ends = np.cumsum([len(w) for w in wkb], dtype=np.int64)
+    return {"block": np.array(block, dtype=np.int64), "height": np.array(height, dtype=np.float64),
+            "wkb": np.frombuffer(b"".join(wkb), dtype=np.uint8), "wkb_end": ends}
 
 
 def decode_codes(graph: CityGraph, bvae: LoadedBVAE, blocks: np.ndarray, z: np.ndarray):

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -86,17 +87,41 @@ def main() -> int:
     return 0
 
 
-def timed(command) -> tuple:
-    """(wall seconds, peak RSS in MB) of a whole process, by GNU time."""
+def tree_memory_mb(pid: int) -> float:
+    """The proportional set size (PSS: shared pages split among their sharers) of process ``pid`` and all
+    its descendants, in MB; 0 for processes that have ended."""
+    total, todo = 0, [pid]
+    while todo:
+        process = todo.pop()
+        try:
+            with open(f"/proc/{process}/smaps_rollup") as rollup:
+                total += next(int(line.split()[1]) for line in rollup if line.startswith("Pss:"))
+            for task in os.listdir(f"/proc/{process}/task"):
+                with open(f"/proc/{process}/task/{task}/children") as children:
+                    todo.extend(int(child) for child in children.read().split())
+        except (OSError, StopIteration):      # ended between two reads
+            continue
+    return total / 1024.0
+
+
+def timed(command, every: float = 0.0) -> tuple:
+    """(wall seconds, peak RSS in MB of its largest process by GNU time, peak PSS in MB of all its processes
+    together, sampled every ``every`` seconds: 0 for no samples, which cost CPU time) of a whole process."""
     import subprocess
     import tempfile
-    with tempfile.NamedTemporaryFile("r", suffix=".txt") as report:
-        result = subprocess.run(["/usr/bin/time", "-f", "%e %M", "-o", report.name, *command], cwd=ROOT,
-                                capture_output=True, text=True)
-        if result.returncode != 0:
-            raise RuntimeError(f"{' '.join(command)} failed: {result.stderr[-500:]}")
+    with tempfile.NamedTemporaryFile("r", suffix=".txt") as report, tempfile.TemporaryFile("w+") as errors:
+        process = subprocess.Popen(["/usr/bin/time", "-f", "%e %M", "-o", report.name, *command], cwd=ROOT,
+                                   stdout=subprocess.DEVNULL, stderr=errors, text=True)
+        together = 0.0
+        while every > 0 and process.poll() is None:
+            together = max(together, tree_memory_mb(process.pid))
+            time.sleep(every)
+        process.wait()
+        if process.returncode != 0:
+            errors.seek(0)
+            raise RuntimeError(f"{' '.join(command)} failed: {errors.read()[-500:]}")
         wall, kilobytes = report.read().split()[-2:]
-    return float(wall), float(kilobytes) / 1024.0
+    return float(wall), float(kilobytes) / 1024.0, together
 
 
 def end_to_end(cities, steps) -> dict:
@@ -112,7 +137,7 @@ def end_to_end(cities, steps) -> dict:
         for name in cities:
             source, extra = CITIES[name]
             graph_file = f"{folder}/{name}.gpkg"
-            wall, rss = timed([sys.executable, "-m", "engine", "prepare", str(raw / source), "--name", name, "-o",
+            wall, rss, _ = timed([sys.executable, "-m", "engine", "prepare", str(raw / source), "--name", name, "-o",
                                graph_file, "--quiet", *extra])
             from osgeo import ogr
             written = ogr.Open(graph_file)
@@ -123,7 +148,7 @@ def end_to_end(cities, steps) -> dict:
                   flush=True)
             for t in steps:
                 report = f"{folder}/{name}_{t}.json"
-                wall, rss = timed([sys.executable, "-m", "engine", "generate", graph_file, "-o",
+                wall, rss, _ = timed([sys.executable, "-m", "engine", "generate", graph_file, "-o",
                                    f"{folder}/{name}_{t}_out.gpkg", "--prior-fraction", "0", "--steps", str(t),
                                    "--timings", report])
                 stages = json.load(open(report))

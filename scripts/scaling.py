@@ -1,5 +1,7 @@
 """The scaling run: ``generate`` (T = 12, every block from roads) on real road networks of about 1 k, 5 k,
-20 k and 50 k blocks, as whole processes, with wall time and peak RSS (markdown on stdout).
+20 k and 50 k blocks, as whole processes, with wall time and peak memory (markdown on stdout): the peak
+RSS of the largest process (GNU time) and the peak PSS of all its processes together (``generate`` decodes
+in forked worker processes that share the parent's pages; sampled every 0.25 s).
 
 Usage: /usr/bin/python3 scripts/scaling.py [--sizes 1k 5k 20k 50k]   (city graphs from make cities)
 Sizes above one city's are real networks tiled side by side (each city graph moved east of the previous
@@ -20,6 +22,7 @@ ROOT = Path(__file__).resolve().parents[1]
 SIZES = {"1k": ["queens"], "5k": ["vancouver"], "20k": ["aleppo", "wuhan"],
          "50k": ["aleppo", "aleppo", "wuhan", "douala", "bucaramanga", "liege"]}
 GAP_M = 2000.0
+MEMORY_SAMPLES_S = 0.25
 
 
 def tiled(graphs):
@@ -64,19 +67,20 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", nargs="+", default=list(SIZES), choices=list(SIZES))
     args = parser.parse_args()
-    print("| size | cities | blocks | buildings written | seconds | ms / block | peak RSS MB |")
-    print("|---|---|---|---|---|---|---|")
+    print("| size | cities | blocks | buildings written | seconds | ms / block | peak RSS MB | peak PSS MB, all processes |")
+    print("|---|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as folder:
         for size in args.sizes:
             graph = tiled([read_city_graph(str(ROOT / "out" / "cities" / f"{c}.gpkg")) for c in SIZES[size]])
             path = f"{folder}/{size}.gpkg"
             write_city_graph(graph, path)
             report = f"{folder}/{size}.json"
-            wall, rss = timed([sys.executable, "-m", "engine", "generate", path, "-o", f"{folder}/{size}_out.gpkg",
-                               "--prior-fraction", "0", "--timings", report])
+            wall, rss, together = timed([sys.executable, "-m", "engine", "generate", path, "-o",
+                                         f"{folder}/{size}_out.gpkg", "--prior-fraction", "0", "--timings", report],
+                                        every=MEMORY_SAMPLES_S)
             stages = json.load(open(report))
             print(f"| {size} | {' + '.join(SIZES[size])} | {graph.n_blocks} | {stages['buildings']} | {wall:.1f} | "
-                  f"{1000 * wall / graph.n_blocks:.2f} | {rss:.0f} |", flush=True)
+                  f"{1000 * wall / graph.n_blocks:.2f} | {rss:.0f} | {together:.0f} |", flush=True)
     return 0
 
 

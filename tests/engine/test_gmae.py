@@ -88,6 +88,32 @@ def test_decoding_in_chunks_gives_the_same_layout(monkeypatch, tiny_models, quee
     assert all(a.equals_exact(b, 1e-3) for a, b in zip(whole.footprints, parts.footprints))
 
 
+def test_worker_processes_give_the_same_layout(tiny_models, queens_window_graph):
+    from engine.bvae_eval import DECODE_BATCH
+    from engine.layout import complete_city
+    bvae, gmae, _, _, _ = tiny_models
+    one = complete_city(queens_window_graph, bvae, gmae, keep_existing=False, prior_fraction=0.3, seed=2)
+    for workers in (2, 3):
+        split = complete_city(queens_window_graph, bvae, gmae, keep_existing=False, prior_fraction=0.3, seed=2,
+                              workers=workers)
+        assert len(one.generated_blocks) > DECODE_BATCH          # so a second process decodes some blocks
+        assert len(one.footprints) > 0 and split.block == one.block and split.height == one.height
+        assert split.source == one.source and split.step == one.step and split.confidence == one.confidence
+        assert all(split.footprints.wkb(i) == one.footprints.wkb(i) for i in range(len(one.footprints)))
+
+
+def test_drawn_bins_are_the_counts_of_cumulative_sums_below_the_draw():
+    from engine.generate import draw_bins
+    probabilities = torch.softmax(torch.randn(50, 8, 6, generator=torch.Generator().manual_seed(3)) * 2, -1)
+    drawn = draw_bins(probabilities, torch.Generator().manual_seed(4))
+    cumulative = probabilities.cumsum(-1)
+    u = torch.rand((50, 8, 1), generator=torch.Generator().manual_seed(4)) * cumulative[..., -1:]
+    assert torch.equal(drawn, (cumulative < u).sum(-1).clamp(max=5))
+    many = draw_bins(probabilities[:1].expand(20000, -1, -1), torch.Generator().manual_seed(5))
+    frequency = torch.stack([(many == k).float().mean(0) for k in range(6)], -1)
+    assert torch.allclose(frequency, probabilities[0], atol=0.02)      # draws follow the distribution
+
+
 def test_gmae_trains_and_completes_a_city(tmp_path, tiny_models, queens_window_graph):
     from osgeo import ogr
     from engine.layout import complete_city, write_layout

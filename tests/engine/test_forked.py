@@ -1,0 +1,46 @@
+"""Work split across forked processes: the same results, in order, and a failing part is an error."""
+
+import os
+
+import numpy as np
+import pytest
+
+from engine.forked import forked_map
+
+
+def squares(part):
+    values = np.asarray(part, dtype=np.float64)
+    return {"values": values ** 2, "pid": np.array([os.getpid()])}
+
+
+def test_parts_come_back_in_order_from_other_processes():
+    parts = [[1, 2], [3], [4, 5, 6]]
+    results = forked_map(squares, parts)
+    assert [r["values"].tolist() for r in results] == [[1, 4], [9], [16, 25, 36]]
+    pids = [int(r["pid"][0]) for r in results]
+    assert pids[0] == os.getpid() and len(set(pids)) == 3           # the first part here, the others forked
+
+
+def test_one_part_runs_here():
+    (result,) = forked_map(squares, [[7]])
+    assert result["values"].tolist() == [49] and int(result["pid"][0]) == os.getpid()
+
+
+def test_a_failing_child_is_an_error():
+    def work(part):
+        if part == "bad":
+            raise ValueError("no")
+        return {"ok": np.ones(1)}
+
+    with pytest.raises(RuntimeError, match=r"part\(s\) \[1\]"):
+        forked_map(work, ["good", "bad"])
+
+
+def test_a_failing_first_part_raises_its_own_error():
+    def work(part):
+        if part == "bad":
+            raise ValueError("first part failed")
+        return {"ok": np.ones(1)}
+
+    with pytest.raises(ValueError, match="first part failed"):
+        forked_map(work, ["bad", "good"])
