@@ -28,7 +28,7 @@ from .codec import block_frame, decode_block_rings
 from .crs import srs_from_user
 from .dimq import sample_sigma
 from .errors import InputError
-from .forked import forked_map
+from .forked import can_fork, forked_map
 from .generate import CHOICE_NOISE, CodePool, scheduled_generation
 from .gpkg import add_layer, write_geopackage, write_records
 from .polygon_store import PolygonStore, wkb_at
@@ -42,9 +42,9 @@ METHODS = ("gmae", "random", "copy", "independent")
 #: and what a style city's super nodes steer)
 CODE_SOURCES = ("pool", "bins")
 CANDIDATES = 4
-#: generated blocks decoded at once: bounds the memory of their frames and slot grids in a large city (a
-#: multiple of ``DECODE_BATCH``)
-DECODE_CHUNK = 2048
+#: generated blocks decoded at once: bounds the memory of their frames and slot grids in a large city (whole
+#: decoding batches, so that splitting the work keeps every batch as it is)
+DECODE_CHUNK = 32 * DECODE_BATCH
 
 
 @dataclass
@@ -91,8 +91,8 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
     (gmae only): ``pool`` gives each accepted block the most likely code of the ``candidates`` known blocks
     most similar in shape (the GMAE's training blocks and the priors, as ``copy`` uses); ``bins`` draws every
     dimension's bin from the prediction (COHO). None: ``pool``, or ``bins`` when a style steers generation.
-    ``workers`` > 1: the generated blocks are decoded and tidied in that many processes (``forked``; the
-    same output as one, in the same order).
+    ``workers`` > 1: the generated blocks are decoded and tidied in up to that many processes (one per share
+    of whole decoding batches; ``forked``): the same output as one process, in the same order.
     """
     clock = Stopwatch(timings)
     if method not in METHODS:
@@ -161,10 +161,11 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
     # as in one process (the same bits), and the processes get a similar mix of blocks
     turn = (np.arange(len(todo)) // DECODE_BATCH) % workers
     parts = [(todo[turn == k], z[turn == k]) for k in range(workers) if k == 0 or (turn == k).any()]
+    processes = len(parts) if can_fork() else 1
     decoded = forked_map(lambda part: decode_generated(graph, bvae, part[0], part[1], tidy,
-                                                       timings if len(parts) == 1 else None), parts)
-    if len(parts) > 1:                       # (one process: its stages are timed inside decode_generated)
-        clock.lap(f"block frames, BVAE decoding, footprints{' and tidying' if tidy else ''} ({len(parts)} processes)")
+                                                       timings if processes == 1 else None), parts)
+    if processes > 1:                        # (one process: its stages are timed inside decode_generated)
+        clock.lap(f"block frames, BVAE decoding, {footprint_stage(tidy)} ({processes} processes)")
     clock = Stopwatch(timings)
     block, height = np.concatenate([d["block"] for d in decoded]), np.concatenate([d["height"] for d in decoded])
     wkb = []
@@ -203,10 +204,14 @@ def decode_generated(graph: CityGraph, bvae: LoadedBVAE, blocks: np.ndarray, z: 
             wkb.extend(footprints.wkb(k) for k in range(len(kept)))
             height.extend(rings.heights[kept].tolist())
             block.extend([int(b)] * len(kept))
-        clock.lap("footprints" + (" and tidying" if tidy else ""))
+        clock.lap(footprint_stage(tidy))
     ends = np.cumsum([len(w) for w in wkb], dtype=np.int64)
     return {"block": np.array(block, dtype=np.int64), "height": np.array(height, dtype=np.float64),
             "wkb": np.frombuffer(b"".join(wkb), dtype=np.uint8), "wkb_end": ends}
+
+
+def footprint_stage(tidy: bool) -> str:
+    return "footprints and tidying" if tidy else "footprints"
 
 
 def decode_codes(graph: CityGraph, bvae: LoadedBVAE, blocks: np.ndarray, z: np.ndarray):
@@ -220,7 +225,7 @@ def decode_codes(graph: CityGraph, bvae: LoadedBVAE, blocks: np.ndarray, z: np.n
                          if n else np.zeros((0, 13), np.float32),
                          np.zeros(n, np.int8), np.zeros(n, np.int16), blocks.astype(np.int32),
                          np.full((n, bvae.codec.slots), -1, np.int32), [graph.name])
-    return frames, decode_latents(bvae, arrays, np.arange(n), z)
+    return frames, decode_latents(bvae, arrays, np.arange(n), z, batch=DECODE_BATCH)
 
 
 class Stopwatch:

@@ -117,6 +117,8 @@ def timed(command, every: float = 0.0) -> tuple:
             together = max(together, tree_memory_mb(process.pid))
             time.sleep(every)
         process.wait()
+        if every > 0 and together == 0.0:
+            raise RuntimeError("could not read the memory of the process (/proc/PID/smaps_rollup)")
         if process.returncode != 0:
             errors.seek(0)
             raise RuntimeError(f"{' '.join(command)} failed: {errors.read()[-500:]}")

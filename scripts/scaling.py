@@ -67,7 +67,8 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", nargs="+", default=list(SIZES), choices=list(SIZES))
     args = parser.parse_args()
-    print("| size | cities | blocks | buildings written | seconds | ms / block | peak RSS MB | peak PSS MB, all processes |")
+    print("| size | cities | blocks | buildings written | seconds | ms / block | peak RSS MB "
+          "| peak PSS MB, all processes |")
     print("|---|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as folder:
         for size in args.sizes:

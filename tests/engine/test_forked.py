@@ -1,6 +1,7 @@
 """Work split across forked processes: the same results, in order, and a failing part is an error."""
 
 import os
+import signal
 
 import numpy as np
 import pytest
@@ -32,8 +33,23 @@ def test_a_failing_child_is_an_error():
             raise ValueError("no")
         return {"ok": np.ones(1)}
 
-    with pytest.raises(RuntimeError, match=r"part\(s\) \[1\]"):
+    with pytest.raises(RuntimeError, match="part 1 failed"):
         forked_map(work, ["good", "bad"])
+
+
+def test_a_child_killed_by_a_signal_is_named():
+    def work(part):
+        if part == "killed":
+            os.kill(os.getpid(), signal.SIGKILL)
+        return {"ok": np.ones(1)}
+
+    with pytest.raises(RuntimeError, match="part 1 was killed by signal 9"):
+        forked_map(work, ["good", "killed"])
+
+
+def test_results_must_be_numeric():
+    with pytest.raises(RuntimeError, match="part 1 failed"):        # an object array would need pickle
+        forked_map(lambda part: {"names": np.array([part, None], dtype=object)}, ["a", "b"])
 
 
 def test_a_failing_first_part_raises_its_own_error():

@@ -88,18 +88,20 @@ def test_decoding_in_chunks_gives_the_same_layout(monkeypatch, tiny_models, quee
     assert all(a.equals_exact(b, 1e-3) for a, b in zip(whole.footprints, parts.footprints))
 
 
-def test_worker_processes_give_the_same_layout(tiny_models, queens_window_graph):
-    from engine.bvae_eval import DECODE_BATCH
-    from engine.layout import complete_city
+@pytest.mark.parametrize("batch, workers", [(64, 2), (8, 3), (8, 5)])
+def test_worker_processes_give_the_same_layout(monkeypatch, tiny_models, queens_window_graph, batch, workers):
+    from engine import layout as layout_module
     bvae, gmae, _, _, _ = tiny_models
-    one = complete_city(queens_window_graph, bvae, gmae, keep_existing=False, prior_fraction=0.3, seed=2)
-    for workers in (2, 3):
-        split = complete_city(queens_window_graph, bvae, gmae, keep_existing=False, prior_fraction=0.3, seed=2,
-                              workers=workers)
-        assert len(one.generated_blocks) > DECODE_BATCH          # so a second process decodes some blocks
-        assert len(one.footprints) > 0 and split.block == one.block and split.height == one.height
-        assert split.source == one.source and split.step == one.step and split.confidence == one.confidence
-        assert all(split.footprints.wkb(i) == one.footprints.wkb(i) for i in range(len(one.footprints)))
+    monkeypatch.setattr(layout_module, "DECODE_BATCH", batch)        # small batches: several rounds of turns
+    monkeypatch.setattr(layout_module, "DECODE_CHUNK", 4 * batch)
+    run = lambda n: layout_module.complete_city(queens_window_graph, bvae, gmae, keep_existing=False,
+                                                prior_fraction=0.3, seed=2, workers=n)
+    one, split = run(1), run(workers)
+    assert len(one.generated_blocks) > batch * (workers - 1)          # every process decodes some blocks
+    assert len(one.footprints) > 0 and split.block == one.block and split.source == one.source
+    assert np.array_equal(split.height, one.height, equal_nan=True) and split.step == one.step
+    assert split.confidence == one.confidence
+    assert all(split.footprints.wkb(i) == one.footprints.wkb(i) for i in range(len(one.footprints)))
 
 
 def test_drawn_bins_are_the_counts_of_cumulative_sums_below_the_draw():

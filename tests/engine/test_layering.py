@@ -1,4 +1,4 @@
-"""engine/ stays free of QGIS and Qt, and of pickle / eval / exec."""
+"""engine/ stays free of QGIS and Qt, and of pickle / eval / exec; the plugin never forks QGIS."""
 
 import ast
 import subprocess
@@ -29,6 +29,20 @@ def test_engine_calls_no_eval_or_exec():
     for path in ENGINE.rglob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id in ("eval", "exec"):
+                offenders.append((path.name, node.lineno))
+    assert offenders == []
+
+
+def test_the_plugin_asks_for_no_worker_processes():
+    """QGIS's process holds Qt's threads: the plugin's calls into the engine never pass ``workers`` (one
+    process), nor use ``engine.forked``."""
+    plugin = ENGINE.parent / "coho_qgis"
+    offenders = []
+    for path in plugin.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Call) and any(k.arg == "workers" for k in node.keywords):
+                offenders.append((path.name, node.lineno))
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.endswith("forked"):
                 offenders.append((path.name, node.lineno))
     assert offenders == []
 
