@@ -4,7 +4,8 @@ Rows: ``bvae`` decodes the continuous mu; ``dimq_lL`` decodes the de-quantised m
 per dimension) plus a sigma drawn from the training bank times standard normal noise, as COHO samples;
 ``kmeans`` replaces mu by the nearest of K cluster centres of the training mu; ``vq`` by the nearest entry
 of a codebook trained through the frozen decoder (``vq.py``); ``dimq_lL_tidied`` is the shipped codebook's
-row with the footprints tidied as generation writes them (inside the block, no overlaps). Each row gives the
+row with the footprints tidied as generation writes them (inside the block, no overlaps); ``bvae_refined``
+and ``dimq_lL_refined`` start from mu refined through the decoder (``refine_mu``). Each row gives the
 six codec metrics (``metrics.py``) against the real buildings of the blocks, so codec losses count too.
 """
 
@@ -22,7 +23,7 @@ from .dimq import DimQ, sample_sigma
 from .metrics import ReconstructionMetrics
 from .runtime import torch_threads
 from .tidy import block_footprints
-from .train_bvae import LoadedBVAE, encode_all
+from .train_bvae import REFINE_STEPS, LoadedBVAE, encode_all, refine_mu
 
 
 #: blocks decoded at once: a block's decoded grid can differ in its last bits with the other blocks of its
@@ -78,8 +79,11 @@ def layout_metrics(graphs: Sequence[CityGraph], arrays: BlockArrays, index: np.n
 
 def evaluate_bvae(loaded: LoadedBVAE, graphs: Sequence[CityGraph], train_arrays: Optional[BlockArrays] = None,
                   levels: Sequence[int] = (5, 10, 20, 30), kmeans_k: int = 256, vq_epochs: int = 5, seed: int = 0,
-                  split: int = TEST, progress: Callable[[float, str], None] = lambda f, m: None) -> Dict[str, Dict]:
-    """Every row of Tab. 2 on the ``split`` blocks (occupied ones) of ``graphs``."""
+                  split: int = TEST, progress: Callable[[float, str], None] = lambda f, m: None,
+                  refine_steps: int = REFINE_STEPS) -> Dict[str, Dict]:
+    """Every row of Tab. 2 on the ``split`` blocks (occupied ones) of ``graphs``; with ``refine_steps`` also
+    ``bvae_refined`` and ``dimq_lL_refined``: mu refined by that many steps through the decoder
+    (``refine_mu``)."""
     arrays = encode_graphs(graphs, loaded.codec, seed=seed)
     index = np.flatnonzero((arrays.split == split) & (arrays.slots[..., 0].sum(1) > 0))
     rng = np.random.default_rng(seed)
@@ -92,6 +96,10 @@ def evaluate_bvae(loaded: LoadedBVAE, graphs: Sequence[CityGraph], train_arrays:
     for level in levels:
         dimq = loaded.dimq if level == loaded.dimq.levels else DimQ.fit(train_mu, level)
         rows[f"dimq_l{level}"] = dimq.dequantise(dimq.quantise(mu)) + noise
+    if refine_steps > 0:                 # the encoder's gap: mu refined through the frozen decoder
+        refined = refine_mu(loaded.model, arrays, index, mu, loaded.norm, loaded.codec, steps=refine_steps)
+        rows["bvae_refined"] = refined
+        rows[f"dimq_l{loaded.dimq.levels}_refined"] = loaded.dimq.dequantise(loaded.dimq.quantise(refined)) + noise
     from sklearn.cluster import KMeans
     k = min(kmeans_k, max(2, len(train_mu) // 4))
     kmeans = KMeans(n_clusters=k, n_init=3, random_state=seed).fit(train_mu)

@@ -254,6 +254,9 @@ def add_bvae_eval(commands) -> None:
     p.add_argument("--model", required=True, metavar="MODEL.pt")
     p.add_argument("--split", choices=("test", "val"), default="test", help="held-out blocks to score")
     p.add_argument("--seed", type=int, default=0, help="split and sigma sampling seed (as in training)")
+    p.add_argument("--refine-steps", type=int, default=None,
+                   help="also the rows of mu refined by this many steps through the decoder (default: the "
+                        "engine's setting; 0: none)")
     p.add_argument("--json", metavar="OUT.json")
     p.set_defaults(run=run_bvae_eval)
 
@@ -261,10 +264,11 @@ def add_bvae_eval(commands) -> None:
 def run_bvae_eval(args) -> int:
     from .bvae_data import TEST, VAL
     from .bvae_eval import evaluate_bvae
-    from .train_bvae import load_model
+    from .train_bvae import REFINE_STEPS, load_model
     loaded = load_model(args.model)
     graphs = [read_city_graph(c) for c in args.cities]
-    results = evaluate_bvae(loaded, graphs, seed=args.seed, split=TEST if args.split == "test" else VAL)
+    results = evaluate_bvae(loaded, graphs, seed=args.seed, split=TEST if args.split == "test" else VAL,
+                            refine_steps=REFINE_STEPS if args.refine_steps is None else args.refine_steps)
     keys = ("overlap_pct", "out_block_pct", "pos_err_pct", "geom_err_pct", "count_err_pct", "coverage_err_pct")
     print("| row | " + " | ".join(keys) + " | blocks |")
     print("|---" * (len(keys) + 2) + "|")

@@ -27,6 +27,9 @@ from .model_file import (load_checkpoint, load_payload, load_state, restore_trai
 from .progress import ProgressCallback, silent
 
 MODEL_FORMAT = "coho-bvae/3"   # 2: packed positions relative to even spacing; 3: slot-wise latent readout
+#: ``refine_mu``: Adam steps through the frozen decoder and their size (docs/bvae.md, "The encoder's gap")
+REFINE_STEPS = 30
+REFINE_LR = 0.02
 
 
 @dataclass(frozen=True)
@@ -95,6 +98,39 @@ def encode_all(model: BVAE, arrays: BlockArrays, index: np.ndarray, norm: Normal
             mus.append(mu.numpy())
             sigmas.append(log_sigma.exp().numpy())
     return np.concatenate(mus), np.concatenate(sigmas)
+
+
+def refine_mu(model: BVAE, arrays: BlockArrays, index: np.ndarray, mu: np.ndarray, norm: Normaliser,
+              codec: CodecConfig, steps: int = REFINE_STEPS, lr: float = REFINE_LR, batch: int = 256) -> np.ndarray:
+    """``mu`` of the blocks ``index`` moved by ``steps`` Adam steps on each block's own reconstruction loss
+    through the frozen decoder (the training loss without its KL term, mu decoded as it is, no noise):
+    semi-amortised inference (Kim et al., 2018). The encoder generalises poorly (its training loss is a
+    quarter of its validation loss); a few steps recover much of what it loses (docs/bvae.md)."""
+    if steps <= 0 or len(index) == 0:
+        return mu
+    model.train(False)
+    frozen = [p.requires_grad for p in model.parameters()]
+    for p in model.parameters():
+        p.requires_grad_(False)
+    refined = []
+    try:
+        with torch.enable_grad():
+            for start in range(0, len(index), batch):
+                t = to_tensors(arrays, index[start:start + batch], norm, codec)
+                with torch.no_grad():
+                    cond = model.condition(t["mask"], t["frame"])
+                z = torch.from_numpy(np.array(mu[start:start + batch], dtype=np.float32)).requires_grad_(True)
+                optimiser = torch.optim.Adam([z], lr=lr)
+                for _ in range(steps):
+                    parts = losses(model.config, model.decode(z, cond), t, z, torch.zeros_like(z))
+                    optimiser.zero_grad()
+                    (parts["total"] - model.config.w_kl * parts["kl"]).backward()
+                    optimiser.step()
+                refined.append(z.detach().numpy())
+    finally:
+        for p, flag in zip(model.parameters(), frozen):
+            p.requires_grad_(flag)
+    return np.concatenate(refined)
 
 
 def save_model(path: str, model: BVAE, codec: CodecConfig, norm: Normaliser, dimq: DimQ, sigma_bank: np.ndarray,

@@ -18,7 +18,8 @@ PAPER = {  # COHO Tab. 2, all in %
     "dimq_l30": (0.17, 0.01, 2.68, 0.78, 0.005, 0.15), "kmeans": (2.90, 0.02, 20.98, 17.85, 50.01, 16.23),
     "vq": (3.02, 0.55, 3.75, 5.78, 0.07, 0.60),
 }
-ORDER = ("bvae", "dimq_l5", "dimq_l10", "dimq_l20", "dimq_l20_tidied", "dimq_l30", "kmeans", "vq")
+ORDER = ("bvae", "dimq_l5", "dimq_l10", "dimq_l20", "dimq_l20_tidied", "dimq_l30", "bvae_refined", "dimq_l20_refined",
+         "kmeans", "vq")
 
 
 def table(results: dict) -> str:
@@ -32,7 +33,7 @@ def table(results: dict) -> str:
 
 def main() -> int:
     sys.path.insert(0, str(ROOT))
-    from engine.train_bvae import load_model
+    from engine.train_bvae import REFINE_STEPS, load_model
     model_path, queens_path, all_path = sys.argv[1:4]
     loaded = load_model(model_path)
     meta = loaded.meta
@@ -67,7 +68,9 @@ Metrics as defined in `docs/metrics.md`, against the real buildings of each bloc
 `dimq_lL` rows decode the de-quantised mu plus a training sigma times standard normal noise (COHO's sampling);
 `dimq_l{loaded.dimq.levels}_tidied` is that row with the footprints as generation writes them (moved inside or cut to the block,
 overlaps removed); every other row is the decoder's output untidied (overlapping neighbours of a grid row
-moved apart along the axis since version 0.5.0, `docs/codec.md`).
+moved apart along the axis since version 0.5.0, `docs/codec.md`). `bvae_refined` and
+`dimq_l{loaded.dimq.levels}_refined` start from mu refined by {REFINE_STEPS} Adam steps through the frozen decoder
+(`refine_mu`: how much the encoder leaves on the table; the GMAE's codes are not refined, `docs/bvae.md`).
 """)
     return 0
 

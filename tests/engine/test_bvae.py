@@ -181,12 +181,39 @@ def test_evaluation_rows_on_a_tiny_model(tmp_path, queens_arrays, queens_window_
     train_bvae(queens_arrays, path, BVAEConfig(hidden=16, heads=2, depth=1, latent=8, cond=16),
                TrainConfig(epochs=2, batch=16, threads=1))
     results = evaluate_bvae(load_model(path), [queens_window_graph], train_arrays=queens_arrays, levels=(5, 20),
-                            kmeans_k=8, vq_epochs=1, split=TRAIN)
-    assert set(results) == {"bvae", "dimq_l5", "dimq_l20", "dimq_l20_tidied", "kmeans", "vq"}
+                            kmeans_k=8, vq_epochs=1, split=TRAIN, refine_steps=3)
+    assert set(results) == {"bvae", "dimq_l5", "dimq_l20", "dimq_l20_tidied", "bvae_refined", "dimq_l20_refined",
+                            "kmeans", "vq"}
     for row in results.values():
         assert {"pos_err_pct", "count_err_pct", "coverage_err_pct"} <= set(row) and row["n_test_blocks"] > 10
     tidied = results["dimq_l20_tidied"]        # as generation writes them: inside the block, no overlaps
     assert tidied["overlap_pct"] < 1e-6 and tidied["out_block_pct"] < 1e-6
+
+
+def test_refining_mu_lowers_the_reconstruction_loss_and_leaves_the_model_as_it_was(tmp_path, queens_arrays):
+    from engine.bvae import losses
+    from engine.train_bvae import encode_all, refine_mu, to_tensors
+    path = str(tmp_path / "tiny.pt")
+    train_bvae(queens_arrays, path, BVAEConfig(hidden=16, heads=2, depth=1, latent=8, cond=16),
+               TrainConfig(epochs=2, batch=16, threads=1))
+    loaded = load_model(path)
+    index = np.arange(min(40, len(queens_arrays)))
+    mu, _ = encode_all(loaded.model, queens_arrays, index, loaded.norm, loaded.codec)
+    before = [p.detach().clone() for p in loaded.model.parameters()]
+    refined = refine_mu(loaded.model, queens_arrays, index, mu, loaded.norm, loaded.codec, steps=20)
+    t = to_tensors(queens_arrays, index, loaded.norm, loaded.codec)
+
+    def reconstruction(z):
+        with torch.no_grad():
+            cond = loaded.model.condition(t["mask"], t["frame"])
+            parts = losses(loaded.model.config, loaded.model.decode(torch.from_numpy(z), cond), t,
+                           torch.from_numpy(z), torch.zeros(z.shape))
+        return float(parts["total"] - loaded.model.config.w_kl * parts["kl"])
+
+    assert refined.shape == mu.shape and reconstruction(refined) < reconstruction(mu) - 0.1
+    assert all(torch.equal(a, b) for a, b in zip(before, loaded.model.parameters()))       # decoder frozen
+    assert all(p.requires_grad for p in loaded.model.parameters())
+    assert np.array_equal(refine_mu(loaded.model, queens_arrays, index, mu, loaded.norm, loaded.codec, steps=0), mu)
 
 
 def test_dropping_buildings_keeps_the_others_packed_in_order(queens_arrays):
