@@ -545,8 +545,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if args.command in INFERENCE_COMMANDS:
         from .runtime import use_threads
         use_threads()
+    from .forked import WorkerError
     try:
         return args.run(args)
     except InputError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    except WorkerError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 1

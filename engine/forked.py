@@ -28,6 +28,10 @@ Part = TypeVar("Part")
 Arrays = Dict[str, np.ndarray]
 
 
+class WorkerError(RuntimeError):
+    """A worker process failed or was killed."""
+
+
 def can_fork() -> bool:
     """Whether ``forked_map`` forks here: on Linux, from the main thread."""
     return (sys.platform.startswith("linux") and hasattr(os, "fork")
@@ -66,7 +70,7 @@ def forked_map(work: Callable[[Part], Arrays], parts: Sequence[Part]) -> List[Ar
                 elif code != 0:
                     failures.append(f"part {k} failed (its error is printed above)")
             if failures:
-                raise RuntimeError("a worker process did not finish: " + "; ".join(failures))
+                raise WorkerError("a worker process did not finish: " + "; ".join(failures))
             for path in paths:
                 with np.load(path, allow_pickle=False) as data:
                     results.append({name: data[name] for name in data.files})

@@ -167,22 +167,29 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
     if processes > 1:                        # (one process: its stages are timed inside decode_generated)
         clock.lap(f"block frames, BVAE decoding, {footprint_stage(tidy)} ({processes} processes)")
     clock = Stopwatch(timings)
+    append_generated(layout, decoded, graph.n_blocks)
+    clock.lap("collecting footprints")
+    return layout
+
+
+def append_generated(layout: Layout, decoded: List[Dict[str, np.ndarray]], n_blocks: int) -> None:
+    """Append the footprints of ``decode_generated``'s parts to ``layout`` in the order of its generated
+    blocks, whichever part decoded them."""
     block, height = np.concatenate([d["block"] for d in decoded]), np.concatenate([d["height"] for d in decoded])
     wkb = []
     for d in decoded:
         data, ends = d["wkb"].tobytes(), d["wkb_end"].tolist()
         wkb.extend(data[start:end] for start, end in zip([0] + ends[:-1], ends))
-    rank = np.zeros(graph.n_blocks, dtype=np.int64)
-    rank[todo] = np.arange(len(todo))
-    for i in np.argsort(rank[block], kind="stable"):        # the blocks in ``todo``'s order, whatever the split
+    rank = np.zeros(n_blocks, dtype=np.int64)
+    rank[layout.generated_blocks] = np.arange(len(layout.generated_blocks))
+    for i in np.argsort(rank[block], kind="stable"):
+        b = int(block[i])
         layout.footprints.append(wkb[i])
-        layout.block.append(int(block[i]))
+        layout.block.append(b)
         layout.height.append(float(height[i]))
         layout.source.append("generated")
-        layout.confidence.append(float(block_confidence[block[i]]))
-        layout.step.append(int(block_step[block[i]]))
-    clock.lap("collecting footprints")
-    return layout
+        layout.confidence.append(float(layout.block_confidence[b]))
+        layout.step.append(int(layout.block_step[b]))
 
 
 def decode_generated(graph: CityGraph, bvae: LoadedBVAE, blocks: np.ndarray, z: np.ndarray, tidy: bool,

@@ -6,7 +6,7 @@ import signal
 import numpy as np
 import pytest
 
-from engine.forked import forked_map
+from engine.forked import WorkerError, forked_map
 
 
 def squares(part):
@@ -33,7 +33,7 @@ def test_a_failing_child_is_an_error():
             raise ValueError("no")
         return {"ok": np.ones(1)}
 
-    with pytest.raises(RuntimeError, match="part 1 failed"):
+    with pytest.raises(WorkerError, match="part 1 failed"):
         forked_map(work, ["good", "bad"])
 
 
@@ -43,12 +43,12 @@ def test_a_child_killed_by_a_signal_is_named():
             os.kill(os.getpid(), signal.SIGKILL)
         return {"ok": np.ones(1)}
 
-    with pytest.raises(RuntimeError, match="part 1 was killed by signal 9"):
+    with pytest.raises(WorkerError, match="part 1 was killed by signal 9"):
         forked_map(work, ["good", "killed"])
 
 
 def test_results_must_be_numeric():
-    with pytest.raises(RuntimeError, match="part 1 failed"):        # an object array would need pickle
+    with pytest.raises(WorkerError, match="part 1 failed"):        # an object array would need pickle
         forked_map(lambda part: {"names": np.array([part, None], dtype=object)}, ["a", "b"])
 
 
