@@ -27,14 +27,15 @@ def test_one_part_runs_here():
     assert result["values"].tolist() == [49] and int(result["pid"][0]) == os.getpid()
 
 
-def test_a_failing_child_is_an_error():
-    def work(part):
-        if part == "bad":
-            raise ValueError("no")
-        return {"ok": np.ones(1)}
+def fails_on_bad(part):
+    if part == "bad":
+        raise ValueError(f"part {part!r} failed")
+    return {"ok": np.ones(1)}
 
+
+def test_a_failing_child_is_an_error():
     with pytest.raises(WorkerError, match="part 1 failed"):
-        forked_map(work, ["good", "bad"])
+        forked_map(fails_on_bad, ["good", "bad"])
 
 
 def test_a_child_killed_by_a_signal_is_named():
@@ -53,10 +54,5 @@ def test_results_must_be_numeric():
 
 
 def test_a_failing_first_part_raises_its_own_error():
-    def work(part):
-        if part == "bad":
-            raise ValueError("first part failed")
-        return {"ok": np.ones(1)}
-
-    with pytest.raises(ValueError, match="first part failed"):
-        forked_map(work, ["bad", "good"])
+    with pytest.raises(ValueError, match="part 'bad' failed"):
+        forked_map(fails_on_bad, ["bad", "good"])
