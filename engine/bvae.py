@@ -191,6 +191,12 @@ class BVAE(nn.Module):
         return self.decode(z, cond), mu, log_sigma, cond
 
 
+def reconstruction_loss(config: BVAEConfig, out: Dict[str, torch.Tensor], target: Dict[str, torch.Tensor]) -> torch.Tensor:
+    """The training loss without its KL term (``losses`` with mu = 0 and log sigma = 0, whose KL is 0)."""
+    zeros = torch.zeros(out["exists"].shape[0], config.latent)
+    return losses(config, out, target, zeros, zeros)["total"]
+
+
 def losses(config: BVAEConfig, out: Dict[str, torch.Tensor], target: Dict[str, torch.Tensor],
            mu: torch.Tensor, log_sigma: torch.Tensor) -> Dict[str, torch.Tensor]:
     """Per-slot mean losses; attribute losses only on slots that hold a building (not on empty slots)."""

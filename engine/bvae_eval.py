@@ -23,7 +23,7 @@ from .dimq import DimQ, sample_sigma
 from .metrics import ReconstructionMetrics
 from .runtime import torch_threads
 from .tidy import block_footprints
-from .train_bvae import REFINE_STEPS, LoadedBVAE, encode_all, refine_mu
+from .train_bvae import LoadedBVAE, encode_all, refine_mu
 
 
 #: blocks decoded at once: a block's decoded grid can differ in its last bits with the other blocks of its
@@ -80,10 +80,10 @@ def layout_metrics(graphs: Sequence[CityGraph], arrays: BlockArrays, index: np.n
 def evaluate_bvae(loaded: LoadedBVAE, graphs: Sequence[CityGraph], train_arrays: Optional[BlockArrays] = None,
                   levels: Sequence[int] = (5, 10, 20, 30), kmeans_k: int = 256, vq_epochs: int = 5, seed: int = 0,
                   split: int = TEST, progress: Callable[[float, str], None] = lambda f, m: None,
-                  refine_steps: int = REFINE_STEPS) -> Dict[str, Dict]:
+                  refine_steps: int = 0) -> Dict[str, Dict]:
     """Every row of Tab. 2 on the ``split`` blocks (occupied ones) of ``graphs``; with ``refine_steps`` also
     ``bvae_refined`` and ``dimq_lL_refined``: mu refined by that many steps through the decoder
-    (``refine_mu``)."""
+    (``refine_mu``; ``bvae-eval`` asks for ``REFINE_STEPS``)."""
     arrays = encode_graphs(graphs, loaded.codec, seed=seed)
     index = np.flatnonzero((arrays.split == split) & (arrays.slots[..., 0].sum(1) > 0))
     rng = np.random.default_rng(seed)
@@ -116,6 +116,8 @@ def evaluate_bvae(loaded: LoadedBVAE, graphs: Sequence[CityGraph], train_arrays:
         if name == tidied:                   # the shipped codebook as generation writes its footprints
             results[name + "_tidied"] = layout_metrics(graphs, arrays, index, slots, loaded, tidy=True)
         progress((n + 1) / len(rows), name)
-    for row in results.values():
+    for name, row in results.items():
         row["n_test_blocks"] = int(len(index))
+        if name.endswith("_refined"):
+            row["refine_steps"] = int(refine_steps)
     return results

@@ -18,6 +18,7 @@ from .citygraph import PrepareOptions, prepare, read_city_graph, write_city_grap
 from .codec import CodecConfig
 from .crs import label as crs_label
 from .errors import InputError
+from .forked import WorkerError
 from .progress import TerminalBar, silent
 from .resources import shipped_model
 from .runtime import available_cores
@@ -545,7 +546,6 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if args.command in INFERENCE_COMMANDS:
         from .runtime import use_threads
         use_threads()
-    from .forked import WorkerError
     try:
         return args.run(args)
     except InputError as err:

@@ -16,7 +16,7 @@ from typing import Dict, Optional, TextIO
 import numpy as np
 import torch
 
-from .bvae import BVAE, BVAEConfig, losses
+from .bvae import BVAE, BVAEConfig, losses, reconstruction_loss
 from .bvae_data import TRAIN, VAL, BlockArrays, Normaliser, drop_buildings, flip, model_inputs
 from .codec import CodecConfig
 from .dimq import DimQ
@@ -102,34 +102,38 @@ def encode_all(model: BVAE, arrays: BlockArrays, index: np.ndarray, norm: Normal
 
 def refine_mu(model: BVAE, arrays: BlockArrays, index: np.ndarray, mu: np.ndarray, norm: Normaliser,
               codec: CodecConfig, steps: int = REFINE_STEPS, lr: float = REFINE_LR, batch: int = 256) -> np.ndarray:
-    """``mu`` of the blocks ``index`` moved by ``steps`` Adam steps on each block's own reconstruction loss
-    through the frozen decoder (the training loss without its KL term, mu decoded as it is, no noise):
-    semi-amortised inference (Kim et al., 2018). The encoder generalises poorly (its training loss is a
-    quarter of its validation loss); a few steps recover much of what it loses (docs/bvae.md)."""
+    """``mu`` (float32) of the blocks ``index`` moved by ``steps`` Adam steps on the reconstruction loss
+    through the frozen decoder (``reconstruction_loss``: mu decoded as it is, no noise), ``batch`` blocks at
+    a time: semi-amortised inference (Kim et al., 2018). The encoder leaves an amortisation gap on training
+    and held-out blocks alike, which a few steps close in part (docs/bvae.md). The blocks of a batch share
+    the loss's normalisation, so a block's result depends a little on its batch. The model comes back as it
+    was (weights, trainable flags, mode)."""
+    mu = np.array(mu, dtype=np.float32)
     if steps <= 0 or len(index) == 0:
         return mu
+    was_training = model.training
     model.train(False)
-    frozen = [p.requires_grad for p in model.parameters()]
+    trainable = [p.requires_grad for p in model.parameters()]
     for p in model.parameters():
         p.requires_grad_(False)
     refined = []
     try:
-        with torch.enable_grad():
+        with torch.inference_mode(False), torch.enable_grad():
             for start in range(0, len(index), batch):
                 t = to_tensors(arrays, index[start:start + batch], norm, codec)
                 with torch.no_grad():
                     cond = model.condition(t["mask"], t["frame"])
-                z = torch.from_numpy(np.array(mu[start:start + batch], dtype=np.float32)).requires_grad_(True)
+                z = torch.from_numpy(mu[start:start + batch].copy()).requires_grad_(True)
                 optimiser = torch.optim.Adam([z], lr=lr)
                 for _ in range(steps):
-                    parts = losses(model.config, model.decode(z, cond), t, z, torch.zeros_like(z))
                     optimiser.zero_grad()
-                    (parts["total"] - model.config.w_kl * parts["kl"]).backward()
+                    reconstruction_loss(model.config, model.decode(z, cond), t).backward()
                     optimiser.step()
                 refined.append(z.detach().numpy())
     finally:
-        for p, flag in zip(model.parameters(), frozen):
+        for p, flag in zip(model.parameters(), trainable):
             p.requires_grad_(flag)
+        model.train(was_training)
     return np.concatenate(refined)
 
 

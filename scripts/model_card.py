@@ -35,6 +35,7 @@ def main() -> int:
     sys.path.insert(0, str(ROOT))
     from engine.train_bvae import REFINE_STEPS, load_model
     model_path, queens_path, all_path = sys.argv[1:4]
+    refine_steps = json.load(open(queens_path)).get("bvae_refined", {}).get("refine_steps", REFINE_STEPS)
     loaded = load_model(model_path)
     meta = loaded.meta
     history = meta["history"]
@@ -69,7 +70,7 @@ Metrics as defined in `docs/metrics.md`, against the real buildings of each bloc
 `dimq_l{loaded.dimq.levels}_tidied` is that row with the footprints as generation writes them (moved inside or cut to the block,
 overlaps removed); every other row is the decoder's output untidied (overlapping neighbours of a grid row
 moved apart along the axis since version 0.5.0, `docs/codec.md`). `bvae_refined` and
-`dimq_l{loaded.dimq.levels}_refined` start from mu refined by {REFINE_STEPS} Adam steps through the frozen decoder
+`dimq_l{loaded.dimq.levels}_refined` start from mu refined by {refine_steps} Adam steps through the frozen decoder
 (`refine_mu`: how much the encoder leaves on the table; the GMAE's codes are not refined, `docs/bvae.md`).
 """)
     return 0

@@ -191,29 +191,36 @@ def test_evaluation_rows_on_a_tiny_model(tmp_path, queens_arrays, queens_window_
 
 
 def test_refining_mu_lowers_the_reconstruction_loss_and_leaves_the_model_as_it_was(tmp_path, queens_arrays):
-    from engine.bvae import losses
+    from engine.bvae import reconstruction_loss
     from engine.train_bvae import encode_all, refine_mu, to_tensors
     path = str(tmp_path / "tiny.pt")
     train_bvae(queens_arrays, path, BVAEConfig(hidden=16, heads=2, depth=1, latent=8, cond=16),
                TrainConfig(epochs=2, batch=16, threads=1))
     loaded = load_model(path)
+    model = loaded.model
     index = np.arange(min(40, len(queens_arrays)))
-    mu, _ = encode_all(loaded.model, queens_arrays, index, loaded.norm, loaded.codec)
-    before = [p.detach().clone() for p in loaded.model.parameters()]
-    refined = refine_mu(loaded.model, queens_arrays, index, mu, loaded.norm, loaded.codec, steps=20)
+    mu, _ = encode_all(model, queens_arrays, index, loaded.norm, loaded.codec)
+    before = [p.detach().clone() for p in model.parameters()]
+    first = next(model.parameters())
+    first.requires_grad_(False)                                      # mixed flags come back as they were
+    model.train(True)
+    with torch.inference_mode():                                     # a caller in inference mode
+        refined = refine_mu(model, queens_arrays, index, mu, loaded.norm, loaded.codec, steps=20)
     t = to_tensors(queens_arrays, index, loaded.norm, loaded.codec)
 
     def reconstruction(z):
+        model.train(False)
         with torch.no_grad():
-            cond = loaded.model.condition(t["mask"], t["frame"])
-            parts = losses(loaded.model.config, loaded.model.decode(torch.from_numpy(z), cond), t,
-                           torch.from_numpy(z), torch.zeros(z.shape))
-        return float(parts["total"] - loaded.model.config.w_kl * parts["kl"])
+            cond = model.condition(t["mask"], t["frame"])
+            return float(reconstruction_loss(model.config, model.decode(torch.from_numpy(z), cond), t))
 
+    assert model.training                                            # the mode it came in
     assert refined.shape == mu.shape and reconstruction(refined) < reconstruction(mu) - 0.1
-    assert all(torch.equal(a, b) for a, b in zip(before, loaded.model.parameters()))       # decoder frozen
-    assert all(p.requires_grad for p in loaded.model.parameters())
-    assert np.array_equal(refine_mu(loaded.model, queens_arrays, index, mu, loaded.norm, loaded.codec, steps=0), mu)
+    assert all(torch.equal(a, b) for a, b in zip(before, model.parameters()))       # decoder frozen
+    assert not first.requires_grad and all(p.requires_grad for p in list(model.parameters())[1:])
+    again = refine_mu(model, queens_arrays, index, mu, loaded.norm, loaded.codec, steps=20)
+    assert np.array_equal(again, refined)                            # deterministic
+    assert np.array_equal(refine_mu(model, queens_arrays, index, mu, loaded.norm, loaded.codec, steps=0), mu)
 
 
 def test_dropping_buildings_keeps_the_others_packed_in_order(queens_arrays):
