@@ -38,6 +38,8 @@ class BVAEConfig:
     # (mean and max) and gives every slot the same vector plus its embedding
     readout: str = "slotwise"
     slot_code: int = 16
+    # width of the MLP from the slot codes to mu and log sigma (slot-wise readout; 0: 4 x hidden)
+    readout_width: int = 0
     # dropout on the slot codes on both sides of the latent (slot-wise readout; training only)
     dropout: float = 0.0
     # loss weights (per slot means): existence, continuous attributes, shape class, height, KL
@@ -109,7 +111,7 @@ class BVAE(nn.Module):
         self.encoder = GraphStack(config, config.hidden)
         if config.readout == "slotwise":
             self.slot_out = nn.Linear(config.hidden, config.slot_code)
-            pooled, width = config.slots * config.slot_code, 4 * config.hidden
+            pooled, width = config.slots * config.slot_code, config.readout_width or 4 * config.hidden
             self.slot_in = nn.Sequential(nn.Linear(config.latent + config.cond, config.slots * config.slot_code),
                                          nn.Unflatten(1, (config.slots, config.slot_code)),
                                          nn.Linear(config.slot_code, config.hidden))

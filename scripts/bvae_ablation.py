@@ -1,14 +1,15 @@
 """The BVAE ablation under one small budget, as a markdown table: the backbone (GAT / GCN / GraphSAGE), how
 the latent meets the slots (slot-wise or pooled readout), and the settings that might limit the codes (the
 existence weight, KL weight, latent size, dropout and weight decay, a row-count head, the codec's spread
-columns).
+columns, the width of the encoder's readout).
 
 Usage: OPENBLAS_CORETYPE=SkylakeX /usr/bin/python3 scripts/bvae_ablation.py [--city out/cities/queens.gpkg]
-       [--epochs 25] [--only NAME ...] [--threads 2]
+       [--epochs 25] [--only NAME ...] [--threads 2] [--refine-steps K] [--keep DIR]
 Each variant trains on the city's training cells with the same seed and settings and is scored on its test
 cells (the bvae row: the continuous mu; the dimq_l20 row: the shipped codebook's way of decoding;
-dimq_l20_tidied: its footprints as generation writes them). A relative comparison, far smaller than the
-shipped model's training.
+dimq_l20_tidied: its footprints as generation writes them; with --refine-steps also bvae_refined and
+dimq_l20_refined, mu refined through the decoder). A relative comparison, far smaller than the shipped
+model's training.
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ VARIANTS = {
     **{f"drop-{p}": ({}, {"drop": p / 100}, {}) for p in (5, 10, 20)},
     "share-head": ({"share_head": True}, {}, {}),
     "share-count-heads": ({"share_head": True, "block_count": True}, {}, {}),
+    "readout-1024": ({"readout_width": 1024}, {}, {}),
 }
 DEFAULT = ("gat", "gcn", "sage", "gat-pooled")
 
@@ -59,6 +61,8 @@ def main() -> int:
     parser.add_argument("--only", nargs="+", choices=sorted(VARIANTS), default=list(DEFAULT),
                         help="variants to train (default: %(default)s)")
     parser.add_argument("--keep", metavar="DIR", help="keep each variant's model as DIR/VARIANT.pt")
+    parser.add_argument("--refine-steps", type=int, default=0,
+                        help="also the rows of mu refined by this many steps through the decoder (default: none)")
     args = parser.parse_args()
     if args.keep:
         os.makedirs(args.keep, exist_ok=True)
@@ -76,8 +80,11 @@ def main() -> int:
             path = f"{args.keep or folder}/{name}.pt"
             meta = train_bvae(arrays, path, BVAEConfig(**model_changes),
                               TrainConfig(epochs=args.epochs, threads=args.threads, **train_changes), codec=codec)
-            rows = evaluate_bvae(load_model(path), [graph], train_arrays=arrays, levels=(20,), vq_epochs=0)
-        for row in ("bvae", "dimq_l20", "dimq_l20_tidied"):   # tidied: as generation writes the footprints
+            rows = evaluate_bvae(load_model(path), [graph], train_arrays=arrays, levels=(20,), vq_epochs=0,
+                                 refine_steps=args.refine_steps)
+        # tidied: as generation writes the footprints; refined: how much the encoder leaves to refinement
+        for row in [r for r in ("bvae", "dimq_l20", "dimq_l20_tidied", "bvae_refined", "dimq_l20_refined")
+                    if r in rows]:
             print(f"| {name} | {row} | " + " | ".join(f"{rows[row][k]:.2f}" for k in KEYS)
                   + f" | {meta['seconds']:.0f} |", flush=True)
     return 0
