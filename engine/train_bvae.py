@@ -43,6 +43,11 @@ class TrainConfig:
     augment: bool = True
     # augmentation: the share of buildings removed at random from each training block (0: none)
     drop: float = 0.0
+    # a study (docs/bvae.md): each batch's mu also regressed, with this weight, onto mu refined by
+    # ``refine_steps`` steps through the decoder (``refine_mu``'s steps; 0: off), so that the encoder learns
+    # to give the codes refinement finds
+    refine_steps: int = 0
+    w_refine: float = 1.0
     levels: int = 20
 
 
@@ -100,6 +105,19 @@ def encode_all(model: BVAE, arrays: BlockArrays, index: np.ndarray, norm: Normal
     return np.concatenate(mus), np.concatenate(sigmas)
 
 
+def refined_latents(model: BVAE, target: Dict[str, torch.Tensor], z: torch.Tensor, cond: torch.Tensor,
+                    steps: int, lr: float = REFINE_LR) -> torch.Tensor:
+    """``z`` after ``steps`` Adam steps on ``reconstruction_loss`` of ``target`` through the decoder; only
+    z's gradient is taken (none reaches the weights)."""
+    z = z.detach().clone().requires_grad_(True)
+    optimiser = torch.optim.Adam([z], lr=lr)
+    for _ in range(steps):
+        loss = reconstruction_loss(model.config, model.decode(z, cond), target)
+        z.grad, = torch.autograd.grad(loss, [z])
+        optimiser.step()
+    return z.detach()
+
+
 def refine_mu(model: BVAE, arrays: BlockArrays, index: np.ndarray, mu: np.ndarray, norm: Normaliser,
               codec: CodecConfig, steps: int = REFINE_STEPS, lr: float = REFINE_LR, batch: int = 256) -> np.ndarray:
     """``mu`` (float32) of the blocks ``index`` moved by ``steps`` Adam steps on the reconstruction loss
@@ -123,13 +141,8 @@ def refine_mu(model: BVAE, arrays: BlockArrays, index: np.ndarray, mu: np.ndarra
                 t = to_tensors(arrays, index[start:start + batch], norm, codec)
                 with torch.no_grad():
                     cond = model.condition(t["mask"], t["frame"])
-                z = torch.from_numpy(mu[start:start + batch].copy()).requires_grad_(True)
-                optimiser = torch.optim.Adam([z], lr=lr)
-                for _ in range(steps):
-                    optimiser.zero_grad()
-                    reconstruction_loss(model.config, model.decode(z, cond), t).backward()
-                    optimiser.step()
-                refined.append(z.detach().numpy())
+                refined.append(refined_latents(model, t, torch.from_numpy(mu[start:start + batch].copy()), cond,
+                                               steps, lr).numpy())
     finally:
         for p, flag in zip(model.parameters(), trainable):
             p.requires_grad_(flag)
@@ -252,8 +265,12 @@ def train_bvae(arrays: BlockArrays, output: str, config: BVAEConfig = BVAEConfig
             if len(part) == 0:                   # a rank whose share ran out still joins the step
                 part = order[:1]
             t = to_tensors(arrays, part, norm, codec, rng if train.augment else None, train.drop)
-            out, mu, log_sigma, _ = model(t["features"], t["mask"], t["frame"])
+            out, mu, log_sigma, cond = model(t["features"], t["mask"], t["frame"])
             parts = losses(config, out, t, mu, log_sigma)
+            if train.refine_steps > 0:
+                target = refined_latents(model, t, mu.detach(), cond.detach(), train.refine_steps)
+                parts["refine"] = ((mu - target) ** 2).sum(1).mean()
+                parts["total"] = parts["total"] + train.w_refine * parts["refine"]
             optimiser.zero_grad()
             parts["total"].backward()
             combine_gradients(model, weight, ranks)

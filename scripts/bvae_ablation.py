@@ -1,7 +1,7 @@
 """The BVAE ablation under one small budget, as a markdown table: the backbone (GAT / GCN / GraphSAGE), how
 the latent meets the slots (slot-wise or pooled readout), and the settings that might limit the codes (the
 existence weight, KL weight, latent size, dropout and weight decay, a row-count head, the codec's spread
-columns, the width of the encoder's readout).
+columns, the width of the encoder's readout, mu regressed onto refined codes in training).
 
 Usage: OPENBLAS_CORETYPE=SkylakeX /usr/bin/python3 scripts/bvae_ablation.py [--city out/cities/queens.gpkg]
        [--epochs 25] [--only NAME ...] [--threads 2] [--refine-steps K] [--keep DIR]
@@ -42,6 +42,7 @@ VARIANTS = {
     "share-head": ({"share_head": True}, {}, {}),
     "share-count-heads": ({"share_head": True, "block_count": True}, {}, {}),
     "readout-1024": ({"readout_width": 1024}, {}, {}),
+    "refine-train-3": ({}, {"refine_steps": 3}, {}),
 }
 DEFAULT = ("gat", "gcn", "sage", "gat-pooled")
 

@@ -223,6 +223,13 @@ def test_refining_mu_lowers_the_reconstruction_loss_and_leaves_the_model_as_it_w
     assert np.array_equal(refine_mu(model, queens_arrays, index, mu, loaded.norm, loaded.codec, steps=0), mu)
 
 
+def test_training_with_refined_targets_logs_their_loss(tmp_path, queens_arrays):
+    meta = train_bvae(queens_arrays, str(tmp_path / "tiny.pt"),
+                      BVAEConfig(hidden=16, heads=2, depth=1, latent=8, cond=16),
+                      TrainConfig(epochs=1, batch=16, threads=1, refine_steps=2))
+    assert meta["history"][0]["train_refine"] > 0 and np.isfinite(meta["history"][0]["train_total"])
+
+
 def test_dropping_buildings_keeps_the_others_packed_in_order(queens_arrays):
     """The augmentation removes about its share of the buildings; the rest keep their features and order,
     packed at the start of their rows."""
