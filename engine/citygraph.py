@@ -27,7 +27,7 @@ from .assign import (KnownOptions, STRADDLE_SHARE, assign_to_faces, building_cen
                            known_blocks)
 from .blocks import BLOCK, SLIVER, SMALL, BlockOptions, Faces, classify_faces, polygonise, share_covered
 from .crs import srs_from_user
-from .gpkg import add_layer, segment_wkb, write_geopackage, write_records
+from .gpkg import GeoPackageDraft, add_layer, segment_wkb, write_geopackage, write_records
 from .errors import InputError
 from .features import FEATURE_NAMES, block_centroids, shape_features
 from .geometry import hull_rings, min_area_rects
@@ -216,7 +216,7 @@ def edge_records(graph: CityGraph) -> Iterator[Tuple[bytes, List]]:
 
 def write_city_graph(graph: CityGraph, path: str) -> None:
     """Write the city graph GeoPackage atomically: completely, or not at all."""
-    def fill(dataset: ogr.DataSource) -> None:
+    def fill(dataset: GeoPackageDraft) -> None:
         srs = srs_from_user(graph.crs)
         for name, kind, fields, records in (("blocks", ogr.wkbPolygon, BLOCK_FIELDS, block_records(graph)),
                                             ("buildings", ogr.wkbPolygon, BUILDING_FIELDS, building_records(graph)),

@@ -12,7 +12,7 @@ from shapely.geometry import Polygon
 from .citygraph import CityGraph
 from .codec import F, SHAPES, CodecConfig, decode_block, encode_block
 from .crs import srs_from_user
-from .gpkg import add_layer, write_geopackage, write_records
+from .gpkg import GeoPackageDraft, add_layer, write_geopackage, write_records
 from .metrics import ReconstructionMetrics
 from .progress import ProgressCallback, silent
 
@@ -75,7 +75,7 @@ def evaluate_codec(graph: CityGraph, config: CodecConfig = CodecConfig(), progre
 def write_decoded(path: str, graph: CityGraph, decoded: List[DecodedBuilding]) -> None:
     """A GeoPackage with the decoded buildings (layer ``decoded``) beside the real ones (``real``)."""
     fields = [("building_id", "int"), ("block_id", "int"), ("height", "real"), ("shape", "str")]
-    def fill(dataset: ogr.DataSource) -> None:
+    def fill(dataset: GeoPackageDraft) -> None:
         srs = srs_from_user(graph.crs)
         layer = add_layer(dataset, "decoded", srs, ogr.wkbPolygon, fields)
         write_records(layer, ((d.footprint, [d.building, d.block, d.height, d.shape]) for d in decoded))

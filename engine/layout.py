@@ -20,6 +20,7 @@ from typing import Dict, List, Optional
 
 import numpy as np
 from osgeo import ogr
+from scipy.spatial import cKDTree
 
 from .bvae_data import BlockArrays, axis_frame_mask, frame_vector, trainable_blocks
 from .bvae_eval import DECODE_BATCH, decode_latents
@@ -30,7 +31,7 @@ from .dimq import sample_sigma
 from .errors import InputError
 from .forked import can_fork, forked_map
 from .generate import CHOICE_NOISE, CodePool, scheduled_generation
-from .gpkg import add_layer, write_geopackage, write_records
+from .gpkg import GeoPackageDraft, add_layer, write_geopackage, write_records
 from .polygon_store import PolygonStore, wkb_at
 from .tidy import block_footprints
 from .train_bvae import LoadedBVAE
@@ -45,6 +46,8 @@ CANDIDATES = 4
 #: generated blocks decoded at once: bounds the memory of their frames and slot grids in a large city (whole
 #: decoding batches, so that splitting the work keeps every batch as it is)
 DECODE_CHUNK = 32 * DECODE_BATCH
+#: candidates beyond k that ``nearest_rows``' k-d tree proposes per row
+NEAREST_SLACK = 4
 
 
 @dataclass
@@ -250,21 +253,28 @@ class Stopwatch:
 
 def nearest_rows(s: np.ndarray, pool_s: np.ndarray, k: int) -> np.ndarray:
     """For each row of ``s``, the indices (n, k) of the ``k`` pool blocks with the nearest standardised shape
-    inputs, nearest first."""
+    inputs, nearest first (equal distances: the lower index first).
+
+    A k-d tree proposes ``k + NEAREST_SLACK`` candidates per row; their float32 distances are those of a full
+    comparison, and a row whose k-th distance comes within rounding of the farthest candidate (a tie at the
+    edge) is compared with the whole pool instead, so the result is the full comparison's."""
     if len(pool_s) == 0:
         raise InputError("no known block to take a layout from (copy, or codes from the pool)")
     scale = pool_s.std(0) + 1e-6
     pool, wanted = pool_s / scale, s / scale
-    k = min(k, len(pool))
-    nearest = np.empty((len(s), k), dtype=np.int64)
-    for start in range(0, len(s), 1024):          # chunks keep the distance matrix small
-        d = ((wanted[start:start + 1024, None, :] - pool[None, :, :]) ** 2).sum(-1)
-        if k == 1:
-            nearest[start:start + 1024, 0] = d.argmin(1)
-            continue
-        part = np.argpartition(d, k - 1, axis=1)[:, :k] if k < len(pool) else np.tile(np.arange(len(pool)), (len(d), 1))
-        order = np.argsort(np.take_along_axis(d, part, axis=1), axis=1, kind="stable")
-        nearest[start:start + 1024] = np.take_along_axis(part, order, axis=1)
+    k, reach = min(k, len(pool)), min(len(pool), k + NEAREST_SLACK)
+    if len(s) == 0:
+        return np.zeros((0, k), dtype=np.int64)
+    farthest, found = cKDTree(pool.astype(np.float64)).query(wanted.astype(np.float64), k=reach)
+    found, farthest = found.reshape(len(s), reach), np.asarray(farthest).reshape(len(s), reach)[:, -1]
+    distance = ((wanted[:, None, :] - pool[found]) ** 2).sum(-1)
+    order = np.lexsort((found, distance), axis=1)[:, :k]
+    nearest = np.take_along_axis(found, order, axis=1)
+    kth = np.take_along_axis(distance, order[:, -1:], axis=1)[:, 0]
+    unsure = np.flatnonzero(kth >= farthest ** 2 * (1.0 - 1e-5)) if reach < len(pool) else np.zeros(0, int)
+    for row in unsure:                            # a tie at the candidates' edge: the whole pool decides
+        d = ((wanted[row] - pool) ** 2).sum(-1)
+        nearest[row] = np.lexsort((np.arange(len(pool)), d))[:k]
     return nearest
 
 
@@ -273,7 +283,7 @@ def write_layout(path: str, graph: CityGraph, layout: Layout) -> None:
     generated = np.zeros(graph.n_blocks, dtype=bool)
     generated[layout.generated_blocks] = True
 
-    def fill(dataset: ogr.DataSource) -> None:
+    def fill(dataset: GeoPackageDraft) -> None:
         srs = srs_from_user(graph.crs)
         buildings = add_layer(dataset, "buildings", srs, ogr.wkbPolygon, [
             ("building_id", "int"), ("block_id", "int"), ("height", "real"), ("source", "str"),

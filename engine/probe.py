@@ -167,10 +167,10 @@ def probe_city(graph: CityGraph, labels: Labels, bvae, gmae: GMAE, kind: str = "
 
 
 def write_probe(path: str, graph: CityGraph, labels: Labels, result: Dict) -> None:
-    from .gpkg import add_layer, write_geopackage, write_records
+    from .gpkg import GeoPackageDraft, add_layer, write_geopackage, write_records
     probability, fold = result["gmae"]["probability"], result["gmae"]["fold"]
 
-    def fill(dataset: ogr.DataSource) -> None:
+    def fill(dataset: GeoPackageDraft) -> None:
         layer = add_layer(dataset, "blocks", srs_from_user(graph.crs), ogr.wkbPolygon, [
             ("block_id", "int"), ("p_disadvantaged", "real"), ("predicted", "int"), ("label", "int"),
             ("fold", "int"), ("value", "real")])

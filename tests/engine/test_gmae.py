@@ -153,6 +153,20 @@ def test_super_nodes_steer_but_never_appear(tiny_models, queens_window_graph):
     assert max(layout.block) < n and len(layout.generated_blocks) == n
 
 
+def test_nearest_rows_equal_a_full_comparison_ties_to_the_lower_index(queens_window_graph):
+    from engine.gmae import shape_inputs
+    from engine.layout import nearest_rows
+    s = shape_inputs(queens_window_graph.features)
+    # exact ties: rows 0..6 of s three times over, and rows 7..9 nine times (more ties than the k-d tree's
+    # candidates: the full comparison decides)
+    pool = np.concatenate([s[::2], s[:7], s[:7], np.repeat(s[7:10], 8, axis=0)])
+    scale = pool.std(0) + 1e-6
+    d = (((s / scale)[:, None, :] - (pool / scale)[None, :, :]) ** 2).sum(-1)
+    for k in (1, 2, 4, len(pool) + 3):
+        full = np.lexsort((np.broadcast_to(np.arange(len(pool)), d.shape), d), axis=1)[:, :min(k, len(pool))]
+        assert np.array_equal(nearest_rows(s, pool, k), full)
+
+
 def test_baselines_generate_every_block_and_copy_takes_the_nearest_shape(tiny_models, queens_window_graph):
     from engine.layout import complete_city, nearest_rows
     bvae, gmae, codes, _, _ = tiny_models
