@@ -22,4 +22,4 @@ Shared pieces: ``geometry`` (numpy kernels), ``graph_layers`` (GAT / GCN / SAGE)
 ``progress``, ``errors``, ``plots``, ``cli``.
 """
 
-__version__ = "0.6.0"
+__version__ = "0.7.0"

@@ -83,19 +83,21 @@ def write_records(layer: LayerDraft, records: Iterable[Tuple[object, List]]) -> 
 def create_layers(path: str, layers: Sequence[LayerDraft]) -> None:
     """The GeoPackage with every layer's table, fields and spatial index, and no rows."""
     dataset = ogr.GetDriverByName("GPKG").CreateDataSource(path)
+    created = None
     for layer in layers:
         spatial = layer.geometry_type != ogr.wkbNone
         created = dataset.CreateLayer(layer.name, layer.srs, layer.geometry_type,
                                       ["FID=fid", "GEOMETRY_NAME=geom"] + (["SPATIAL_INDEX=YES"] if spatial else []))
         for field_name, kind in layer.fields:
             created.CreateField(ogr.FieldDefn(field_name, OGR_TYPES[kind]))
-    del dataset  # the only reference: OGR closes the file here
+    del created, dataset  # OGR closes the file here
 
 
 def insert_records(path: str, layers: Sequence[LayerDraft]) -> None:
-    """Every layer's records into the tables ``create_layers`` made, in one transaction. The triggers that
-    keep the R-tree and the feature count call functions only OGR gives SQLite: they are set aside while the
-    rows go in (the R-tree rows and the count are written here) and restored as they were."""
+    """Every layer's records into the tables ``create_layers`` made, in one transaction. The trigger that
+    keeps the R-tree calls functions only OGR gives SQLite, and the one that counts features would update the
+    count once a row: both are set aside while the rows go in (the R-tree and the count are written here) and
+    restored as they were."""
     connection = sqlite3.connect(path, isolation_level=None)
     try:
         connection.execute("BEGIN")
@@ -234,6 +236,9 @@ def geopackage_blob(shape, srs_id: int) -> Tuple[Optional[bytes], Optional[Tuple
         return None, None
     data = shape if isinstance(shape, bytes) else shape.wkb
     parsed = ogr.CreateGeometryFromWkb(data)
+    if parsed.Is3D() or parsed.IsMeasured():       # every layer is 2-D: flat, as ISO WKB (the standard's)
+        parsed.FlattenTo2D()
+        data = bytes(parsed.ExportToIsoWkb(ogr.wkbNDR))
     if parsed.IsEmpty():
         return _EMPTY_HEADER.pack(b"GP", 0, _LITTLE_ENDIAN | _EMPTY, srs_id) + data, None
     envelope = parsed.GetEnvelope()

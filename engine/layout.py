@@ -260,21 +260,28 @@ def nearest_rows(s: np.ndarray, pool_s: np.ndarray, k: int) -> np.ndarray:
     edge) is compared with the whole pool instead, so the result is the full comparison's."""
     if len(pool_s) == 0:
         raise InputError("no known block to take a layout from (copy, or codes from the pool)")
+    for name, values in (("blocks to generate", s), ("known blocks", pool_s)):
+        if not np.isfinite(values).all():
+            bad = int((~np.isfinite(values)).any(1).sum())
+            raise InputError(f"{bad} {name} have shape features that are not finite numbers (NaN or "
+                             "infinite): prepare the city graph again")
     scale = pool_s.std(0) + 1e-6
     pool, wanted = pool_s / scale, s / scale
     k, reach = min(k, len(pool)), min(len(pool), k + NEAREST_SLACK)
-    if len(s) == 0:
-        return np.zeros((0, k), dtype=np.int64)
-    farthest, found = cKDTree(pool.astype(np.float64)).query(wanted.astype(np.float64), k=reach)
-    found, farthest = found.reshape(len(s), reach), np.asarray(farthest).reshape(len(s), reach)[:, -1]
-    distance = ((wanted[:, None, :] - pool[found]) ** 2).sum(-1)
-    order = np.lexsort((found, distance), axis=1)[:, :k]
-    nearest = np.take_along_axis(found, order, axis=1)
-    kth = np.take_along_axis(distance, order[:, -1:], axis=1)[:, 0]
-    unsure = np.flatnonzero(kth >= farthest ** 2 * (1.0 - 1e-5)) if reach < len(pool) else np.zeros(0, int)
-    for row in unsure:                            # a tie at the candidates' edge: the whole pool decides
-        d = ((wanted[row] - pool) ** 2).sum(-1)
-        nearest[row] = np.lexsort((np.arange(len(pool)), d))[:k]
+    tree = cKDTree(pool.astype(np.float64))
+    nearest = np.empty((len(s), k), dtype=np.int64)
+    for start in range(0, len(s), 1024):          # chunks keep the candidate arrays small
+        part = wanted[start:start + 1024]
+        farthest, found = tree.query(part.astype(np.float64), k=reach)
+        found, farthest = found.reshape(len(part), reach), np.asarray(farthest).reshape(len(part), reach)[:, -1]
+        distance = ((part[:, None, :] - pool[found]) ** 2).sum(-1)
+        order = np.lexsort((found, distance), axis=1)[:, :k]
+        nearest[start:start + len(part)] = np.take_along_axis(found, order, axis=1)
+        kth = np.take_along_axis(distance, order[:, -1:], axis=1)[:, 0]
+        unsure = np.flatnonzero(kth >= farthest ** 2 * (1.0 - 1e-5)) if reach < len(pool) else np.zeros(0, int)
+        for row in unsure:                        # a tie at the candidates' edge: the whole pool decides
+            d = ((part[row] - pool) ** 2).sum(-1)
+            nearest[start + row] = np.lexsort((np.arange(len(pool)), d))[:k]
     return nearest
 
 

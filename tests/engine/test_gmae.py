@@ -154,17 +154,22 @@ def test_super_nodes_steer_but_never_appear(tiny_models, queens_window_graph):
 
 
 def test_nearest_rows_equal_a_full_comparison_ties_to_the_lower_index(queens_window_graph):
+    from engine.errors import InputError
     from engine.gmae import shape_inputs
     from engine.layout import nearest_rows
     s = shape_inputs(queens_window_graph.features)
-    # exact ties: rows 0..6 of s three times over, and rows 7..9 nine times (more ties than the k-d tree's
-    # candidates: the full comparison decides)
+    # exact ties: the even rows of 0..6 of s three times over, the odd ones twice, rows 7 and 9 eight times and
+    # row 8 nine times (more ties than the k-d tree's candidates: the full comparison decides)
     pool = np.concatenate([s[::2], s[:7], s[:7], np.repeat(s[7:10], 8, axis=0)])
     scale = pool.std(0) + 1e-6
     d = (((s / scale)[:, None, :] - (pool / scale)[None, :, :]) ** 2).sum(-1)
     for k in (1, 2, 4, len(pool) + 3):
         full = np.lexsort((np.broadcast_to(np.arange(len(pool)), d.shape), d), axis=1)[:, :min(k, len(pool))]
         assert np.array_equal(nearest_rows(s, pool, k), full)
+    broken = s.copy()
+    broken[3, 1] = np.nan
+    with pytest.raises(InputError, match="1 blocks to generate have shape features that are not finite"):
+        nearest_rows(broken, pool, 4)
 
 
 def test_baselines_generate_every_block_and_copy_takes_the_nearest_shape(tiny_models, queens_window_graph):

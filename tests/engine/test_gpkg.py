@@ -76,6 +76,8 @@ def test_rows_blobs_extent_count_and_index_boxes_equal_ogr_s_own_writing(tmp_pat
     boxes = "SELECT * FROM rtree_buildings_geom ORDER BY id"
     assert table(ours, boxes) == table(reference, boxes)          # SQLite's own float32 rounding of each box
     assert table(ours, "SELECT rtreecheck('rtree_buildings_geom')") == [("ok",)]
+    # the root (node 1) holds the depth: leaves, one level of nodes above them, the root
+    assert table(ours, "SELECT hex(substr(data, 1, 2)) FROM rtree_buildings_geom_node WHERE nodeno = 1") == [("0002",)]
     assert table(ours, "SELECT feature_count FROM gpkg_ogr_contents WHERE table_name = 'buildings'") == [(n,)]
     triggers = "SELECT name, sql FROM sqlite_master WHERE type = 'trigger' ORDER BY name"
     assert table(ours, triggers) == table(reference, triggers)
@@ -126,16 +128,35 @@ def test_the_packed_index_answers_window_queries_and_follows_later_edits(tmp_pat
     assert [f.GetFID() for f in layer] == [added.GetFID()]
 
 
-def test_empty_null_and_attribute_layers(tmp_path, queens_window_graph):
+def test_empty_null_quoted_small_and_attribute_layers(tmp_path, queens_window_graph):
+    from shapely.geometry import Polygon
     path = str(tmp_path / "mixed.gpkg")
+    footprint = queens_window_graph.buildings[0]
+    raised = Polygon([(x, y, 12.0) for x, y in footprint.exterior.coords])
     write_with_engine(path, queens_window_graph, extra=[
         ("nothing", ogr.wkbPolygon, []), ("no_geometry", ogr.wkbPolygon, [(None, ["a"]), (None, ["b"])]),
+        ('odd "name" x', ogr.wkbPolygon, [(Polygon().wkb, ["empty"]), (raised, ["3-d"])] +
+         [(wkb_at(queens_window_graph.buildings, i), [str(i)]) for i in range(1, 20)]),
         ("notes", ogr.wkbNone, [(None, ["x"]), (None, [None])])])
     dataset = ogr.Open(path)
-    assert dataset.GetLayer("nothing").GetFeatureCount() == 0
-    assert table(path, "SELECT rtreecheck('rtree_nothing_geom'), rtreecheck('rtree_no_geometry_geom')") == [("ok", "ok")]
+    counts = dict(table(path, "SELECT table_name, feature_count FROM gpkg_ogr_contents"))
+    assert counts == {"buildings": len(queens_window_graph.buildings), "nothing": 0, "no_geometry": 2,
+                      'odd "name" x': 21, "notes": 2}
+    assert table(path, "SELECT rtreecheck('rtree_nothing_geom'), rtreecheck('rtree_no_geometry_geom'), "
+                       "rtreecheck('rtree_odd \"name\" x_geom')") == [("ok", "ok", "ok")]
+    # one leaf holds the small layer's 20 non-empty footprints: the root is that leaf (depth 0)
+    node_table = 'rtree_odd "name" x_geom_node'.replace('"', '""')
+    assert table(path, f'SELECT count(*), hex(substr(data, 1, 4)) FROM "{node_table}"') == [(1, "00000014")]
+    odd = dataset.GetLayer('odd "name" x')
+    features = {f.GetField("key"): f.GetGeometryRef().Clone() for f in odd}     # owned: the features go
+    assert features["empty"].IsEmpty() and not features["3-d"].Is3D()      # layers are 2-D: flattened
+    assert features["3-d"].ExportToWkb() == ogr.CreateGeometryFromWkb(footprint.wkb).ExportToWkb()
     assert [f.GetGeometryRef() is None for f in dataset.GetLayer("no_geometry")] == [True, True]
     assert [f.GetField("key") for f in dataset.GetLayer("notes")] == ["x", None]
+    triggers = {name for (name,) in table(path, "SELECT name FROM sqlite_master WHERE type = 'trigger'")}
+    for name in ("nothing", "no_geometry", 'odd "name" x'):
+        assert {f"rtree_{name}_geom_insert", f"trigger_insert_feature_count_{name}"} <= triggers
+    assert "trigger_insert_feature_count_notes" in triggers
 
 
 def test_a_failing_record_leaves_no_file(tmp_path, queens_window_graph):
