@@ -19,7 +19,8 @@ The package reads as its pipeline, one module a stage:
 15. ``probe``      the socio-economic probe; ``style`` semantic manipulation by super nodes
 
 Shared pieces: ``geometry`` (numpy kernels), ``graph_layers`` (GAT / GCN / SAGE), ``gpkg`` (writing),
-``progress``, ``errors``, ``plots``, ``cli``.
+``ogr_columns`` (reading layers a batch of columns at a time), ``polygon_store``, ``forked``, ``progress``,
+``errors``, ``plots``, ``cli``.
 """
 
 __version__ = "0.7.0"

@@ -31,6 +31,7 @@ from .gpkg import GeoPackageDraft, add_layer, segment_wkb, write_geopackage, wri
 from .errors import InputError
 from .features import FEATURE_NAMES, block_centroids, shape_features
 from .geometry import hull_rings, min_area_rects
+from .ogr_columns import read_columns
 from .polygon_store import PolygonStore, wkb_at
 from .progress import ProgressCallback, silent
 from .sources import ReadOptions, SourceData, read_sources
@@ -229,31 +230,11 @@ def write_city_graph(graph: CityGraph, path: str) -> None:
 
 
 def _read_layer(dataset, name: str, path: str) -> Tuple[Dict[str, np.ndarray], List[Optional[bytes]]]:
-    """The columns (numpy arrays, text decoded, NULL as ``None`` / NaN) and the WKB geometries of a layer,
-    read in batches through GDAL's Arrow stream (no Python work per field)."""
+    """The columns and the WKB geometries of a layer of the file (``ogr_columns.read_columns``)."""
     layer = dataset.GetLayerByName(name)
     if layer is None:
         raise InputError(f"{path}: not a COHO city graph file (no {name!r} layer); make one with 'prepare'")
-    geometry_name = layer.GetGeometryColumn() or None
-    parts: Dict[str, list] = {}
-    for batch in layer.GetArrowStreamAsNumPy():
-        for key, values in batch.items():
-            parts.setdefault(key, []).append(values)
-    definition = layer.GetLayerDefn()
-    names = [definition.GetFieldDefn(i).GetName() for i in range(definition.GetFieldCount())]
-    columns: Dict[str, np.ndarray] = {}
-    for key in names:
-        values = np.ma.concatenate(parts[key]) if parts.get(key) else np.zeros(0)
-        mask = np.ma.getmaskarray(values)
-        data = np.ma.getdata(values)
-        if data.dtype.kind == "S":
-            data = np.array([None if m else v.decode("utf-8") for v, m in zip(data, mask)], dtype=object)
-        elif mask.any():
-            data = np.where(mask, np.nan, data.astype(float))
-        columns[key] = data
-    geometries = [bytes(g) if g is not None else None
-                  for chunk in parts.get(geometry_name, []) for g in chunk] if geometry_name else []
-    return columns, geometries
+    return read_columns(layer)
 
 
 def read_city_graph(path: str) -> CityGraph:

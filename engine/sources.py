@@ -31,6 +31,7 @@ from shapely.validation import make_valid
 
 from . import crs as crsmod
 from .errors import InputError
+from .ogr_columns import column_batches
 
 gdal.UseExceptions()
 ogr.UseExceptions()
@@ -218,20 +219,23 @@ def polygons_of(geometry: BaseGeometry, data: SourceData, what: str) -> List[Pol
     return parts
 
 
-def to_shapely(feature: ogr.Feature, transform: Optional[osr.CoordinateTransformation],
-               data: SourceData, what: str) -> Optional[BaseGeometry]:
-    """The feature's geometry in the working CRS, or None (counted) where it is missing or unreadable."""
-    geometry = feature.GetGeometryRef()
-    if geometry is None or geometry.IsEmpty():
-        data.count(f"{what}_empty_skipped")
+def to_shapely(data: Optional[bytes], transform: Optional[osr.CoordinateTransformation],
+               source: SourceData, what: str) -> Optional[BaseGeometry]:
+    """A feature's geometry (its WKB, as read) in the working CRS, or None (counted) where it is missing or
+    unreadable."""
+    if data is None:
+        source.count(f"{what}_empty_skipped")
         return None
     try:
+        geometry = ogr.CreateGeometryFromWkb(data)
+        if geometry.IsEmpty():
+            source.count(f"{what}_empty_skipped")
+            return None
         if transform is not None:
-            geometry = geometry.Clone()
             geometry.Transform(transform)
         return wkb.loads(bytes(geometry.ExportToWkb()))
     except (RuntimeError, ValueError, ShapelyError, TypeError):
-        data.count(f"{what}_unreadable_skipped")
+        source.count(f"{what}_unreadable_skipped")
         return None
 
 
@@ -382,6 +386,8 @@ class _Reader:
 
     def read_polygons(self, layer: ogr.Layer, srs: osr.SpatialReference, osm: bool, as_blocks: bool) -> None:
         fields = _field_index(layer, *POLYGON_FIELDS)
+        definition = layer.GetLayerDefn()
+        names = {key: definition.GetFieldDefn(i).GetName() for key, i in fields.items()}
         transform = self.transform_for(srs)
         self.set_filter(layer, srs)
         if osm:
@@ -389,27 +395,30 @@ class _Reader:
                                      'OR "natural" IS NOT NULL OR amenity IS NOT NULL')
         layer.ResetReading()
         has_building_field = "building" in fields
-        for feature in layer:
-            values = {name: feature.GetField(i) for name, i in fields.items()}
-            if as_blocks:
-                geometry = to_shapely(feature, transform, self.data, "blocks")
-                if geometry is not None:
-                    self.data.blocks.extend(polygons_of(geometry, self.data, "blocks"))
-                continue
-            role = polygon_role(values, has_building_field)
-            if role is None:
-                continue
-            if role != "building":
-                geometry = to_shapely(feature, transform, self.data, "landuse")
-                if geometry is not None:
-                    add_landuse(self.data, geometry, role)
-                continue
-            tags = building_tags(values)
-            geometry = to_shapely(feature, transform, self.data, "buildings")
-            if geometry is None:
-                continue
-            source_id = tags.get("osm_id") or (f"w{tags['osm_way_id']}" if "osm_way_id" in tags else str(feature.GetFID()))
-            add_building(self.data, geometry, tags, source_id)
+        for batch in column_batches(layer, list(names.values()), as_objects=True):
+            columns = [(key, batch.columns[name]) for key, name in names.items()]
+            for k, data in enumerate(batch.geometries):
+                values = {key: column[k] for key, column in columns}
+                if as_blocks:
+                    geometry = to_shapely(data, transform, self.data, "blocks")
+                    if geometry is not None:
+                        self.data.blocks.extend(polygons_of(geometry, self.data, "blocks"))
+                    continue
+                role = polygon_role(values, has_building_field)
+                if role is None:
+                    continue
+                if role != "building":
+                    geometry = to_shapely(data, transform, self.data, "landuse")
+                    if geometry is not None:
+                        add_landuse(self.data, geometry, role)
+                    continue
+                tags = building_tags(values)
+                geometry = to_shapely(data, transform, self.data, "buildings")
+                if geometry is None:
+                    continue
+                source_id = tags.get("osm_id") or (f"w{tags['osm_way_id']}" if "osm_way_id" in tags
+                                                   else str(int(batch.fids[k])))
+                add_building(self.data, geometry, tags, source_id)
 
 
 @contextmanager

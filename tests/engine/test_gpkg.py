@@ -183,3 +183,33 @@ def test_index_boxes_round_outward_like_sqlite():
         connection.executemany("INSERT INTO t VALUES (?, ?, ?, ?, ?)", [(k, *row) for k, row in enumerate(box.tolist())])
         assert np.array_equal(np.array(connection.execute("SELECT minx, maxx, miny, maxy FROM t ORDER BY id").fetchall()),
                               stored)
+
+
+def test_column_batches_give_what_get_field_gives(tmp_path, queens_window_graph):
+    """The Arrow-stream reader (engine/ogr_columns.py) against OGR's per-feature reading of the same file:
+    values and their Python types, NULLs, feature ids and geometries, in batches and with a filter."""
+    from engine.ogr_columns import column_batches, read_columns
+    path = str(tmp_path / "ours.gpkg")
+    write_with_engine(path, queens_window_graph)
+    dataset = ogr.Open(path)
+    layer = dataset.GetLayer("buildings")
+    names = [name for name, _ in FIELDS]
+    expected = [([f.GetField(n) for n in names], f.GetFID(), f.GetGeometryRef().ExportToIsoWkb()) for f in layer]
+    got = []
+    for batch in column_batches(layer, as_objects=True):
+        got.extend(([batch.columns[n][k] for n in names], int(batch.fids[k]), batch.geometries[k])
+                   for k in range(len(batch.fids)))
+    assert [(values, [type(v) for v in values], fid, geometry) for values, fid, geometry in got] == \
+           [(values, [type(v) for v in values], fid, bytes(geometry)) for values, fid, geometry in expected]
+    assert any(v[1] is None for v, _, _ in got) and any(v[2] is None for v, _, _ in got)
+    layer.SetAttributeFilter("building_id < 100")
+    layer.ResetReading()
+    batches = list(column_batches(layer, ["height"]))
+    assert [list(b.columns) for b in batches] == [["height"]] and len(batches[0].fids) == 100
+    assert layer.GetLayerDefn().GetFieldCount() == len(FIELDS) and layer.GetNextFeature().GetField("source")
+    layer.SetAttributeFilter(None)
+    columns, geometries = read_columns(layer)
+    assert columns["height"].dtype == float and np.isnan(columns["height"]).sum() > 0     # NULL: NaN
+    assert columns["block_id"].dtype == float and columns["building_id"].dtype.kind == "i"
+    assert np.array_equal(columns["building_id"], np.arange(len(expected)))
+    assert len(geometries) == len(expected)
