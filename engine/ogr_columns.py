@@ -16,6 +16,11 @@ import numpy as np
 from osgeo import ogr
 
 
+#: features a batch: bounds the memory of a batch's geometries (Queens' 49,928 polygons read in batches of
+#: 8,192 peaked at 235 MB against 278 MB in GDAL's default 65,536, and read no slower: a one-off measurement)
+BATCH = 8192
+
+
 @dataclass
 class ColumnBatch:
     columns: Dict[str, np.ndarray]     # field name -> values, see the module's docstring
@@ -34,7 +39,7 @@ def column_batches(layer: ogr.Layer, names: Optional[Sequence[str]] = None,
     fid_name = layer.GetFIDColumn() or "OGC_FID"
     layer.SetIgnoredFields(skipped)                  # not converted at all
     try:
-        for batch in layer.GetArrowStreamAsNumPy(options=["INCLUDE_FID=YES"]):
+        for batch in layer.GetArrowStreamAsNumPy(options=["INCLUDE_FID=YES", f"MAX_FEATURES_IN_BATCH={BATCH}"]):
             geometries: List[Optional[bytes]] = []
             if geometry_name in batch:
                 mask = np.ma.getmaskarray(batch[geometry_name])
