@@ -109,6 +109,7 @@ def insert_records(path: str, layers: Sequence[LayerDraft]) -> None:
 
 
 def insert_layer(connection: sqlite3.Connection, layer: LayerDraft) -> None:
+    """One layer's rows (fids 1, 2, ... in the records' order), its R-tree, extent and feature count."""
     table = quoted(layer.name)
     geometry = connection.execute("SELECT column_name, srs_id FROM gpkg_geometry_columns WHERE table_name = ?",
                                   (layer.name,)).fetchone()
