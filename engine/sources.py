@@ -31,7 +31,7 @@ from shapely.validation import make_valid
 
 from . import crs as crsmod
 from .errors import InputError
-from .ogr_columns import column_batches
+from .ogr_columns import feature_rows
 
 gdal.UseExceptions()
 ogr.UseExceptions()
@@ -395,30 +395,26 @@ class _Reader:
                                      'OR "natural" IS NOT NULL OR amenity IS NOT NULL')
         layer.ResetReading()
         has_building_field = "building" in fields
-        for batch in column_batches(layer, list(names.values()), as_objects=True):
-            columns = [(key, batch.columns[name]) for key, name in names.items()]
-            for k, data in enumerate(batch.geometries):
-                values = {key: column[k] for key, column in columns}
-                if as_blocks:
-                    geometry = to_shapely(data, transform, self.data, "blocks")
-                    if geometry is not None:
-                        self.data.blocks.extend(polygons_of(geometry, self.data, "blocks"))
-                    continue
-                role = polygon_role(values, has_building_field)
-                if role is None:
-                    continue
-                if role != "building":
-                    geometry = to_shapely(data, transform, self.data, "landuse")
-                    if geometry is not None:
-                        add_landuse(self.data, geometry, role)
-                    continue
-                tags = building_tags(values)
-                geometry = to_shapely(data, transform, self.data, "buildings")
-                if geometry is None:
-                    continue
-                source_id = tags.get("osm_id") or (f"w{tags['osm_way_id']}" if "osm_way_id" in tags
-                                                   else str(int(batch.fids[k])))
-                add_building(self.data, geometry, tags, source_id)
+        for values, data, fid in feature_rows(layer, names, arrow=osm):
+            if as_blocks:
+                geometry = to_shapely(data, transform, self.data, "blocks")
+                if geometry is not None:
+                    self.data.blocks.extend(polygons_of(geometry, self.data, "blocks"))
+                continue
+            role = polygon_role(values, has_building_field)
+            if role is None:
+                continue
+            if role != "building":
+                geometry = to_shapely(data, transform, self.data, "landuse")
+                if geometry is not None:
+                    add_landuse(self.data, geometry, role)
+                continue
+            tags = building_tags(values)
+            geometry = to_shapely(data, transform, self.data, "buildings")
+            if geometry is None:
+                continue
+            source_id = tags.get("osm_id") or (f"w{tags['osm_way_id']}" if "osm_way_id" in tags else str(fid))
+            add_building(self.data, geometry, tags, source_id)
 
 
 @contextmanager

@@ -186,7 +186,7 @@ def test_index_boxes_round_outward_like_sqlite():
 
 
 def test_column_batches_give_what_get_field_gives(tmp_path, queens_window_graph):
-    """The Arrow-stream reader (engine/ogr_columns.py) against OGR's per-feature reading of the same file:
+    """The Arrow-stream reader (engine/ogr_columns.py) on a file the engine wrote, against OGR's per-feature reading of the same file:
     values and their Python types, NULLs, feature ids and geometries, in batches and with a filter."""
     from engine.ogr_columns import column_batches, read_columns
     path = str(tmp_path / "ours.gpkg")
@@ -213,3 +213,4 @@ def test_column_batches_give_what_get_field_gives(tmp_path, queens_window_graph)
     assert columns["block_id"].dtype == float and columns["building_id"].dtype.kind == "i"
     assert np.array_equal(columns["building_id"], np.arange(len(expected)))
     assert len(geometries) == len(expected)
+
