@@ -159,6 +159,17 @@ def test_empty_null_quoted_small_and_attribute_layers(tmp_path, queens_window_gr
     assert "trigger_insert_feature_count_notes" in triggers
 
 
+def test_files_pass_gdal_s_geopackage_validator(tmp_path, queens_window_graph):
+    """GDAL's own checker of the GeoPackage specification (extra checks on, warnings as errors) finds
+    nothing in a written city graph: polygon, line and attribute layers, NULLs, a packed R-tree."""
+    validator = pytest.importorskip("osgeo_utils.samples.validate_gpkg")
+    from engine.citygraph import write_city_graph
+    path = str(tmp_path / "city.gpkg")
+    write_city_graph(queens_window_graph, path)
+    assert validator.check(path, abort_at_first_error=False, extra_checks=True, warning_msg=False,
+                           warning_as_error=True) == []
+
+
 def test_a_failing_record_leaves_no_file(tmp_path, queens_window_graph):
     path = tmp_path / "broken.gpkg"
 
