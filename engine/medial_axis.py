@@ -154,7 +154,7 @@ def medial_axis(block: Polygon, length: float, width: float, samples: int = 16,
     for x, chords in zip(xs, _chords(rings, xs)):
         if len(chords) == 0:
             continue
-        centre = chords.mean(axis=1)
+        centre = 0.5 * (chords[:, 0] + chords[:, 1])        # their midpoints (the mean of the two, exactly)
         pick = int(np.argmax(chords[:, 1] - chords[:, 0])) if previous is None else \
             int(np.argmin(np.abs(centre - previous)))
         previous = centre[pick]
