@@ -149,11 +149,12 @@ def scheduled_generation(model: GMAE, q: np.ndarray, prior: np.ndarray, generate
     done = 0
     model.train(False)
     with torch.inference_mode():
+        fixed = model.fixed_inputs(base["s"], graph, base["distance"])
         for t in range(1, steps + 1):
             left = todo[masked.numpy()[todo]]
             if len(left) == 0:
                 break
-            features = model.encode(torch.from_numpy(q), masked, base["s"], graph, base["distance"])
+            features = model.encode(torch.from_numpy(q), masked, base["s"], graph, base["distance"], fixed)
             drawn, score = draw_codes(model, features, left, temperature, generator)   # only blocks left
             take = counts[t - 1] - done
             rank = score

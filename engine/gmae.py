@@ -10,7 +10,7 @@ an MLP decoder turns F into logits over the L bins of every latent dimension.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from typing import Dict, Tuple
+from typing import Dict, Optional, Tuple
 
 import numpy as np
 import torch
@@ -41,6 +41,14 @@ def shape_inputs(features: np.ndarray) -> np.ndarray:
                             f[:, 2], f[:, 3]]).astype(np.float32)
 
 
+@dataclass
+class FixedInputs:
+    """The parts of the GMAE's input that do not change while a graph is generated."""
+
+    shape: torch.Tensor           # (N, hidden): s_i embedded
+    distance_bias: torch.Tensor   # (N, K, heads): the attention bias of each edge's centroid distance
+
+
 class GMAE(nn.Module):
     def __init__(self, config: GMAEConfig, centres: torch.Tensor) -> None:
         """``centres`` (dims, levels): the DIM-Q bin representatives, used to embed q as a latent vector."""
@@ -58,18 +66,29 @@ class GMAE(nn.Module):
         self.decoder = nn.Sequential(nn.Linear(config.hidden, 2 * config.hidden), nn.ReLU(),
                                      nn.Linear(2 * config.hidden, config.dims * config.levels))
 
-    def embed(self, q: torch.Tensor, masked: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
-        """(N, hidden) node inputs: the embedded code (or the mask token where ``masked``) plus s_i."""
+    def embed(self, q: torch.Tensor, masked: torch.Tensor, s: torch.Tensor,
+              shape: Optional[torch.Tensor] = None) -> torch.Tensor:
+        """(N, hidden) node inputs: the embedded code (or the mask token where ``masked``) plus s_i embedded
+        (``shape``, if given: ``embed_s(s)`` computed before)."""
         value = self.centres[torch.arange(self.config.dims)[None, :], q.clamp(min=0)]        # (N, dims)
         code = torch.where(masked[:, None], self.mask_token[None, :], self.embed_q(value))
-        return code + self.embed_s(s)
+        return code + (self.embed_s(s) if shape is None else shape)
 
-    def encode(self, q, masked, s, graph: TableNeighbours, distance: torch.Tensor) -> torch.Tensor:
-        """The context features F (N, hidden); ``distance`` (N, K) in km per neighbour entry."""
+    def fixed_inputs(self, s: torch.Tensor, graph: TableNeighbours, distance: torch.Tensor) -> FixedInputs:
+        """What ``encode`` computes from the graph and the shapes alone: the same for every mask and code."""
         # (N, K, heads); the MLP runs on the real entries only (the table is padded to the largest degree)
         bias = distance.new_zeros(distance.shape + (self.config.heads,))
         bias[graph.mask] = self.distance_bias(distance[graph.mask].unsqueeze(-1))
-        h = self.embed(q, masked, s).unsqueeze(0)
+        return FixedInputs(self.embed_s(s), bias)
+
+    def encode(self, q, masked, s, graph: TableNeighbours, distance: torch.Tensor,
+               fixed: Optional[FixedInputs] = None) -> torch.Tensor:
+        """The context features F (N, hidden); ``distance`` (N, K) in km per neighbour entry; ``fixed``:
+        ``fixed_inputs`` of the same s, graph and distances, computed before (scheduled generation encodes
+        one graph many times)."""
+        fixed = self.fixed_inputs(s, graph, distance) if fixed is None else fixed
+        bias = fixed.distance_bias
+        h = self.embed(q, masked, s, fixed.shape).unsqueeze(0)
         for layer, norm in zip(self.layers, self.norms):
             out = layer(h, graph, bias) if isinstance(layer, GATLayer) else layer(h, graph)
             h = h + nn.functional.dropout(torch.relu(norm(out)), self.config.dropout, self.training)

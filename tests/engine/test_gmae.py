@@ -65,6 +65,23 @@ def test_city_codes_and_communities(tiny_models, queens_window_graph):
     assert torch.all(batch["masked"][no_code]) and not torch.any(batch["targets"][no_code])
 
 
+def test_fixed_inputs_computed_once_give_the_same_features(tiny_models):
+    """Scheduled generation computes the embedded shapes and the distance bias once for all its steps: the
+    context features are bit for bit those of computing them at every call."""
+    from engine.graph_layers import TableNeighbours
+    from engine.train_gmae import graph_tensors
+    _, gmae, codes, _, _ = tiny_models
+    masked = np.random.default_rng(3).random(len(codes.q)) < 0.6
+    base = graph_tensors(codes.q, masked | ~codes.has_code, codes.s, [tuple(e) for e in codes.edges], codes.centroids)
+    graph = TableNeighbours(base["table"], base["mask"])
+    gmae.train(False)
+    with torch.inference_mode():
+        fixed = gmae.fixed_inputs(base["s"], graph, base["distance"])
+        inputs = (base["q"], base["masked"], base["s"], graph, base["distance"])
+        assert torch.equal(gmae.encode(*inputs), gmae.encode(*inputs, fixed))
+        assert fixed.distance_bias.abs().sum() > 0 and fixed.shape.shape == (len(codes.q), gmae.config.hidden)
+
+
 def test_drawing_codes_in_chunks_gives_the_same_codes():
     q, s, xy, edges = tiny_city()
     model = GMAE(GMAEConfig(dims=4, levels=5, hidden=16, heads=2, depth=2), torch.linspace(-1, 1, 5).repeat(4, 1))
