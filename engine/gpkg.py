@@ -8,6 +8,7 @@ per-feature path (a Python call per field and feature) took most of the writing 
 
 from __future__ import annotations
 
+import itertools
 import os
 import sqlite3
 import struct
@@ -124,21 +125,20 @@ def insert_layer(connection: sqlite3.Connection, layer: LayerDraft) -> None:
               f"VALUES ({', '.join('?' * len(columns))})")
     casts = [CASTS[kind] for _, kind in layer.fields]
     envelopes: List[Tuple[float, ...]] = []
-    count = [0]
+    fids = [0]                                       # the last one written: the feature count
 
     def rows():
-        for records in layer.records:
-            for shape, values in records:
-                count[0] += 1
-                row = [count[0]]
-                if geometry:
-                    blob, envelope = geopackage_blob(shape, geometry[1])
-                    row.append(blob)
-                    if envelope is not None:
-                        envelopes.append((count[0],) + envelope)
-                row.extend(None if v is None or (isinstance(v, float) and v != v) else cast(v)
-                           for cast, v in zip(casts, values))
-                yield row
+        for fid, (shape, values) in enumerate(itertools.chain.from_iterable(layer.records), 1):
+            fids[0] = fid
+            row = [fid]
+            if geometry:
+                blob, envelope = geopackage_blob(shape, geometry[1])
+                row.append(blob)
+                if envelope is not None:
+                    envelopes.append((fid,) + envelope)
+            row.extend(None if v is None or (isinstance(v, float) and v != v) else cast(v)
+                       for cast, v in zip(casts, values))
+            yield row
 
     connection.executemany(insert, rows())
     if geometry and envelopes:
@@ -147,7 +147,7 @@ def insert_layer(connection: sqlite3.Connection, layer: LayerDraft) -> None:
         write_rtree(connection, f"rtree_{layer.name}_{geometry[0]}", rows_and_boxes[:, 0].astype(np.int64), box)
         connection.execute("UPDATE gpkg_contents SET min_x = ?, min_y = ?, max_x = ?, max_y = ? WHERE table_name = ?",
                            (box[:, 0].min(), box[:, 2].min(), box[:, 1].max(), box[:, 3].max(), layer.name))
-    connection.execute("UPDATE gpkg_ogr_contents SET feature_count = ? WHERE table_name = ?", (count[0], layer.name))
+    connection.execute("UPDATE gpkg_ogr_contents SET feature_count = ? WHERE table_name = ?", (fids[0], layer.name))
     for _, sql in set_aside:
         connection.execute(sql)
 
