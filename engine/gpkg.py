@@ -23,6 +23,7 @@ ogr.UseExceptions()
 
 Field = Tuple[str, str]   # (name, "int" | "real" | "str")
 OGR_TYPES = {"int": ogr.OFTInteger, "real": ogr.OFTReal, "str": ogr.OFTString}
+CASTS = {"int": int, "real": float, "str": str}   # each kind's Python value as SQLite stores it
 _ENVELOPE_HEADER = struct.Struct("<2sBBi4d")   # "GP", version 0, flags, srs_id, minx, maxx, miny, maxy
 _EMPTY_HEADER = struct.Struct("<2sBBi")
 _LITTLE_ENDIAN, _XY_ENVELOPE, _EMPTY = 0x01, 0x02, 0x10   # GeoPackage blob flag bits
@@ -250,8 +251,6 @@ def quoted(name: str) -> str:
     """An SQL identifier in double quotes."""
     return '"' + name.replace('"', '""') + '"'
 
-
-CASTS = {"int": int, "real": float, "str": str}
 
 
 def segment_wkb(a: np.ndarray, b: np.ndarray) -> bytes:

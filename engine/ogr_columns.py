@@ -48,7 +48,8 @@ def column_batches(layer: ogr.Layer, names: Optional[Sequence[str]] = None,
     definition = layer.GetLayerDefn()
     fields = [definition.GetFieldDefn(i).GetName() for i in range(definition.GetFieldCount())]
     wanted = fields if names is None else [n for n in fields if n in set(names)]
-    skipped = [n for n in fields if n not in set(wanted) and n.upper() not in _RESERVED]
+    kept = set(wanted)
+    skipped = [n for n in fields if n not in kept and n.upper() not in _RESERVED]
     geometry_name = (layer.GetGeometryColumn() or "wkb_geometry") if layer.GetGeomType() != ogr.wkbNone else None
     fid_name = layer.GetFIDColumn() or "OGC_FID"
     layer.SetIgnoredFields(skipped)                  # not converted at all

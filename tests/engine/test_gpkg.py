@@ -10,7 +10,7 @@ import pytest
 from osgeo import ogr
 
 from engine.crs import srs_from_user
-from engine.gpkg import add_layer, rtree_boxes, write_geopackage, write_records
+from engine.gpkg import OGR_TYPES, add_layer, rtree_boxes, write_geopackage, write_records
 from engine.polygon_store import wkb_at
 
 FIELDS = [("building_id", "int"), ("block_id", "int"), ("height", "real"), ("source", "str")]
@@ -31,7 +31,7 @@ def write_with_ogr(path, graph):
     layer = dataset.CreateLayer("buildings", srs_from_user(graph.crs), ogr.wkbPolygon,
                                 ["FID=fid", "GEOMETRY_NAME=geom", "SPATIAL_INDEX=YES"])
     for name, kind in FIELDS:
-        layer.CreateField(ogr.FieldDefn(name, {"int": ogr.OFTInteger, "real": ogr.OFTReal, "str": ogr.OFTString}[kind]))
+        layer.CreateField(ogr.FieldDefn(name, OGR_TYPES[kind]))
     dataset.StartTransaction()
     for wkb, row in building_rows(graph):
         feature = ogr.Feature(layer.GetLayerDefn())
