@@ -64,7 +64,7 @@ styles:  ## write the default building styles as QML into resources/styles
 bench:  ## print the benchmark table (needs out/cities/queens.gpkg from make cities and the shipped model)
 	$(PY) scripts/bench.py
 
-scaling:  ## generate on 1 k, 5 k, 20 k and 50 k blocks of real (tiled) road networks: time and peak memory
+scaling:  ## generate on 1 k to 50 k blocks of real (tiled) road networks, and prepare + generate one city tiled 1, 4 and 10 times: time and peak memory
 	$(PY) scripts/scaling.py
 
 cities:  ## prepare every shared real city into out/cities and print the table

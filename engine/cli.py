@@ -9,7 +9,7 @@ import sys
 import time
 
 import numpy as np
-from typing import Callable, Dict, List, Optional, Sequence
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 from .adjacency import AdjacencyOptions
 from .assign import KNOWN_POLICIES, KnownOptions
@@ -27,6 +27,18 @@ from .sources import DEFAULT_ROAD_CLASSES, ReadOptions, split_uri
 #: ``generate``'s default number of processes for decoding and tidying (each holds a copy-on-write view of
 #: the city and its own decoded blocks)
 MAX_WORKERS = 4
+
+
+#: sub-command name -> (its one-line summary, the function that adds its options to its parser)
+COMMANDS: Dict[str, Tuple[str, Callable[[argparse.ArgumentParser], None]]] = {}
+
+
+def command(name: str, summary: str) -> Callable:
+    """Register the decorated function as the one that fills sub-command ``name``'s parser."""
+    def register(add: Callable[[argparse.ArgumentParser], None]) -> Callable[[argparse.ArgumentParser], None]:
+        COMMANDS[name] = (summary, add)
+        return add
+    return register
 
 
 def _bbox(text: str):
@@ -58,10 +70,10 @@ def _print_table(title: str, rows: Dict[str, object]) -> None:
         print(f"  {key:<{width}}  {text}")
 
 
-def add_prepare(commands) -> None:
-    p = commands.add_parser("prepare", help="build a city graph GeoPackage from roads and buildings",
-                            description="Polygonise roads into city blocks, assign buildings, compute the block "
-                                        "features s_i and the block adjacency, and write the city graph file.")
+@command("prepare", "build a city graph GeoPackage from roads and buildings")
+def add_prepare(p: argparse.ArgumentParser) -> None:
+    p.description = ("Polygonise roads into city blocks, assign buildings, compute the block "
+                     "features s_i and the block adjacency, and write the city graph file.")
     p.add_argument("sources", nargs="*", metavar="SRC",
                    help="OGR sources (OSM .pbf/.osm[.gz|.bz2], GeoJSON, FlatGeobuf, GeoPackage, Shapefile); "
                         "PATH|layername=NAME picks one layer. Lines are roads, polygons buildings.")
@@ -117,10 +129,10 @@ def run_prepare(args) -> int:
     return 0
 
 
-def add_codec_eval(commands) -> None:
-    p = commands.add_parser("codec-eval", help="round-trip every occupied block through the block codec",
-                            description="Encode every occupied block's buildings into the slot grid, decode them "
-                                        "back and print the reconstruction metrics (docs/metrics.md).")
+@command("codec-eval", "round-trip every occupied block through the block codec")
+def add_codec_eval(p: argparse.ArgumentParser) -> None:
+    p.description = ("Encode every occupied block's buildings into the slot grid, decode them "
+                     "back and print the reconstruction metrics (docs/metrics.md).")
     p.add_argument("city", metavar="CITY.gpkg", help="city graph file made by 'prepare'")
     p.add_argument("--json", metavar="OUT.json", help="also write the metrics as JSON")
     p.add_argument("--rows", type=int, default=CodecConfig.rows, help="grid rows (default %(default)s)")
@@ -160,13 +172,13 @@ def _write_json(path: str, data: Dict) -> None:
         json.dump(data, handle, indent=2, sort_keys=True)
 
 
-def add_train_bvae(commands) -> None:
+@command("train-bvae", "train the block VAE and its DIM-Q codebook")
+def add_train_bvae(p: argparse.ArgumentParser) -> None:
     from .bvae import BVAEConfig
     from .train_bvae import TrainConfig
-    p = commands.add_parser("train-bvae", help="train the block VAE and its DIM-Q codebook",
-                            description="Encode the blocks of the city graph files, split them spatially (whole "
-                                        "1 km cells), train the block VAE, fit DIM-Q on the training mu and write "
-                                        "the model file.")
+    p.description = ("Encode the blocks of the city graph files, split them spatially (whole "
+                     "1 km cells), train the block VAE, fit DIM-Q on the training mu and write "
+                     "the model file.")
     p.add_argument("cities", nargs="+", metavar="CITY.gpkg", help="city graph files made by 'prepare'")
     p.add_argument("-o", "--output", required=True, metavar="MODEL.pt")
     p.add_argument("--epochs", type=int, default=TrainConfig.epochs)
@@ -247,10 +259,10 @@ def run_train_bvae(args) -> int:
     return 0
 
 
-def add_bvae_eval(commands) -> None:
-    p = commands.add_parser("bvae-eval", help="reconstruction table (paper Tab. 2) of a block VAE",
-                            description="Encode and decode the held-out blocks with the BVAE, DIM-Q at L = 5, 10, "
-                                        "20, 30 and k-means, and print the six reconstruction metrics of each.")
+@command("bvae-eval", "reconstruction table (paper Tab. 2) of a block VAE")
+def add_bvae_eval(p: argparse.ArgumentParser) -> None:
+    p.description = ("Encode and decode the held-out blocks with the BVAE, DIM-Q at L = 5, 10, "
+                     "20, 30 and k-means, and print the six reconstruction metrics of each.")
     p.add_argument("cities", nargs="+", metavar="CITY.gpkg")
     p.add_argument("--model", required=True, metavar="MODEL.pt")
     p.add_argument("--split", choices=("test", "val"), default="test", help="held-out blocks to score")
@@ -280,11 +292,11 @@ def run_bvae_eval(args) -> int:
     return 0
 
 
-def add_train_gmae(commands) -> None:
+@command("train-gmae", "train the city-scale graph masked autoencoder")
+def add_train_gmae(p: argparse.ArgumentParser) -> None:
     from .train_gmae import GMAETrainConfig
-    p = commands.add_parser("train-gmae", help="train the city-scale graph masked autoencoder",
-                            description="Encode every block with the BVAE into DIM-Q codes q_i and train the GMAE "
-                                        "to reconstruct masked codes of 500 m communities of the training cells.")
+    p.description = ("Encode every block with the BVAE into DIM-Q codes q_i and train the GMAE "
+                     "to reconstruct masked codes of 500 m communities of the training cells.")
     p.add_argument("cities", nargs="+", metavar="CITY.gpkg")
     p.add_argument("--bvae", required=True, metavar="BVAE.pt")
     p.add_argument("-o", "--output", required=True, metavar="GMAE.pt")
@@ -351,13 +363,13 @@ def _load_models(args, gmae_needed: bool = True):
     return bvae, load_gmae(args.model or shipped_model("gmae.pt")) if gmae_needed else None
 
 
-def add_generate(commands) -> None:
+@command("generate", "complete or generate a city's building layout")
+def add_generate(p: argparse.ArgumentParser) -> None:
     from .generate import CHOICE_NOISE, SCHEDULES
-    from .layout import CANDIDATES, CODE_SOURCES, METHODS
-    p = commands.add_parser("generate", help="complete or generate a city's building layout",
-                            description="Keep the priors (blocks with buildings, or a share of them) and generate "
-                                        "every other block by priority-scheduled GMAE generation; write buildings "
-                                        "with heights.")
+    from .layout import CANDIDATES, CODE_SOURCES, COPY_CANDIDATES, METHODS
+    p.description = ("Keep the priors (blocks with buildings, or a share of them) and generate "
+                     "every other block by priority-scheduled GMAE generation; write buildings "
+                     "with heights.")
     p.add_argument("city", metavar="CITY.gpkg")
     p.add_argument("-o", "--output", required=True, metavar="OUT.gpkg")
     _add_model_arguments(p)
@@ -373,8 +385,9 @@ def add_generate(commands) -> None:
                    help="gmae: give each block the most likely real code of the known blocks most similar in shape "
                         "(pool, the default), or draw each dimension's bin from the prediction (bins, as COHO; the "
                         "default with --style-from)")
-    p.add_argument("--candidates", type=int, default=CANDIDATES,
-                   help="with --codes-from pool: how many known blocks of the most similar shape (default %(default)s)")
+    p.add_argument("--candidates", type=int,
+                   help=f"how many known blocks of the most similar shape: the code pool chooses the most likely "
+                        f"(default {CANDIDATES}); copy takes one at random (default {COPY_CANDIDATES}: the nearest)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--raw", action="store_true",
                    help="write the decoder's footprints as they are (default: moved inside or cut to the block, "
@@ -436,10 +449,10 @@ def run_generate(args) -> int:
     return 0
 
 
-def add_evaluate(commands) -> None:
-    p = commands.add_parser("evaluate", help="score a generated layout against the real city (paper Tab. 1)",
-                            description="CTS, CT, WD-5D, WD-CO, Overlap and Out-Blk of the generated blocks that "
-                                        "are known in the real city (docs/metrics.md).")
+@command("evaluate", "score a generated layout against the real city (paper Tab. 1)")
+def add_evaluate(p: argparse.ArgumentParser) -> None:
+    p.description = ("CTS, CT, WD-5D, WD-CO, Overlap and Out-Blk of the generated blocks that "
+                     "are known in the real city (docs/metrics.md).")
     p.add_argument("--real", required=True, metavar="CITY.gpkg", help="the city graph file")
     p.add_argument("--generated", required=True, metavar="OUT.gpkg", help="the output of 'generate'")
     p.add_argument("--json", metavar="OUT.json")
@@ -457,12 +470,12 @@ def run_evaluate(args) -> int:
     return 0
 
 
-def add_probe(commands) -> None:
+@command("probe", "socio-economic probe of the GMAE features (supplement Sec. 5)")
+def add_probe(p: argparse.ArgumentParser) -> None:
     from .probe import CLASSIFIERS
-    p = commands.add_parser("probe", help="socio-economic probe of the GMAE features (supplement Sec. 5)",
-                            description="Label blocks from polygons (e.g. census tracts) by quantiles of a field and "
-                                        "score a classifier on the GMAE features, the shape features and building "
-                                        "statistics under cross-validation grouped by label polygon.")
+    p.description = ("Label blocks from polygons (e.g. census tracts) by quantiles of a field and "
+                     "score a classifier on the GMAE features, the shape features and building "
+                     "statistics under cross-validation grouped by label polygon.")
     p.add_argument("city", metavar="CITY.gpkg")
     p.add_argument("--labels", required=True, metavar="POLYGONS", help="label polygons (any OGR source)")
     p.add_argument("--field", required=True, help="numeric field of the label polygons")
@@ -495,11 +508,11 @@ def run_probe(args) -> int:
     return 0
 
 
-def add_plot(commands) -> None:
-    p = commands.add_parser("plot", help="draw the real city and layouts side by side (PNG)",
-                            description="The central blocks of the real city and of each layout written by "
-                                        "'generate', one height colour scale, and a histogram of buildings per "
-                                        "block.")
+@command("plot", "draw the real city and layouts side by side (PNG)")
+def add_plot(p: argparse.ArgumentParser) -> None:
+    p.description = ("The central blocks of the real city and of each layout written by "
+                     "'generate', one height colour scale, and a histogram of buildings per "
+                     "block.")
     p.add_argument("city", metavar="CITY.gpkg")
     p.add_argument("layouts", nargs="+", metavar="LAYOUT.gpkg")
     p.add_argument("--titles", help="comma-separated panel titles for the layouts (default: file names)")
@@ -525,24 +538,26 @@ def run_plot(args) -> int:
     return 0
 
 
-COMMANDS: List[Callable] = [add_prepare, add_codec_eval, add_train_bvae, add_bvae_eval, add_train_gmae, add_generate,
-                            add_evaluate, add_plot, add_probe]
-
-
 #: commands that run the models without training them: torch gets every available core
 INFERENCE_COMMANDS = ("codec-eval", "bvae-eval", "generate", "evaluate", "probe")
 
 
-def parser() -> argparse.ArgumentParser:
+def parser(wanted: Optional[str] = None) -> argparse.ArgumentParser:
+    """The command line's parser: every sub-command's options, or (``wanted``) only that one's, the others
+    with their name and summary (their options' defaults come from modules that import torch, which takes
+    0.5 s: ``prepare`` and ``plot`` do not need it)."""
     top = argparse.ArgumentParser(prog="python3 -m engine", description="COHO city layout engine")
     commands = top.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for add in COMMANDS:
-        add(commands)
+    for name, (summary, add) in COMMANDS.items():
+        sub = commands.add_parser(name, help=summary)
+        if wanted is None or name == wanted:
+            add(sub)
     return top
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    args = parser().parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = parser(next((a for a in argv if not a.startswith("-")), "")).parse_args(argv)
     if args.command in INFERENCE_COMMANDS:
         from .runtime import use_threads
         use_threads()

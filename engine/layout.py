@@ -43,6 +43,9 @@ METHODS = ("gmae", "random", "copy", "independent")
 #: and what a style city's super nodes steer)
 CODE_SOURCES = ("pool", "bins")
 CANDIDATES = 4
+#: ``copy`` takes one of its this many shape-nearest known blocks at random: 1, the nearest (more: the pool's
+#: candidates without the GMAE's choice, an ablation)
+COPY_CANDIDATES = 1
 #: generated blocks decoded at once: bounds the memory of their frames and slot grids in a large city (whole
 #: decoding batches, so that splitting the work keeps every batch as it is)
 DECODE_CHUNK = 32 * DECODE_BATCH
@@ -83,7 +86,7 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
                   method: str = "gmae", seed: int = 0, style=None, style_strength: int = 0,
                   decode: Optional[np.ndarray] = None, choice_noise: float = CHOICE_NOISE,
                   temperature: float = 1.0, tidy: bool = True, codes_from: Optional[str] = None,
-                  candidates: int = CANDIDATES, timings: Optional[Dict[str, float]] = None,
+                  candidates: Optional[int] = None, timings: Optional[Dict[str, float]] = None,
                   workers: int = 1) -> Layout:
     """``style`` (a ``style.StyleSource``) with ``style_strength`` > 0 steers the GMAE by super nodes.
 
@@ -94,6 +97,8 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
     (gmae only): ``pool`` gives each accepted block the most likely code of the ``candidates`` known blocks
     most similar in shape (the GMAE's training blocks and the priors, as ``copy`` uses); ``bins`` draws every
     dimension's bin from the prediction (COHO). None: ``pool``, or ``bins`` when a style steers generation.
+    ``copy`` gives each block the code of one of its ``candidates`` shape-nearest known blocks, drawn at
+    random. ``candidates`` None: ``CANDIDATES`` for the pool, ``COPY_CANDIDATES`` (the nearest) for copy.
     ``workers`` > 1: the generated blocks are decoded and tidied in up to that many processes (one per share
     of whole decoding batches; ``forked``): the same output as one process, in the same order.
     """
@@ -108,6 +113,8 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
         raise InputError(f"unknown code source {codes_from!r}: one of {', '.join(CODE_SOURCES)}")
     if steered and codes_from == "pool":
         raise InputError("a style city steers the drawn bins: generate with it using the bins code source")
+    if candidates is None:
+        candidates = COPY_CANDIDATES if method == "copy" else CANDIDATES
     if candidates < 1:
         raise InputError(f"--candidates must be at least 1, not {candidates}")
     if workers < 1:
@@ -142,7 +149,7 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
         q, block_confidence = result.q, result.confidence
     elif method == "copy":
         q = codes.q.copy()
-        q[generate] = pool_q[nearest_rows(codes.s[generate], pool_s, 1)[:, 0]]
+        q[generate] = pool_q[copy_rows(codes.s[generate], pool_s, candidates, rng)]
     else:
         q = codes.q.copy()
         q[generate] = rng.integers(0, bvae.dimq.levels, size=(int(generate.sum()), q.shape[1]))
@@ -283,6 +290,15 @@ def nearest_rows(s: np.ndarray, pool_s: np.ndarray, k: int) -> np.ndarray:
             d = ((part[row] - pool) ** 2).sum(-1)
             nearest[start + row] = np.lexsort((np.arange(len(pool)), d))[:k]
     return nearest
+
+
+def copy_rows(s: np.ndarray, pool_s: np.ndarray, k: int, rng: np.random.Generator) -> np.ndarray:
+    """For each row of ``s``, the pool row that ``copy`` takes: one of the ``k`` nearest shapes, drawn at
+    random; with k = 1 the nearest, and ``rng`` is not drawn from."""
+    options = nearest_rows(s, pool_s, k)
+    if options.shape[1] == 1:
+        return options[:, 0]
+    return options[np.arange(len(options)), rng.integers(0, options.shape[1], len(options))]
 
 
 def write_layout(path: str, graph: CityGraph, layout: Layout) -> None:

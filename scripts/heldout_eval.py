@@ -1,7 +1,8 @@
 """The generation benchmark of the paper's Tab. 1 on held-out real data, as markdown tables and JSON.
 
 Usage: /usr/bin/python3 scripts/heldout_eval.py [--cities queens liechtenstein] [--fractions 0 0.1 0.5]
-       [--seeds 5] [--methods gmae gmae_pool gmae_T1 gmae_pool_T1 copy independent random] [--json out/eval/heldout.json]
+       [--seeds 5] [--methods gmae gmae_pool gmae_T1 gmae_pool_T1 copy copy_K4 independent random]
+       [--json out/eval/heldout.json]
        [--bvae MODEL] [--model MODEL] [--split test|val] [--candidates K]
 
 For every city, prior fraction F, seed and method the whole city is generated (a random share F of its
@@ -9,8 +10,9 @@ occupied blocks kept as priors, every other block generated) and only the genera
 held-out test cells (the spatial split that both models were trained without) are scored with
 ``evaluate_layout``. ``gmae_T1`` is the GMAE with one step (``gmae_pool_T1`` the same with codes from the pool), ``gmae_raw`` the GMAE without tidying (the
 decoder's footprints as they are; every other row is tidied), ``gmae_pool`` the GMAE whose accepted blocks
-take the most likely real code of the known blocks most similar in shape (``generate --codes-from pool``). The table gives the mean over seeds and, for
-|CTS|, the standard deviation.
+take the most likely real code of the known blocks most similar in shape (``generate --codes-from pool``),
+``copy_K4`` one of the same four candidates at random (``generate --method copy --candidates 4``: the pool
+without the GMAE's choice). The table gives the mean over seeds and, for |CTS|, the standard deviation.
 """
 
 from __future__ import annotations
@@ -30,7 +32,10 @@ METHODS = {"gmae": ("gmae", 12, "cosine"), "gmae_T1": ("gmae", 1, "cosine"), "gm
            "gmae_linear": ("gmae", 12, "linear"), "gmae_log": ("gmae", 12, "log"), "gmae_raw": ("gmae", 12, "cosine"),
            "copy": ("copy", 1, "cosine"), "independent": ("independent", 1, "cosine"),
            "random": ("random", 1, "cosine"), "gmae_pool": ("gmae", 12, "cosine"),
-           "gmae_pool_T1": ("gmae", 1, "cosine")}
+           "gmae_pool_T1": ("gmae", 1, "cosine"), "copy_K4": ("copy", 1, "cosine")}
+#: candidates of the methods that do not take the default: copy_K4 draws one of the pool's 4 candidates at
+#: random (the pool without the GMAE's choice)
+METHOD_CANDIDATES = {"copy_K4": 4}
 POOL = ("gmae_pool", "gmae_pool_T1")  # each accepted block takes the most likely code of its pool (generate --codes-from pool)
 RAW = ("gmae_raw",)   # the decoder's footprints untidied (overlaps and buildings outside their block kept)
 
@@ -39,7 +44,6 @@ def score_heldout(graph, bvae, gmae, fraction: float, seed: int, method: str, te
                   steps: int = 0, schedule: str = "", candidates: int = 0) -> dict:
     """Generate ``graph`` and score its generated blocks inside ``test`` (bool per block); ``steps``,
     ``schedule`` and (gmae_pool) ``candidates``, where given, replace the defaults."""
-    from engine.layout import CANDIDATES
     from engine.evaluate import evaluate_layout
     from engine.layout import complete_city
     kind, method_steps, method_schedule = METHODS[method]
@@ -50,7 +54,8 @@ def score_heldout(graph, bvae, gmae, fraction: float, seed: int, method: str, te
         around[j] |= test[i]
     layout = complete_city(graph, bvae, gmae, keep_existing=False, prior_fraction=fraction, steps=steps,
                            schedule=schedule, method=kind, seed=seed, decode=around, tidy=method not in RAW,
-                           codes_from="pool" if method in POOL else "bins", candidates=candidates or CANDIDATES)
+                           codes_from="pool" if method in POOL else "bins",
+                           candidates=candidates if candidates and method in POOL else METHOD_CANDIDATES.get(method))
     generated = {int(b): True for b in layout.generated_blocks if test[b]}
     return evaluate_layout(graph, list(zip(layout.footprints, layout.block, layout.height)), generated)
 
@@ -75,8 +80,8 @@ def main() -> int:
     parser.add_argument("--fractions", nargs="+", type=float, default=[0.0, 0.1, 0.5])
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--methods", nargs="+",
-                        default=["gmae", "gmae_pool", "gmae_T1", "gmae_pool_T1", "gmae_raw", "copy", "independent",
-                                 "random"],
+                        default=["gmae", "gmae_pool", "gmae_T1", "gmae_pool_T1", "gmae_raw", "copy", "copy_K4",
+                                 "independent", "random"],
                         choices=sorted(METHODS))
     parser.add_argument("--bvae", default=shipped_model("bvae.pt"))
     parser.add_argument("--model", default=shipped_model("gmae.pt"))

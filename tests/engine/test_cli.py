@@ -18,6 +18,25 @@ def test_help_for_each_command():
         assert "usage:" in run(command, "--help")
 
 
+def imported_modules(*args):
+    """The top-level module names that ``python3 -m engine ARGS`` imports (from ``-X importtime``)."""
+    result = subprocess.run([sys.executable, "-X", "importtime", "-m", "engine", *args], cwd=ROOT,
+                            capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr[-2000:]
+    return {line.split("|")[-1].strip().split(".")[0] for line in result.stderr.splitlines()
+            if line.startswith("import time:")}
+
+
+def test_prepare_does_not_load_torch(tmp_path, queens_pbf):
+    """Only the commands that run a model import torch (0.5 s of every process here)."""
+    assert "torch" in imported_modules("generate", "--help")
+    assert "torch" not in imported_modules("--help")
+    city = tmp_path / "queens.gpkg"
+    modules = imported_modules("prepare", queens_pbf, "-o", str(city),
+                               "--bbox=" + ",".join(map(str, QUEENS_WINDOW)), "--quiet")
+    assert city.exists() and "osgeo" in modules and "torch" not in modules
+
+
 def test_prepare_then_codec_eval(tmp_path, queens_pbf):
     city = tmp_path / "queens.gpkg"
     out = run("prepare", queens_pbf, "-o", str(city), "--bbox=" + ",".join(map(str, QUEENS_WINDOW)), "--quiet")

@@ -214,6 +214,22 @@ def test_baselines_generate_every_block_and_copy_takes_the_nearest_shape(tiny_mo
         assert [f.wkb for f in again.footprints] == [f.wkb for f in layout.footprints]
 
 
+def test_copy_draws_among_its_candidates(tiny_models):
+    """copy with K candidates takes one of each block's K nearest shapes at random (seeded); with one, the
+    nearest, without drawing from the random generator (so copy's default output is as before)."""
+    from engine.layout import copy_rows, nearest_rows
+    _, gmae, codes, _, _ = tiny_models
+    s, pool_s = codes.s, gmae.bank.s
+    rng = np.random.default_rng(5)
+    assert np.array_equal(copy_rows(s, pool_s, 1, rng), nearest_rows(s, pool_s, 1)[:, 0])
+    assert rng.random() == np.random.default_rng(5).random()
+    options = nearest_rows(s, pool_s, 4)
+    drawn = copy_rows(s, pool_s, 4, np.random.default_rng(2))
+    position = (options == drawn[:, None]).argmax(1)
+    assert (options == drawn[:, None]).any(1).all() and len(set(position.tolist())) == 4
+    assert np.array_equal(drawn, copy_rows(s, pool_s, 4, np.random.default_rng(2)))
+
+
 def test_independent_ignores_the_neighbours(tiny_models, queens_window_graph):
     from engine.generate import scheduled_generation
     bvae, gmae, codes, _, _ = tiny_models
