@@ -61,7 +61,9 @@ blocks inside the held-out test cells (never seen in training, by either model) 
 seeds; metrics as defined in `docs/metrics.md`; every method tidied (`docs/gmae.md`) except `gmae_raw`.
 `gmae`, `gmae_T1` and `gmae_raw` draw every code dimension's bin (COHO); `gmae_pool`, what `generate` does by
 default, gives each accepted block the most likely real code of the {CANDIDATES} known blocks most similar in
-shape (`layout.CANDIDATES`, chosen on the validation cells); `gmae_pool_T1` the same in one step.
+shape (`layout.CANDIDATES`, chosen on the validation cells); `gmae_pool_T1` the same in one step; `copy_K4`
+one of its 4 shape-nearest known blocks at random (with {CANDIDATES} pool candidates: the pool without the
+GMAE's choice).
 
 | city | F | method | abs cts | {" | ".join(KEYS)} |
 |---|---|---|---|{"---|" * len(KEYS)}
