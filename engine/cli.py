@@ -9,7 +9,7 @@ import sys
 import time
 
 import numpy as np
-from typing import Callable, Dict, List, Optional, Sequence, Tuple
+from typing import Callable, Dict, Optional, Sequence, Tuple
 
 from .adjacency import AdjacencyOptions
 from .assign import KNOWN_POLICIES, KnownOptions
@@ -539,13 +539,14 @@ def run_plot(args) -> int:
 
 
 #: commands that run the models without training them: torch gets every available core
-INFERENCE_COMMANDS = ("codec-eval", "bvae-eval", "generate", "evaluate", "probe")
+INFERENCE_COMMANDS = ("bvae-eval", "generate", "probe")
 
 
 def parser(wanted: Optional[str] = None) -> argparse.ArgumentParser:
-    """The command line's parser: every sub-command's options, or (``wanted``) only that one's, the others
-    with their name and summary (their options' defaults come from modules that import torch, which takes
-    0.5 s: ``prepare`` and ``plot`` do not need it)."""
+    """The command line's parser: every sub-command's options (``wanted`` None), or only those of command
+    ``wanted`` and the others' names and summaries ("" or an unknown name: no command's options). The model
+    commands' option defaults come from modules that import torch (0.8 s and 185 MB here), which
+    ``prepare``, ``codec-eval``, ``evaluate`` and ``plot`` do not need."""
     top = argparse.ArgumentParser(prog="python3 -m engine", description="COHO city layout engine")
     commands = top.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, (summary, add) in COMMANDS.items():

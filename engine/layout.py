@@ -43,8 +43,8 @@ METHODS = ("gmae", "random", "copy", "independent")
 #: and what a style city's super nodes steer)
 CODE_SOURCES = ("pool", "bins")
 CANDIDATES = 4
-#: ``copy`` takes one of its this many shape-nearest known blocks at random: 1, the nearest (more: the pool's
-#: candidates without the GMAE's choice, an ablation)
+#: ``copy`` draws one of the COPY_CANDIDATES shape-nearest known blocks; 1: the nearest (more, with
+#: ``--candidates``: the code pool's candidates without the GMAE's choice, an ablation)
 COPY_CANDIDATES = 1
 #: generated blocks decoded at once: bounds the memory of their frames and slot grids in a large city (whole
 #: decoding batches, so that splitting the work keeps every batch as it is)

@@ -29,6 +29,7 @@ def held_out_rows(results: dict) -> str:
 def main() -> int:
     sys.path.insert(0, str(ROOT))
     from engine.layout import CANDIDATES
+    same_candidates = " (the pool's candidates: the pool without the GMAE's choice)" if CANDIDATES == 4 else ""
     from engine.train_gmae import load_gmae
     model_path, heldout_path = sys.argv[1], sys.argv[2]
     model = load_gmae(model_path)
@@ -62,8 +63,7 @@ seeds; metrics as defined in `docs/metrics.md`; every method tidied (`docs/gmae.
 `gmae`, `gmae_T1` and `gmae_raw` draw every code dimension's bin (COHO); `gmae_pool`, what `generate` does by
 default, gives each accepted block the most likely real code of the {CANDIDATES} known blocks most similar in
 shape (`layout.CANDIDATES`, chosen on the validation cells); `gmae_pool_T1` the same in one step; `copy_K4`
-one of its 4 shape-nearest known blocks at random (with {CANDIDATES} pool candidates: the pool without the
-GMAE's choice).
+one of its 4 shape-nearest known blocks at random{same_candidates}.
 
 | city | F | method | abs cts | {" | ".join(KEYS)} |
 |---|---|---|---|{"---|" * len(KEYS)}

@@ -11,7 +11,7 @@ graph moved east of the previous one, 2 km apart, without edges between them): 2
 
 ``tiles``: one city at every size, so that only the size changes. ``prepare``: Vancouver's OSM roads and
 buildings (from the shared raw file, projected to UTM zone 10 N) copied 1, 4 and 10 times side by side into
-one GeoPackage (5 k, 20 k, 50 k). ``generate``: the city graph that ``prepare`` made of one copy, tiled 1, 4
+one GeoPackage (5 k, 20 k, 50 k; 5 k, the one copy, whichever sizes are asked for). ``generate``: the city graph that ``prepare`` made of one copy, tiled 1, 4
 and 10 times as in ``mixed``, so that every copy keeps its blocks' shape features (a city graph prepared
 from several copies has other ones: the distance to the city centroid is relative to the whole extent, and
 its blocks get other layouts, 1.6 times the buildings at 4 copies).
@@ -95,12 +95,15 @@ def generate_row(graph_file: str, folder: str, name: str) -> dict:
     wall, rss, together = timed([sys.executable, "-m", "engine", "generate", graph_file, "-o",
                                  f"{folder}/{name}_out.gpkg", "--prior-fraction", "0", "--timings", report],
                                 every=MEMORY_SAMPLES_S)
-    return {"seconds": wall, "rss_mb": rss, "pss_mb": together, "buildings": json.load(open(report))["buildings"]}
+    with open(report, encoding="utf-8") as stages:
+        buildings = json.load(stages)["buildings"]
+    return {"seconds": wall, "rss_mb": rss, "pss_mb": together, "buildings": buildings}
 
 
 def ratio_line(rows: dict, key: str, what: str) -> None:
     if "5k" in rows and "50k" in rows:
-        print(f"\ntime(50k) / time(5k), {what}: {rows['50k'][key] / rows['5k'][key]:.1f}")
+        print(f"\ntime(50k) / time(5k), {what}: {rows['50k'][key] / rows['5k'][key]:.2f} "
+              f"({rows['50k'][key]:.2f} / {rows['5k'][key]:.2f} s)")
 
 
 def mixed_series(sizes: List[str], folder: str) -> dict:
@@ -138,7 +141,7 @@ def tile_series(sizes: List[str], folder: str) -> dict:
     print("| size | copies | prepare: blocks | buildings | seconds | ms / block | peak RSS MB | generate: blocks "
           "| buildings written | seconds | ms / block | peak RSS MB | peak PSS MB, all processes |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
-    rows = {}
+    rows, one_copy = {}, None
     for size in ["5k"] + [s for s in sizes if s in TILES and s != "5k"]:     # the one copy first: the others tile it
         copies = TILES[size]
         source, prepared = f"{folder}/tiles_{size}.gpkg", f"{folder}/tiles_{size}_prepared.gpkg"

@@ -27,14 +27,17 @@ def imported_modules(*args):
             if line.startswith("import time:")}
 
 
-def test_prepare_does_not_load_torch(tmp_path, queens_pbf):
-    """Only the commands that run a model import torch (0.5 s of every process here)."""
+def test_only_the_model_commands_load_torch(tmp_path, queens_pbf):
+    """prepare and codec-eval run no model and do not import torch (with the modules that need it, 0.8 s
+    and 185 MB of every process here)."""
     assert "torch" in imported_modules("generate", "--help")
     assert "torch" not in imported_modules("--help")
     city = tmp_path / "queens.gpkg"
     modules = imported_modules("prepare", queens_pbf, "-o", str(city),
                                "--bbox=" + ",".join(map(str, QUEENS_WINDOW)), "--quiet")
     assert city.exists() and "osgeo" in modules and "torch" not in modules
+    modules = imported_modules("codec-eval", str(city), "--json", str(tmp_path / "codec.json"), "--quiet")
+    assert (tmp_path / "codec.json").exists() and "shapely" in modules and "torch" not in modules
 
 
 def test_prepare_then_codec_eval(tmp_path, queens_pbf):
