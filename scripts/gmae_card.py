@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import statistics
 import sys
 from pathlib import Path
 
@@ -15,14 +16,27 @@ ROOT = Path(__file__).resolve().parents[1]
 KEYS = ("cts", "ct_real", "ct_gen", "wd_5d", "wd_co", "overlap_pct", "out_block_pct", "n_blocks_scored")
 
 
+#: columns given with the standard deviation over the generation seeds beside the mean
+SPREAD = ("abs_cts", "wd_5d", "wd_co")
+
+
 def held_out_rows(results: dict) -> str:
-    """One markdown row per (city, prior fraction, method) of ``heldout_eval.py``'s JSON."""
+    """One markdown row per (city, prior fraction, method) of ``heldout_eval.py``'s JSON: means over the
+    seeds, and for ``SPREAD`` their standard deviation in brackets."""
     rows = []
     for key, entry in results.items():
         city, fraction, method = key.split("/")
-        s = entry["summary"]
-        cells = [f"{s[k]:.0f}" if k == "n_blocks_scored" else f"{s[k]:.3f}" for k in KEYS]
-        rows.append(f"| {city} | {fraction} | {method} | {s['abs_cts']:.3f} | " + " | ".join(cells) + " |")
+        mean, runs = entry["summary"], entry["runs"]
+
+        def cell(name: str) -> str:
+            if name == "n_blocks_scored":
+                return f"{mean[name]:.0f}"
+            digits = 4 if name == "wd_5d" else 3
+            if name not in SPREAD:
+                return f"{mean[name]:.{digits}f}"
+            values = [abs(r["cts"]) if name == "abs_cts" else r[name] for r in runs]
+            return f"{mean[name]:.{digits}f} ({statistics.pstdev(values):.{digits}f})"
+        rows.append(f"| {city} | {fraction} | {method} | " + " | ".join(cell(k) for k in ("abs_cts",) + KEYS) + " |")
     return "\n".join(rows)
 
 
@@ -59,13 +73,14 @@ blocks' shape features and codes ({len(model.bank.s)} blocks), which the `copy` 
 
 Generation of the whole city with a random share F of its occupied blocks kept as priors; only generated
 blocks inside the held-out test cells (never seen in training, by either model) are scored. Means over the
-seeds; metrics as defined in `docs/metrics.md`; every method tidied (`docs/gmae.md`) except `gmae_raw`.
+seeds (for |CTS|, WD-5D and WD-CO their standard deviation over the seeds in brackets); metrics as
+defined in `docs/metrics.md`; every method tidied (`docs/gmae.md`) except `gmae_raw`.
 `gmae`, `gmae_T1` and `gmae_raw` draw every code dimension's bin (COHO); `gmae_pool`, what `generate` does by
 default, gives each accepted block the most likely real code of the {CANDIDATES} known blocks most similar in
 shape (`layout.CANDIDATES`, chosen on the validation cells); `gmae_pool_T1` the same in one step; `copy_K4`
 one of its 4 shape-nearest known blocks at random{same_candidates}.
 
-| city | F | method | abs cts | {" | ".join(KEYS)} |
+| city | F | method | abs cts (sd) | {" | ".join(k + " (sd)" if k in SPREAD else k for k in KEYS)} |
 |---|---|---|---|{"---|" * len(KEYS)}
 {held_out_rows(heldout["results"])}
 """)
