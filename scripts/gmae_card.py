@@ -43,8 +43,8 @@ def held_out_rows(results: dict) -> str:
 def main() -> int:
     sys.path.insert(0, str(ROOT))
     from engine.layout import CANDIDATES
-    same_candidates = " (the pool's candidates: the pool without the GMAE's choice)" if CANDIDATES == 4 else ""
     from engine.train_gmae import load_gmae
+    same_candidates = " (the pool's candidates: the pool without the GMAE's choice)" if CANDIDATES == 4 else ""
     model_path, heldout_path = sys.argv[1], sys.argv[2]
     model = load_gmae(model_path)
     meta, config = model.meta, model.config

@@ -5,8 +5,8 @@ chooses from), and ``generate.pick_from_pool`` (the shipped scoring) picks one. 
 Usage: /usr/bin/python3 scripts/pool_choice.py [--candidates 2 4 8] [--batches 25] [--seed 7]
        (shipped models, city graphs from make cities)
 
-"with context": the block's 500 m community as in training, 55 % of its blocks masked; "shape alone": the
-same blocks with every edge removed. The own code is the last candidate, so a tie never favours it.
+"with context": the block's 500 m community, 55 % of its validation blocks masked (as for the validation
+loss); "shape alone": the same blocks with every edge removed. The own code is the last candidate, so a tie never favours it.
 """
 
 from __future__ import annotations

@@ -11,10 +11,11 @@ graph moved east of the previous one, 2 km apart, without edges between them): 2
 
 ``tiles``: one city at every size, so that only the size changes. ``prepare``: Vancouver's OSM roads and
 buildings (from the shared raw file, projected to UTM zone 10 N) copied 1, 4 and 10 times side by side into
-one GeoPackage (5 k, 20 k, 50 k; 5 k, the one copy, whichever sizes are asked for). ``generate``: the city graph that ``prepare`` made of one copy, tiled 1, 4
-and 10 times as in ``mixed``, so that every copy keeps its blocks' shape features (a city graph prepared
-from several copies has other ones: the distance to the city centroid is relative to the whole extent, and
-its blocks get other layouts, 1.6 times the buildings at 4 copies).
+one GeoPackage (5 k, 20 k, 50 k; 5 k, the one copy, runs whichever sizes are asked for). ``generate``: the
+city graph that ``prepare`` made of one copy, tiled 1, 4 and 10 times as in ``mixed``, so that every copy
+keeps its blocks' shape features (a city graph prepared from several copies has other ones: the distance to
+the city centroid is relative to the whole extent, and its blocks get other layouts, 1.6 times the
+buildings at 4 copies in a trial run).
 """
 
 from __future__ import annotations
@@ -100,10 +101,11 @@ def generate_row(graph_file: str, folder: str, name: str) -> dict:
     return {"seconds": wall, "rss_mb": rss, "pss_mb": together, "buildings": buildings}
 
 
-def ratio_line(rows: dict, key: str, what: str) -> None:
+def ratio_line(rows: dict, what: str) -> None:
+    """time(50k) / time(5k) of ``rows`` (size -> a row with ``seconds``), where both were run."""
     if "5k" in rows and "50k" in rows:
-        print(f"\ntime(50k) / time(5k), {what}: {rows['50k'][key] / rows['5k'][key]:.2f} "
-              f"({rows['50k'][key]:.2f} / {rows['5k'][key]:.2f} s)")
+        large, small = rows["50k"]["seconds"], rows["5k"]["seconds"]
+        print(f"\ntime(50k) / time(5k), {what}: {large / small:.2f} ({large:.2f} / {small:.2f} s)")
 
 
 def mixed_series(sizes: List[str], folder: str) -> dict:
@@ -121,7 +123,7 @@ def mixed_series(sizes: List[str], folder: str) -> dict:
         print(f"| {size} | {' + '.join(SIZES[size])} | {graph.n_blocks} | {row['buildings']} | {row['seconds']:.1f} | "
               f"{1000 * row['seconds'] / graph.n_blocks:.2f} | {row['rss_mb']:.0f} | {row['pss_mb']:.0f} |",
               flush=True)
-    ratio_line(rows, "seconds", "generate")
+    ratio_line(rows, "generate")
     return rows
 
 
@@ -152,10 +154,12 @@ def tile_series(sizes: List[str], folder: str) -> dict:
         blocks = written.GetLayerByName("blocks").GetFeatureCount()
         buildings = written.GetLayerByName("buildings").GetFeatureCount()
         del written
-        if copies == 1:
-            one_copy = read_city_graph(prepared)
-        graph, graph_file = tiled([one_copy] * copies), f"{folder}/tiles_{size}_graph.gpkg"
-        write_city_graph(graph, graph_file)
+        if copies == 1:                        # generated from the file prepare wrote
+            one_copy = graph = read_city_graph(prepared)
+            graph_file = prepared
+        else:
+            graph, graph_file = tiled([one_copy] * copies), f"{folder}/tiles_{size}_graph.gpkg"
+            write_city_graph(graph, graph_file)
         made = generate_row(graph_file, folder, f"tiles_{size}")
         rows[size] = {"prepare": {"blocks": blocks, "seconds": wall, "rss_mb": rss},
                       "generate": dict(made, blocks=graph.n_blocks)}
@@ -164,7 +168,7 @@ def tile_series(sizes: List[str], folder: str) -> dict:
               f"| {1000 * made['seconds'] / graph.n_blocks:.2f} | {made['rss_mb']:.0f} | {made['pss_mb']:.0f} |",
               flush=True)
     for stage in ("prepare", "generate"):
-        ratio_line({k: v[stage] for k, v in rows.items()}, "seconds", stage)
+        ratio_line({k: v[stage] for k, v in rows.items()}, stage)
     return rows
 
 
