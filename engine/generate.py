@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional
+from typing import Optional, Tuple
 
 import numpy as np
 import torch
@@ -56,36 +56,35 @@ def accepted_counts(n: int, steps: int, schedule: str = "cosine") -> np.ndarray:
     return counts
 
 
-def draw_bins(probabilities: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
-    """One bin per (block, dimension) from (n, D, L) probabilities, by inverting the cumulative sum at a
-    uniform draw (the same distribution as ``torch.multinomial``, several times faster here): the number of
-    cumulative sums below the draw, found by binary search."""
-    cumulative = probabilities.cumsum(-1)
-    u = torch.rand(probabilities.shape[:-1] + (1,), generator=generator) * cumulative[..., -1:]
-    return torch.searchsorted(cumulative, u).squeeze(-1).clamp(max=probabilities.shape[-1] - 1)
+def draw_bins(cumulative: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
+    """One bin per (block, dimension) from ``cumulative`` (n, L, D) probabilities summed over the bins in
+    order (unnormalised: the last row is the total), by inverting the cumulative sum at a uniform draw:
+    the number of cumulative sums below the draw (the same distribution as ``torch.multinomial``)."""
+    u = torch.rand((cumulative.shape[0], 1, cumulative.shape[2]), generator=generator) * cumulative[:, -1:]
+    return (cumulative[:, :-1] < u).sum(1, dtype=torch.int32).long()
+
+
+def bin_distributions(logits: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor]:
+    """From level-major logits (n, L, D): the cumulative sums over the bins of exp(logit - its dimension's
+    largest), and the log normaliser (n, D), so that a bin's log-probability is its logit less it."""
+    top = logits.amax(1, keepdim=True)
+    cumulative = (logits - top).exp_()
+    for level in range(1, cumulative.shape[1]):        # in place: faster here than cumsum over axis 1
+        cumulative[:, level] += cumulative[:, level - 1]
+    return cumulative, top[:, 0] + cumulative[:, -1].log()
+
+
+def mean_log_probabilities(logits: torch.Tensor, log_normaliser: torch.Tensor, codes: torch.Tensor) -> torch.Tensor:
+    """The mean log-probability over the dimensions of each of K ``codes`` (n, K, D) per block: (n, K)."""
+    n, levels, dims = logits.shape
+    index = (codes * dims + torch.arange(dims)).view(n, -1)                     # into the flat (L, D) rows
+    picked = torch.gather(logits.reshape(n, levels * dims), 1, index).view(codes.shape)
+    return (picked - log_normaliser.unsqueeze(1)).mean(-1)
 
 
 def tempered(logits: torch.Tensor, temperature: float) -> torch.Tensor:
     """``logits / temperature`` (no pass over the logits at temperature 1)."""
     return logits if temperature == 1.0 else logits / temperature
-
-
-def draw_codes(model: GMAE, features: torch.Tensor, blocks: np.ndarray, temperature: float,
-               generator: torch.Generator, chunk: int = CHUNK):
-    """Codes (n, D) drawn for ``blocks`` from their context features, and each block's mean log-probability
-    of its drawn bins; ``chunk`` blocks at a time."""
-    codes, scores = [], []
-    with torch.inference_mode():
-        for start in range(0, len(blocks), chunk):
-            logits = model.logits(features[torch.from_numpy(blocks[start:start + chunk])])
-            probabilities = torch.softmax(tempered(logits, temperature), dim=-1)
-            drawn = draw_bins(probabilities, generator)
-            logp = torch.log(torch.gather(probabilities, 2, drawn.unsqueeze(-1)).squeeze(-1).clamp(min=1e-12))
-            codes.append(drawn.numpy())
-            scores.append(logp.mean(1).numpy())
-    if not codes:
-        return np.zeros((0, model.config.dims), np.int64), np.zeros(0, np.float32)
-    return np.concatenate(codes), np.concatenate(scores)
 
 
 @dataclass
@@ -97,32 +96,60 @@ class CodePool:
     candidates: np.ndarray
 
 
-def pick_from_pool(model: GMAE, features: torch.Tensor, blocks: np.ndarray, pool: CodePool, temperature: float,
-                   chunk: int = CHUNK):
-    """For each of ``blocks``, the candidate code most likely under its predicted bin distributions, and
-    its mean log-probability per dimension."""
-    codes, scores = [], []
+@dataclass
+class Prediction:
+    """One step's prediction for some blocks: ``score`` (n,) the mean log-probability of the bins drawn
+    for each, ``codes`` (n, D) those bins (without a pool); with a pool, ``pick`` (n,) which of a block's
+    candidates its prediction finds most likely and ``pick_score`` that candidate's mean log-probability."""
+
+    score: np.ndarray
+    codes: Optional[np.ndarray] = None
+    pick: Optional[np.ndarray] = None
+    pick_score: Optional[np.ndarray] = None
+
+
+def predict(model: GMAE, features: torch.Tensor, blocks: np.ndarray, temperature: float,
+            generator: torch.Generator, pool: Optional[CodePool] = None, chunk: int = CHUNK) -> Prediction:
+    """Draw a code for each of ``blocks`` from its context features and score it; with a ``pool`` also pick
+    its most likely candidate, from the same logits. ``chunk`` blocks at a time."""
+    codes, scores, picks, pick_scores = [], [], [], []
     with torch.inference_mode():
         for start in range(0, len(blocks), chunk):
             part = blocks[start:start + chunk]
-            logp = torch.log_softmax(tempered(model.logits(features[torch.from_numpy(part)]), temperature), dim=-1)
-            options = torch.from_numpy(pool.q[pool.candidates[part]])                # (n, K, D)
-            expanded = logp.unsqueeze(1).expand(-1, options.shape[1], -1, -1)        # (n, K, D, L), a view
-            score = torch.gather(expanded, 3, options.unsqueeze(-1)).squeeze(-1).mean(-1)   # (n, K)
+            logits = tempered(model.logits_by_level(features[torch.from_numpy(part)]), temperature)
+            cumulative, log_normaliser = bin_distributions(logits)
+            drawn = draw_bins(cumulative, generator)
+            scores.append((logits.gather(1, drawn.unsqueeze(1))[:, 0] - log_normaliser).mean(1).numpy())
+            if pool is None:
+                codes.append(drawn.numpy())
+                continue
+            options = torch.from_numpy(pool.q[pool.candidates[part]])                 # (n, K, D)
+            score = mean_log_probabilities(logits, log_normaliser, options)
             best = score.argmax(1)
-            rows = torch.arange(len(part))
-            codes.append(options[rows, best].numpy())
-            scores.append(score[rows, best].numpy())
-    if not codes:
-        return np.zeros((0, pool.q.shape[1]), np.int64), np.zeros(0, np.float32)
-    return np.concatenate(codes), np.concatenate(scores)
+            picks.append(best.numpy())
+            pick_scores.append(score[torch.arange(len(part)), best].numpy())
+    joined = lambda parts, empty: np.concatenate(parts) if parts else empty
+    if pool is None:
+        return Prediction(joined(scores, np.zeros(0, np.float32)),
+                          codes=joined(codes, np.zeros((0, model.config.dims), np.int64)))
+    return Prediction(joined(scores, np.zeros(0, np.float32)), pick=joined(picks, np.zeros(0, np.int64)),
+                      pick_score=joined(pick_scores, np.zeros(0, np.float32)))
+
+
+def pick_from_pool(model: GMAE, features: torch.Tensor, blocks: np.ndarray, pool: CodePool,
+                   temperature: float = 1.0):
+    """For each of ``blocks``, the candidate code most likely under its predicted bin distributions, and
+    its mean log-probability per dimension (``predict``'s pick; its draws, from a generator of its own,
+    are left unused)."""
+    prediction = predict(model, features, blocks, temperature, torch.Generator().manual_seed(0), pool)
+    return pool.q[pool.candidates[blocks, prediction.pick]], prediction.pick_score
 
 
 @dataclass
 class Generated:
     q: np.ndarray            # (n, D) codes of every block (priors included)
     step: np.ndarray         # (n,) the step a block was accepted at (0 for priors, -1 never)
-    confidence: np.ndarray   # (n,) mean log-probability of its drawn bins (0 for priors)
+    confidence: np.ndarray   # (n,) mean log-probability of its drawn bins or its pool code (0 for priors)
 
 
 def scheduled_generation(model: GMAE, q: np.ndarray, prior: np.ndarray, generate: np.ndarray, s: np.ndarray,
@@ -155,8 +182,9 @@ def scheduled_generation(model: GMAE, q: np.ndarray, prior: np.ndarray, generate
             if len(left) == 0:
                 break
             features = model.encode(torch.from_numpy(q), masked, base["s"], graph, base["distance"], fixed)
-            drawn, score = draw_codes(model, features, left, temperature, generator)   # only blocks left
+            prediction = predict(model, features, left, temperature, generator, pool)   # only blocks left
             take = counts[t - 1] - done
+            score = prediction.score
             rank = score
             if choice_noise > 0 and len(score) > 1:     # MaskGIT's annealed Gumbel noise on the ranking
                 gumbel = -np.log(-np.log(torch.rand(len(score), generator=generator).numpy().clip(1e-12, 1 - 1e-12)))
@@ -164,9 +192,10 @@ def scheduled_generation(model: GMAE, q: np.ndarray, prior: np.ndarray, generate
             best = np.argsort(-rank, kind="stable")[:take]
             chosen = left[best]
             if pool is None:
-                q[chosen], confidence[chosen] = drawn[best], score[best]
+                q[chosen], confidence[chosen] = prediction.codes[best], score[best]
             else:
-                q[chosen], confidence[chosen] = pick_from_pool(model, features, chosen, pool, temperature)
+                q[chosen] = pool.q[pool.candidates[chosen, prediction.pick[best]]]
+                confidence[chosen] = prediction.pick_score[best]
             step[chosen] = t
             masked[torch.from_numpy(chosen)] = False
             done += len(chosen)

@@ -98,6 +98,16 @@ class GMAE(nn.Module):
         """(N, dims, levels) logits of the DIM-Q bins from context features."""
         return self.decoder(features).view(-1, self.config.dims, self.config.levels)
 
+    def logits_by_level(self, features: torch.Tensor) -> torch.Tensor:
+        """(N, levels, dims): the logits of ``logits`` laid out level by level, so that what runs over the
+        L bins of a dimension (a maximum, a cumulative sum) runs over whole rows of ``dims`` values: on a
+        CPU many times faster than over a last axis of 20. The decoder's last layer is reordered for it."""
+        dims, levels = self.config.dims, self.config.levels
+        last = self.decoder[-1]
+        weight = last.weight.view(dims, levels, -1).transpose(0, 1).reshape(dims * levels, -1)
+        bias = last.bias.view(dims, levels).t().reshape(-1)
+        return nn.functional.linear(self.decoder[:-1](features), weight, bias).view(-1, levels, dims)
+
     def forward(self, q, masked, s, graph, distance) -> Tuple[torch.Tensor, torch.Tensor]:
         features = self.encode(q, masked, s, graph, distance)
         return self.logits(features), features

@@ -3,7 +3,7 @@
 The decoder places buildings from continuous predictions, so some cross the block's edge (onto the road) or
 overlap a neighbour. A planner cannot use such a layout, so ``complete_city`` tidies each generated block by
 default: a footprint that leaves the block is moved inside it whole where a short translation does it (at
-most its own size: ``shift_inside``) and cut to it otherwise, then footprints are taken from the largest
+most its own size: ``shifts_inside``) and cut to it otherwise, then footprints are taken from the largest
 down and each gives up what overlaps the ones already placed. A footprint is kept (as its largest
 remaining part) only while it keeps ``keep_share`` of its area and at least ``MIN_AREA_M2``; otherwise it
 is dropped. The raw decoder output stays available (``tidy=False``, ``generate --raw``); docs/gmae.md
@@ -109,34 +109,48 @@ def boundary_segments(block: Polygon) -> Tuple[np.ndarray, np.ndarray]:
     return starts, np.concatenate([r[1:, :2] - r[:-1, :2] for r in rings])
 
 
-def shift_inside(block, ring: np.ndarray, limit: float, tries: int = 3,
-                 segments: Optional[Tuple[np.ndarray, np.ndarray]] = None) -> Optional[np.ndarray]:
-    """The translation (2,) that brings every vertex of ``ring`` inside ``block``, found by moving the
+def shifts_inside(block, rings: Sequence[np.ndarray], limits: Sequence[float], tries: int = 3,
+                  segments: Optional[Tuple[np.ndarray, np.ndarray]] = None) -> List[Optional[np.ndarray]]:
+    """For each ring, the translation (2,) that brings every vertex inside ``block``, found by moving the
     vertex farthest outside onto the nearest point of the block's boundary (and ``INSIDE_MARGIN`` past it)
-    up to ``tries`` times; None if that takes more than ``limit`` metres or does not succeed.
-    ``block`` may be prepared (``shapely.prepared.prep``), then ``segments`` (its ``boundary_segments``) must
-    be given."""
+    up to ``tries`` times; None if that takes more than the ring's limit in metres or does not succeed. All
+    rings still moving are tested together, each as it would be alone. ``block`` may be prepared
+    (``shapely.prepared.prep``), then ``segments`` (its ``boundary_segments``) must be given."""
     starts, vectors = boundary_segments(block) if segments is None else segments
     length2 = np.maximum((vectors ** 2).sum(1), 1e-18)
-    shift = np.zeros(2)
+    shifts = [np.zeros(2) for _ in rings]
+    found: List[Optional[np.ndarray]] = [None] * len(rings)
+    moving = list(range(len(rings)))
     for attempt in range(tries + 1):
-        points = ring + shift
-        outside = ~vectorized.contains(block, points[:, 0], points[:, 1])
-        if not outside.any():
-            return shift
+        if not moving:
+            break
+        points = [rings[j] + shifts[j] for j in moving]
+        xy = np.concatenate(points)
+        outside = np.split(~vectorized.contains(block, xy[:, 0], xy[:, 1]),
+                           np.cumsum([len(p) for p in points])[:-1])
+        for j in [j for j, out in zip(moving, outside) if not out.any()]:
+            found[j] = shifts[j]
         if attempt == tries:
-            return None
-        p = points[outside]                                                   # (k, 2)
+            break
+        leaving = [(j, p[out]) for j, p, out in zip(moving, points, outside) if out.any()]
+        if not leaving:
+            break
+        counts = [len(q) for _, q in leaving]
+        p = np.concatenate([q for _, q in leaving])                           # (k, 2) the vertices outside
         along = np.clip((((p[:, None, :] - starts[None]) * vectors[None]).sum(-1)) / length2, 0.0, 1.0)
         nearest = starts[None] + along[..., None] * vectors[None]              # (k, m, 2)
         distance = np.hypot(*(nearest - p[:, None, :]).transpose(2, 0, 1))     # (k, m)
         closest = distance.argmin(1)
-        far = int(np.argmax(distance[np.arange(len(p)), closest]))
-        step = nearest[far, closest[far]] - p[far]
-        shift = shift + step * (1.0 + INSIDE_MARGIN / max(np.hypot(*step), 1e-9))
-        if np.hypot(*shift) > limit:
-            return None
-    return None
+        gap = distance[np.arange(len(p)), closest]
+        still = []
+        for (j, _), begin, count in zip(leaving, np.cumsum([0] + counts[:-1]), counts):
+            far = begin + int(np.argmax(gap[begin:begin + count]))          # the vertex farthest outside
+            step = nearest[far, closest[far]] - p[far]
+            shifts[j] = shifts[j] + step * (1.0 + INSIDE_MARGIN / max(np.hypot(*step), 1e-9))
+            if np.hypot(*shifts[j]) <= limits[j]:
+                still.append(j)
+        moving = still
+    return found
 
 
 def tidy_block(block: Polygon, decoded: DecodedRings, convex: bool,
@@ -161,12 +175,13 @@ def tidy_block(block: Polygon, decoded: DecodedRings, convex: bool,
     all_inside = np.logical_and.reduceat(vertex_inside, starts)
     if not all_inside.all():                 # move footprints that leave the block inside where they fit
         outers, holes = list(decoded.outers), dict(decoded.holes)
-        segments = boundary_segments(block)
-        for j in np.flatnonzero(~all_inside):
-            ring = outers[j]
-            shift = shift_inside(prepared_block(), ring, limit=float(np.ptp(ring, axis=0).max()), segments=segments)
+        leaving = np.flatnonzero(~all_inside)
+        shifts = shifts_inside(prepared_block(), [outers[j] for j in leaving],
+                               [float(np.ptp(outers[j], axis=0).max()) for j in leaving],
+                               segments=boundary_segments(block))
+        for j, shift in zip(leaving, shifts):
             if shift is not None:
-                outers[j] = ring + shift
+                outers[j] = outers[j] + shift
                 if j in holes:
                     holes[j] = [hole + shift for hole in holes[j]]
                 all_inside[j] = True

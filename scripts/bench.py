@@ -3,9 +3,9 @@
 
 Usage: /usr/bin/python3 scripts/bench.py [--city out/cities/queens.gpkg] [--model resources/models/bvae.pt]
        [--cities queens wuhan aleppo] [--steps 1 12]
-Throughput: wall-clock seconds with 2 torch threads, best of 3 runs. End to end: one run each of
-``/usr/bin/time python3 -m engine prepare`` (the shared raw file) and ``... generate --prior-fraction 0
---steps T --timings`` (every block generated from roads), wall time and peak RSS. The paper's figure
+Throughput: wall-clock seconds with the engine's torch threads (``runtime.use_threads``), best of 3 runs.
+End to end: one run each of ``/usr/bin/time python3 -m engine prepare`` (the shared raw file) and
+``... generate --prior-fraction 0 --steps T --timings`` (every block generated from roads), wall time and peak RSS. The paper's figure
 (supplement Sec. 6, 12 steps on an RTX A5000): COHO 7.94 ms per block, GlobalMapper 5.62, LayoutDM 20.24.
 """
 
@@ -33,11 +33,11 @@ def best_of(runs: int, work) -> float:
 def main() -> int:
     sys.path.insert(0, str(ROOT))
     import numpy as np
-    import torch
     from engine.bvae_data import encode_graphs
     from engine.bvae_eval import decode_latents
     from engine.citygraph import read_city_graph
     from engine.codec import decode_block
+    from engine.runtime import use_threads
     from engine.train_bvae import encode_all, load_model
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--city", default=str(ROOT / "out" / "cities" / "queens.gpkg"))
@@ -47,7 +47,7 @@ def main() -> int:
                         help="cities (names of scripts/prepare_cities.py) to prepare and generate end to end")
     parser.add_argument("--steps", nargs="+", type=int, default=[1, 12])
     args = parser.parse_args()
-    torch.set_num_threads(2)
+    use_threads()
     graph = read_city_graph(args.city)
     loaded = load_model(args.model)
     rows = {}

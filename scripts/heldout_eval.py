@@ -74,7 +74,7 @@ def main() -> int:
     from engine.resources import shipped_model
     from engine.train_bvae import load_model
     from engine.train_gmae import load_gmae
-    import torch
+    from engine.runtime import use_threads
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cities", nargs="+", default=["queens", "liechtenstein"])
     parser.add_argument("--fractions", nargs="+", type=float, default=[0.0, 0.1, 0.5])
@@ -92,7 +92,7 @@ def main() -> int:
     parser.add_argument("--candidates", type=int, default=0, help="gmae_pool: candidates per block "
                                                                    "(default: the shipped setting)")
     args = parser.parse_args()
-    torch.set_num_threads(2)
+    use_threads()
     bvae, gmae = load_model(args.bvae), load_gmae(args.model)
     results = {}
     started = time.monotonic()

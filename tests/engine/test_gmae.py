@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from engine.generate import accepted_counts, accepted_share, draw_codes, scheduled_generation
+from engine.generate import accepted_counts, accepted_share, predict, scheduled_generation
 from engine.gmae import GMAE, GMAEConfig, mask_ratio
 
 
@@ -87,10 +87,22 @@ def test_drawing_codes_in_chunks_gives_the_same_codes():
     model = GMAE(GMAEConfig(dims=4, levels=5, hidden=16, heads=2, depth=2), torch.linspace(-1, 1, 5).repeat(4, 1))
     features = torch.randn(len(q), 16, generator=torch.Generator().manual_seed(0))
     blocks = np.arange(3, 30)
-    whole = draw_codes(model, features, blocks, 1.0, torch.Generator().manual_seed(5), chunk=1000)
-    parts = draw_codes(model, features, blocks, 1.0, torch.Generator().manual_seed(5), chunk=4)
-    assert np.array_equal(whole[0], parts[0]) and np.allclose(whole[1], parts[1])
-    assert whole[0].shape == (27, 4) and whole[0].min() >= 0 and whole[0].max() < 5
+    whole = predict(model, features, blocks, 1.0, torch.Generator().manual_seed(5), chunk=1000)
+    parts = predict(model, features, blocks, 1.0, torch.Generator().manual_seed(5), chunk=4)
+    assert np.array_equal(whole.codes, parts.codes) and np.allclose(whole.score, parts.score)
+    assert whole.codes.shape == (27, 4) and whole.codes.min() >= 0 and whole.codes.max() < 5
+    # the score is the mean log-probability of the drawn bins under the model's softmax
+    with torch.inference_mode():
+        logp = torch.log_softmax(model.logits(features[torch.from_numpy(blocks)]), -1).numpy()
+    expected = np.take_along_axis(logp, whole.codes[..., None], 2)[..., 0].mean(1)
+    assert np.allclose(whole.score, expected, atol=1e-5)
+
+
+def test_level_major_logits_are_the_logits_reordered():
+    model = GMAE(GMAEConfig(dims=6, levels=5, hidden=16, heads=2, depth=1), torch.linspace(-1, 1, 5).repeat(6, 1))
+    features = torch.randn(9, 16, generator=torch.Generator().manual_seed(1))
+    with torch.no_grad():
+        assert torch.allclose(model.logits_by_level(features), model.logits(features).transpose(1, 2), atol=1e-6)
 
 
 def test_decoding_in_chunks_gives_the_same_layout(monkeypatch, tiny_models, queens_window_graph):
@@ -122,14 +134,18 @@ def test_worker_processes_give_the_same_layout(monkeypatch, tiny_models, queens_
 
 
 def test_drawn_bins_are_the_counts_of_cumulative_sums_below_the_draw():
-    from engine.generate import draw_bins
-    probabilities = torch.softmax(torch.randn(50, 8, 6, generator=torch.Generator().manual_seed(3)) * 2, -1)
-    drawn = draw_bins(probabilities, torch.Generator().manual_seed(4))
-    cumulative = probabilities.cumsum(-1)
-    u = torch.rand((50, 8, 1), generator=torch.Generator().manual_seed(4)) * cumulative[..., -1:]
-    assert torch.equal(drawn, (cumulative < u).sum(-1).clamp(max=5))
-    many = draw_bins(probabilities[:1].expand(20000, -1, -1), torch.Generator().manual_seed(5))
-    frequency = torch.stack([(many == k).float().mean(0) for k in range(6)], -1)
+    from engine.generate import bin_distributions, draw_bins
+    logits = torch.randn(50, 6, 8, generator=torch.Generator().manual_seed(3)) * 2        # (n, L, D)
+    cumulative, log_normaliser = bin_distributions(logits)
+    probabilities = torch.softmax(logits, 1)
+    assert torch.allclose(cumulative / cumulative[:, -1:], probabilities.cumsum(1), atol=1e-6)
+    assert torch.allclose(log_normaliser, torch.logsumexp(logits, 1), atol=1e-5)
+    drawn = draw_bins(cumulative, torch.Generator().manual_seed(4))
+    u = torch.rand((50, 1, 8), generator=torch.Generator().manual_seed(4)) * cumulative[:, -1:]
+    assert torch.equal(drawn, torch.searchsorted(cumulative.transpose(1, 2).contiguous(),
+                                                 u.transpose(1, 2).contiguous())[..., 0].clamp(max=5))
+    many = draw_bins(cumulative[:1].expand(20000, -1, -1), torch.Generator().manual_seed(5))
+    frequency = torch.stack([(many == k).float().mean(0) for k in range(6)], 0)
     assert torch.allclose(frequency, probabilities[0], atol=0.02)      # draws follow the distribution
 
 

@@ -42,16 +42,23 @@ def test_a_concave_block_is_tested_exactly():
     assert kept.tolist() == [0] and block.contains(shapes[0]) and shapes[0].area < 1800.0 - 100.0
 
 
-def test_shift_inside_moves_a_footprint_as_little_as_it_needs():
-    from engine.tidy import INSIDE_MARGIN, shift_inside
+def test_shifts_inside_move_each_footprint_as_little_as_it_needs():
+    from engine.tidy import INSIDE_MARGIN, shifts_inside
     block = box(0, 0, 100, 50)
     ring = np.asarray(box(95, 45, 105, 55).exterior.coords)[:-1]     # over a corner
-    shift = shift_inside(block, ring, limit=20.0)
     corner = 5.0 + INSIDE_MARGIN / np.sqrt(2.0)                       # to the corner and the margin past it
-    assert shift == pytest.approx([-corner, -corner], abs=1e-6)
-    assert shift_inside(block, ring, limit=5.0) is None               # further than allowed
+    assert shifts_inside(block, [ring], [20.0])[0] == pytest.approx([-corner, -corner], abs=1e-6)
+    assert shifts_inside(block, [ring], [5.0]) == [None]              # further than allowed
     wide = np.asarray(box(-10, 10, 120, 20).exterior.coords)[:-1]     # cannot fit
-    assert shift_inside(block, wide, limit=200.0) is None
+    left = np.asarray(box(-3, 10, 7, 20).exterior.coords)[:-1]        # 3 m over the left edge
+    inside = np.asarray(box(40, 10, 50, 20).exterior.coords)[:-1]
+    together = shifts_inside(block, [ring, wide, left, inside], [20.0, 200.0, 20.0, 20.0])
+    alone = [shifts_inside(block, [r], [limit])[0] for r, limit in ((ring, 20.0), (wide, 200.0), (left, 20.0),
+                                                                      (inside, 20.0))]
+    assert together[1] is None and alone[1] is None
+    assert together[2] == pytest.approx([3.0 + INSIDE_MARGIN, 0.0], abs=1e-6) and together[3].tolist() == [0, 0]
+    for a, b in zip(together, alone):                                # tested together, each as alone
+        assert (a is None and b is None) or np.array_equal(a, b)
 
 
 def test_generated_city_has_no_overlap_and_nothing_outside(tiny_models, queens_window_graph):
