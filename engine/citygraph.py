@@ -34,6 +34,7 @@ from .geometry import hull_rings, min_area_rects
 from .ogr_columns import read_columns
 from .polygon_store import PolygonStore, wkb_at
 from .progress import ProgressCallback, silent
+from .runtime import collector_paused
 from .sources import ReadOptions, SourceData, read_sources
 
 FORMAT_VERSION = "1"
@@ -171,6 +172,7 @@ def build_city_graph(data: SourceData, name: str, options: PrepareOptions = Prep
         edge_kind=edge_kind, metadata=metadata)
 
 
+@collector_paused()
 def prepare(sources: Sequence[str], name: Optional[str] = None, blocks: Optional[str] = None,
             options: PrepareOptions = PrepareOptions(), progress: ProgressCallback = silent) -> CityGraph:
     """Read the sources and build the city graph (without writing it)."""
@@ -215,6 +217,7 @@ def edge_records(graph: CityGraph) -> Iterator[Tuple[bytes, List]]:
         yield segment_wkb(centres[i], centres[j]), [int(i), int(j), float(d), str(kind)]
 
 
+@collector_paused()
 def write_city_graph(graph: CityGraph, path: str) -> None:
     """Write the city graph GeoPackage atomically: completely, or not at all."""
     def fill(dataset: GeoPackageDraft) -> None:

@@ -33,6 +33,7 @@ from .forked import can_fork, forked_map
 from .generate import CHOICE_NOISE, CodePool, scheduled_generation
 from .gpkg import GeoPackageDraft, add_layer, write_geopackage, write_records
 from .polygon_store import PolygonStore, wkb_at
+from .runtime import collector_paused
 from .tidy import block_footprints
 from .train_bvae import LoadedBVAE
 from .train_gmae import city_codes
@@ -81,6 +82,7 @@ def choose_priors(graph: CityGraph, has_code: np.ndarray, keep_existing: bool, p
     return prior
 
 
+@collector_paused()
 def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: bool = True,
                   prior_fraction: Optional[float] = None, steps: int = 12, schedule: str = "cosine",
                   method: str = "gmae", seed: int = 0, style=None, style_strength: int = 0,
@@ -301,6 +303,7 @@ def copy_rows(s: np.ndarray, pool_s: np.ndarray, k: int, rng: np.random.Generato
     return options[np.arange(len(options)), rng.integers(0, options.shape[1], len(options))]
 
 
+@collector_paused()
 def write_layout(path: str, graph: CityGraph, layout: Layout) -> None:
     """``buildings`` (building_id, block_id, height, source, confidence, step) and ``blocks``."""
     generated = np.zeros(graph.n_blocks, dtype=bool)

@@ -1,14 +1,14 @@
-"""How many CPU threads torch uses: set deliberately.
+"""Process settings of the heavy stages: torch's CPU threads and Python's garbage collector.
 
-Debian's torch hands its matrix products to the system BLAS (OpenBLAS, pthread build), which runs them on
+torch's threads are set deliberately. Debian's torch hands its matrix products to the system BLAS (OpenBLAS, pthread build), which runs them on
 every core with threads of its own, whatever torch's thread count; torch's own OpenMP threads serve only
-its other kernels (softmax, gathers, sums). On the project's 2 cores more than one OpenMP thread made
-inference slower, not faster: the two kinds of threads compete for the same cores right after each matrix
-product (the GMAE's twelve steps on Wuhan 5.1 -> 3.8 s with one, the BVAE encoding 1,000 Queens blocks
-0.61 -> 0.58 s; docs/performance.md). So inference runs torch on one thread by default."""
+its other kernels (sums, gathers, exponentials). On the project's 2 cores a second OpenMP thread made
+inference slower, not faster: the two kinds of threads compete for the same cores after each matrix product
+(docs/performance.md). So inference runs torch on one thread by default."""
 
 from __future__ import annotations
 
+import gc
 import os
 from contextlib import contextmanager
 from typing import Iterator, Optional
@@ -44,3 +44,20 @@ def torch_threads(count: int) -> Iterator[None]:
         yield
     finally:
         torch.set_num_threads(before)
+
+
+@contextmanager
+def collector_paused() -> Iterator[None]:
+    """Python's cyclic garbage collector paused inside the block (or the decorated function), and resumed
+    after it if it ran before. A city keeps hundreds of thousands of objects alive (shapely geometries,
+    their coordinates), every full collection walks all of them, and full collections come more often as
+    that number grows, so their cost grows faster than the city: ``prepare`` of Vancouver tiled 10 times
+    spent 1.9 of its 43 s in them, 0.11 of 4.3 s for one copy. These stages make no reference cycles of
+    any size (peak memory the same with the collector off)."""
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
