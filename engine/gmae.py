@@ -46,7 +46,7 @@ class FixedInputs:
     """The parts of the GMAE's input that do not change while a graph is generated."""
 
     shape: torch.Tensor           # (N, hidden): s_i embedded
-    distance_bias: torch.Tensor   # (N, K, heads): the attention bias of each edge's centroid distance
+    distance_bias: torch.Tensor   # (E, heads): the attention bias of each table entry's centroid distance
 
 
 class GMAE(nn.Module):
@@ -76,10 +76,8 @@ class GMAE(nn.Module):
 
     def fixed_inputs(self, s: torch.Tensor, graph: TableNeighbours, distance: torch.Tensor) -> FixedInputs:
         """What ``encode`` computes from the graph and the shapes alone: the same for every mask and code."""
-        # (N, K, heads); the MLP runs on the real entries only (the table is padded to the largest degree)
-        bias = distance.new_zeros(distance.shape + (self.config.heads,))
-        bias[graph.mask] = self.distance_bias(distance[graph.mask].unsqueeze(-1))
-        return FixedInputs(self.embed_s(s), bias)
+        # on the real entries only (the table is padded to the largest degree)
+        return FixedInputs(self.embed_s(s), self.distance_bias(graph.entries(distance).unsqueeze(-1)))
 
     def encode(self, q, masked, s, graph: TableNeighbours, distance: torch.Tensor,
                fixed: Optional[FixedInputs] = None) -> torch.Tensor:

@@ -1,9 +1,11 @@
 """Graph layers in plain torch over a fixed graph given as a padded neighbour table.
 
 A graph of N nodes is a neighbourhood object: ``gather(x)`` maps node values (B, N, ...) to each node's K
-neighbours (B, N, K, ...), and ``mask`` (N, K) marks the real entries (self loops included). Every block's
-slot grid has the same graph, so a batch is just node features (B, N, F); ``GridNeighbours`` gathers by
-shifting the grid, ``TableNeighbours`` by a padded index table for any graph.
+neighbours (B, N, K, ...), and ``mask`` (N, K) marks the real entries (self loops included); ``attention``
+gives a softmax over each node's neighbours and ``aggregate`` sums values with such weights, both in the
+graph's own layout of entries. Every block's slot grid has the same graph, so a batch is just node features
+(B, N, F); ``GridNeighbours`` gathers by shifting the grid (its entries: (N, 5)), ``TableNeighbours`` by a
+padded index table for any graph (its entries: the table's real ones, an edge list of E).
 
 * ``GATLayer``: multi-head graph attention (Velickovic et al. 2018): e_ij = LeakyReLU(a_s . W h_i +
   a_d . W h_j), softmax over j in N(i) (self included), h_i' = concat_heads sum_j alpha_ij W h_j.
@@ -13,11 +15,15 @@ shifting the grid, ``TableNeighbours`` by a padded index table for any graph.
 
 from __future__ import annotations
 
-from typing import Sequence, Tuple
+import warnings
+from typing import Optional, Sequence, Tuple
 
 import numpy as np
 import torch
 from torch import nn
+
+# torch 1.13 marks scatter_reduce (the largest attention logit of each node, below) as beta, once a process
+warnings.filterwarnings("ignore", message=r"scatter_reduce\(\) is in beta", category=UserWarning)
 
 
 class GridNeighbours(nn.Module):
@@ -48,6 +54,12 @@ class GridNeighbours(nn.Module):
                                p[:, 1:r + 1, 2:c + 2]], dim=3)
         return stacked.reshape(b, n, 5, *rest)
 
+    def attention(self, score_i: torch.Tensor, score_j: torch.Tensor, edge_bias: Optional[torch.Tensor],
+                  negative_slope: float) -> torch.Tensor:
+        """GAT's weights (B, N, 5, H): softmax over each node's entries of LeakyReLU(score_i + score_j + bias)
+        for (B, N, H) scores of the receiving and the sending node; 0 off the grid."""
+        return padded_attention(self, score_i, score_j, edge_bias, negative_slope)
+
     def aggregate(self, weights: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
         """sum_k weights[:, :, k] * gather(x)[:, :, k] without materialising the gather: (B, N, K, H) weights
         and (B, N, H, D) values give (B, N, H, D), one shifted multiply-add per neighbour direction."""
@@ -66,8 +78,9 @@ class GridNeighbours(nn.Module):
 class TableNeighbours(nn.Module):
     """Any graph as a padded neighbour table (N, K) with its mask; ``gather`` indexes.
 
-    K is the largest degree, several times the mean in a city graph, so ``aggregate`` works on the real
-    entries only (an edge list), not on the padded table.
+    K is the largest degree, many times the mean in a city graph (117 against 5.8 where 50 k blocks of six
+    cities are tiled), so ``attention`` and ``aggregate`` work on the real entries only, an edge list of E
+    (``edge_target``, ``edge_slot``: the mask's entries in row order; ``edge_source``: their neighbours).
     """
 
     def __init__(self, table: torch.Tensor, mask: torch.Tensor) -> None:
@@ -82,11 +95,44 @@ class TableNeighbours(nn.Module):
     def gather(self, x: torch.Tensor) -> torch.Tensor:
         return x[:, self.table]
 
+    def entries(self, padded: torch.Tensor) -> torch.Tensor:
+        """The real entries of a padded tensor: (N, K, ...) to (E, ...), or batched (B, N, K, ...) to (B, E,
+        ...)."""
+        if padded.shape[:2] == self.mask.shape:
+            return padded[self.edge_target, self.edge_slot]
+        return padded[:, self.edge_target, self.edge_slot]
+
+    def attention(self, score_i: torch.Tensor, score_j: torch.Tensor, edge_bias: Optional[torch.Tensor],
+                  negative_slope: float) -> torch.Tensor:
+        """GAT's weights per real entry (B, E, H): softmax over each node's entries of LeakyReLU(score_i +
+        score_j + bias) for (B, N, H) scores; ``edge_bias`` (E, H) or (B, E, H). The largest logit of each
+        node is taken out before the exponential (a constant: the softmax is the same without it)."""
+        e = score_i[:, self.edge_target] + score_j[:, self.edge_source]                       # (B, E, H)
+        if edge_bias is not None:
+            e = e + edge_bias
+        e = nn.functional.leaky_relu(e, negative_slope)
+        index = self.edge_target[None, :, None].expand_as(e)
+        top = torch.full_like(score_i, float("-inf")).scatter_reduce_(1, index, e.detach(), "amax")
+        weights = (e - top[:, self.edge_target]).exp()
+        total = torch.zeros_like(score_i).index_add_(1, self.edge_target, weights)
+        return weights / total[:, self.edge_target]
+
     def aggregate(self, weights: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
-        """sum_k weights[:, :, k] * gather(x)[:, :, k]: (B, N, K, H) and (B, N, H, D) to (B, N, H, D),
-        summed over the real entries of the table (padding carries no weight)."""
-        values = weights[:, self.edge_target, self.edge_slot].unsqueeze(-1) * x[:, self.edge_source]
+        """sum over each node's real entries of weights * the neighbour's x: (B, E, H) weights and (B, N, H,
+        D) values to (B, N, H, D)."""
+        values = weights.unsqueeze(-1) * x[:, self.edge_source]
         return x.new_zeros(x.shape).index_add_(1, self.edge_target, values)
+
+
+def padded_attention(graph, score_i: torch.Tensor, score_j: torch.Tensor, edge_bias: Optional[torch.Tensor],
+                     negative_slope: float) -> torch.Tensor:
+    """GAT's weights over a padded neighbourhood (B, N, K, H), 0 where ``graph.mask`` has no entry."""
+    e = score_i.unsqueeze(2) + graph.gather(score_j)                                       # (B, N, K, H)
+    if edge_bias is not None:
+        e = e + edge_bias
+    e = nn.functional.leaky_relu(e, negative_slope)
+    e = e.masked_fill(~graph.mask[None, :, :, None], float("-inf"))
+    return torch.softmax(e, dim=2)
 
 
 def grid_neighbours(rows: int, cols: int, self_loops: bool = True) -> Tuple[torch.Tensor, torch.Tensor]:
@@ -142,18 +188,14 @@ class GATLayer(nn.Module):
         nn.init.xavier_uniform_(self.att_src)
         nn.init.xavier_uniform_(self.att_dst)
 
-    def forward(self, x: torch.Tensor, graph, edge_bias: torch.Tensor = None) -> torch.Tensor:
-        """``edge_bias`` (optional, (N, K, H) or (B, N, K, H)) is added to the attention logits."""
+    def forward(self, x: torch.Tensor, graph, edge_bias: Optional[torch.Tensor] = None) -> torch.Tensor:
+        """``edge_bias`` (optional, in the graph's layout of entries: (N, 5, H) on the grid, (E, H) on a
+        table; or batched) is added to the attention logits."""
         b, n, _ = x.shape
         h = self.linear(x).view(b, n, self.heads, self.head_dim)                 # (B, N, H, D)
         score_i = (h * self.att_src).sum(-1)                                     # (B, N, H) the receiving node
         score_j = (h * self.att_dst).sum(-1)                                     # (B, N, H) the sending node
-        e = score_i.unsqueeze(2) + graph.gather(score_j)                         # (B, N, K, H)
-        if edge_bias is not None:
-            e = e + edge_bias
-        e = nn.functional.leaky_relu(e, self.negative_slope)
-        e = e.masked_fill(~graph.mask[None, :, :, None], float("-inf"))
-        alpha = torch.softmax(e, dim=2)
+        alpha = graph.attention(score_i, score_j, edge_bias, self.negative_slope)
         out = graph.aggregate(alpha, h)                                          # (B, N, H, D)
         return out.reshape(b, n, -1) + self.bias
 
