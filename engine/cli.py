@@ -538,7 +538,7 @@ def run_plot(args) -> int:
     return 0
 
 
-#: commands that run the models without training them: torch gets every available core
+#: commands that run the models without training them: torch set to ``runtime.INFERENCE_THREADS``
 INFERENCE_COMMANDS = ("bvae-eval", "generate", "probe")
 
 

@@ -74,7 +74,8 @@ def bin_distributions(logits: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor]
     return cumulative, top[:, 0] + cumulative[:, -1].log()
 
 
-def mean_log_probabilities(logits: torch.Tensor, log_normaliser: torch.Tensor, codes: torch.Tensor) -> torch.Tensor:
+def mean_log_probabilities(logits: torch.Tensor, log_normaliser: torch.Tensor,
+                           codes: torch.Tensor) -> torch.Tensor:
     """The mean log-probability over the dimensions of each of K ``codes`` (n, K, D) per block: (n, K)."""
     n, levels, dims = logits.shape
     index = (codes * dims + torch.arange(dims)).view(n, -1)                     # into the flat (L, D) rows
@@ -128,7 +129,6 @@ def predict(model: GMAE, features: torch.Tensor, blocks: np.ndarray, temperature
             best = score.argmax(1)
             picks.append(best.numpy())
             pick_scores.append(score[torch.arange(len(part)), best].numpy())
-    joined = lambda parts, empty: np.concatenate(parts) if parts else empty
     if pool is None:
         return Prediction(joined(scores, np.zeros(0, np.float32)),
                           codes=joined(codes, np.zeros((0, model.config.dims), np.int64)))
@@ -136,8 +136,13 @@ def predict(model: GMAE, features: torch.Tensor, blocks: np.ndarray, temperature
                       pick_score=joined(pick_scores, np.zeros(0, np.float32)))
 
 
+def joined(parts: list, empty: np.ndarray) -> np.ndarray:
+    """The chunks' arrays one after the other, or ``empty`` when there were none."""
+    return np.concatenate(parts) if parts else empty
+
+
 def pick_from_pool(model: GMAE, features: torch.Tensor, blocks: np.ndarray, pool: CodePool,
-                   temperature: float = 1.0):
+                   temperature: float = 1.0) -> Tuple[np.ndarray, np.ndarray]:
     """For each of ``blocks``, the candidate code most likely under its predicted bin distributions, and
     its mean log-probability per dimension (``predict``'s pick; its draws, from a generator of its own,
     are left unused)."""

@@ -22,7 +22,7 @@ import numpy as np
 import torch
 from torch import nn
 
-# torch 1.13 marks scatter_reduce (the largest attention logit of each node, below) as beta, once a process
+# torch 1.13 warns that scatter_reduce (the largest attention logit of each node, below) is in beta
 warnings.filterwarnings("ignore", message=r"scatter_reduce\(\) is in beta", category=UserWarning)
 
 
@@ -78,8 +78,8 @@ class GridNeighbours(nn.Module):
 class TableNeighbours(nn.Module):
     """Any graph as a padded neighbour table (N, K) with its mask; ``gather`` indexes.
 
-    K is the largest degree, many times the mean in a city graph (117 against 5.8 where 50 k blocks of six
-    cities are tiled), so ``attention`` and ``aggregate`` work on the real entries only, an edge list of E
+    K is the largest degree, many times the mean in a city graph (117 against 5.7 entries a block where 50 k
+    blocks of six cities are tiled), so ``attention`` and ``aggregate`` work on the real entries only, an edge list of E
     (``edge_target``, ``edge_slot``: the mask's entries in row order; ``edge_source``: their neighbours).
     """
 
@@ -95,12 +95,12 @@ class TableNeighbours(nn.Module):
     def gather(self, x: torch.Tensor) -> torch.Tensor:
         return x[:, self.table]
 
-    def entries(self, padded: torch.Tensor) -> torch.Tensor:
-        """The real entries of a padded tensor: (N, K, ...) to (E, ...), or batched (B, N, K, ...) to (B, E,
-        ...)."""
-        if padded.shape[:2] == self.mask.shape:
-            return padded[self.edge_target, self.edge_slot]
-        return padded[:, self.edge_target, self.edge_slot]
+    def entries(self, padded: torch.Tensor, batched: bool = False) -> torch.Tensor:
+        """The real entries of a padded tensor: (N, K, ...) to (E, ...), or ``batched`` (B, N, K, ...) to
+        (B, E, ...)."""
+        if batched:
+            return padded[:, self.edge_target, self.edge_slot]
+        return padded[self.edge_target, self.edge_slot]
 
     def attention(self, score_i: torch.Tensor, score_j: torch.Tensor, edge_bias: Optional[torch.Tensor],
                   negative_slope: float) -> torch.Tensor:

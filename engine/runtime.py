@@ -1,15 +1,17 @@
 """Process settings of the heavy stages: torch's CPU threads and Python's garbage collector.
 
-torch's threads are set deliberately. Debian's torch hands its matrix products to the system BLAS (OpenBLAS, pthread build), which runs them on
-every core with threads of its own, whatever torch's thread count; torch's own OpenMP threads serve only
-its other kernels (sums, gathers, exponentials). On the project's 2 cores a second OpenMP thread made
-inference slower, not faster: the two kinds of threads compete for the same cores after each matrix product
-(docs/performance.md). So inference runs torch on one thread by default."""
+torch's threads are set deliberately. Debian's torch hands its matrix products to the system BLAS
+(OpenBLAS, pthread build), which runs them on every core with threads of its own, whatever torch's thread
+count; torch's own OpenMP threads serve only its other kernels (sums, gathers, exponentials). On the
+project's 2 cores a second OpenMP thread made inference slower, not faster: the two kinds of threads
+compete for the same cores after each matrix product (docs/performance.md). So inference runs torch on one
+thread by default."""
 
 from __future__ import annotations
 
 import gc
 import os
+import threading
 from contextlib import contextmanager
 from typing import Iterator, Optional
 
@@ -49,15 +51,18 @@ def torch_threads(count: int) -> Iterator[None]:
 @contextmanager
 def collector_paused() -> Iterator[None]:
     """Python's cyclic garbage collector paused inside the block (or the decorated function), and resumed
-    after it if it ran before. A city keeps hundreds of thousands of objects alive (shapely geometries,
-    their coordinates), every full collection walks all of them, and full collections come more often as
-    that number grows, so their cost grows faster than the city: ``prepare`` of Vancouver tiled 10 times
-    spent 1.9 of its 43 s in them, 0.11 of 4.3 s for one copy. These stages make no reference cycles of
-    any size (peak memory the same with the collector off)."""
-    was_enabled = gc.isenabled()
-    gc.disable()
+    after it if it ran before; only in the main thread (elsewhere, e.g. a QGIS task's thread, the collector
+    serves the whole process, its interface included, and is left as it is). A city keeps hundreds of
+    thousands of objects alive (shapely geometries, their coordinates), every full collection walks all of
+    them, and full collections come more often as that number grows, so their cost grows faster than the
+    city: ``prepare`` of Vancouver tiled 10 times spent 1.9 of its 43 s in collections (1.61 s in full
+    ones), 0.11 of 4.3 s for one copy. No cycle holding measurable memory is left to collect (``prepare``'s
+    peak memory the same with the collector off; docs/performance.md)."""
+    paused = threading.current_thread() is threading.main_thread() and gc.isenabled()
+    if paused:
+        gc.disable()
     try:
         yield
     finally:
-        if was_enabled:
+        if paused:
             gc.enable()

@@ -65,7 +65,8 @@ def test_aggregate_equals_the_weighted_sum_of_the_gather():
         weights, values = torch.rand(2, n, k, 3), torch.rand(2, n, 3, 4)
         expected = torch.einsum("bnkh,bnkhd->bnhd", weights * graph.mask[None, :, :, None], graph.gather(values))
         masked = weights * graph.mask[None, :, :, None]              # what attention gives off the graph: 0
-        own = graph.entries(masked) if isinstance(graph, TableNeighbours) else masked    # the graph's layout
+        # the graph's own layout of entries
+        own = graph.entries(masked, batched=True) if isinstance(graph, TableNeighbours) else masked
         assert torch.allclose(graph.aggregate(own, values), expected, atol=1e-6)
 
 
@@ -82,10 +83,10 @@ def test_attention_on_the_edge_list_equals_the_padded_softmax():
         score_j = torch.randn(3, 12, 2, requires_grad=True)
         padded = padded_attention(graph, score_i, score_j, bias, 0.2)
         listed = graph.attention(score_i, score_j, None if bias is None else graph.entries(bias), 0.2)
-        assert torch.allclose(listed, graph.entries(padded), atol=1e-6)
+        assert torch.allclose(listed, graph.entries(padded, batched=True), atol=1e-6)
         assert torch.allclose(padded.sum(2), torch.ones(3, 12, 2), atol=1e-6)
         values = torch.randn(3, 12, 2)
-        grad_padded = torch.autograd.grad((graph.entries(padded) * values[:, graph.edge_source]).sum(),
-                                          (score_i, score_j))
+        messages = graph.entries(padded, batched=True) * values[:, graph.edge_source]
+        grad_padded = torch.autograd.grad(messages.sum(), (score_i, score_j))
         grad_listed = torch.autograd.grad((listed * values[:, graph.edge_source]).sum(), (score_i, score_j))
         assert all(torch.allclose(a, b, atol=1e-5) for a, b in zip(grad_padded, grad_listed))

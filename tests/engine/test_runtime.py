@@ -3,6 +3,7 @@
 import gc
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import pytest
@@ -27,11 +28,16 @@ def test_the_collector_is_paused_inside_and_restored_after():
         assert inside(False) is False and not gc.isenabled()   # left off when it was off
     finally:
         gc.enable()
+    seen = []                                                  # another thread (a QGIS task): left running
+    worker = threading.Thread(target=lambda: seen.append(inside(False)))
+    worker.start()
+    worker.join()
+    assert seen == [True] and gc.isenabled()
 
 
-def test_inference_commands_set_one_torch_thread():
-    """The model commands set torch's threads to ``INFERENCE_THREADS`` (the BLAS runs the matrix products
-    on every core by itself); checked in a fresh process, whose torch starts with its own default."""
+def test_use_threads_sets_one_torch_thread_by_default():
+    """``use_threads()``, which the model commands call, sets torch's threads to ``INFERENCE_THREADS`` (the
+    BLAS runs the matrix products on every core by itself); in a fresh process set to two before."""
     code = ("import sys, torch; from engine.runtime import use_threads; torch.set_num_threads(2); "
             "n = use_threads(); print(n, torch.get_num_threads())")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
