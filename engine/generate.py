@@ -110,17 +110,22 @@ class Prediction:
 
 
 def predict(model: GMAE, features: torch.Tensor, blocks: np.ndarray, temperature: float,
-            generator: torch.Generator, pool: Optional[CodePool] = None, chunk: int = CHUNK) -> Prediction:
+            generator: Optional[torch.Generator], pool: Optional[CodePool] = None,
+            chunk: int = CHUNK) -> Prediction:
     """Draw a code for each of ``blocks`` from its context features and score it; with a ``pool`` also pick
-    its most likely candidate, from the same logits. ``chunk`` blocks at a time."""
+    its most likely candidate, from the same logits. ``chunk`` blocks at a time. With a pool and no
+    ``generator`` nothing is drawn (``score`` is then empty)."""
+    if pool is None and generator is None:
+        raise ValueError("predict needs a generator to draw codes without a pool")
     codes, scores, picks, pick_scores = [], [], [], []
     with torch.inference_mode():
         for start in range(0, len(blocks), chunk):
             part = blocks[start:start + chunk]
             logits = tempered(model.logits_by_level(features[torch.from_numpy(part)]), temperature)
             cumulative, log_normaliser = bin_distributions(logits)
-            drawn = draw_bins(cumulative, generator)
-            scores.append((logits.gather(1, drawn.unsqueeze(1))[:, 0] - log_normaliser).mean(1).numpy())
+            if generator is not None:
+                drawn = draw_bins(cumulative, generator)
+                scores.append((logits.gather(1, drawn.unsqueeze(1))[:, 0] - log_normaliser).mean(1).numpy())
             if pool is None:
                 codes.append(drawn.numpy())
                 continue
@@ -144,9 +149,8 @@ def joined(parts: list, empty: np.ndarray) -> np.ndarray:
 def pick_from_pool(model: GMAE, features: torch.Tensor, blocks: np.ndarray, pool: CodePool,
                    temperature: float = 1.0) -> Tuple[np.ndarray, np.ndarray]:
     """For each of ``blocks``, the candidate code most likely under its predicted bin distributions, and
-    its mean log-probability per dimension (``predict``'s pick; its draws, from a generator of its own,
-    are left unused)."""
-    prediction = predict(model, features, blocks, temperature, torch.Generator().manual_seed(0), pool)
+    its mean log-probability per dimension (``predict``'s pick, without drawing)."""
+    prediction = predict(model, features, blocks, temperature, None, pool)
     return pool.q[pool.candidates[blocks, prediction.pick]], prediction.pick_score
 
 
