@@ -310,18 +310,40 @@ def isotonic(y: np.ndarray) -> np.ndarray:
     return np.repeat(np.array(sums) / np.array(counts), counts)
 
 
-def separate_row_neighbours(s: np.ndarray, t: np.ndarray, along: np.ndarray, across: np.ndarray,
-                            row: np.ndarray) -> np.ndarray:
+def row_gaps(first: np.ndarray, second: np.ndarray, offset: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """For pairs of rectangles in the block's frame, ``first`` and ``second`` (pairs, 3): length along their
+    own axis, depth, angle to the block's axis; the second ``offset`` across the axis from the first: the
+    interval of distances along the axis, from the first's centre to the second's, at which they overlap
+    (empty, low >= high, where they pass each other at any distance). Exact for rectangles, by
+    the separating-axis theorem: along each of the four side normals n the rectangles overlap while
+    |d n_x + offset n_y| is at most the sum of their half extents on n; they overlap for the distances d
+    in the intersection of those four intervals."""
+    low = np.full(len(offset), -np.inf)
+    high = np.full(len(offset), np.inf)
+    for angle in (first[:, 2], first[:, 2] + np.pi / 2, second[:, 2], second[:, 2] + np.pi / 2):
+        nx, ny = np.cos(angle), np.sin(angle)
+        reach = sum(np.abs(np.cos(angle - r[:, 2])) * r[:, 0] / 2 + np.abs(np.sin(angle - r[:, 2])) * r[:, 1] / 2
+                    for r in (first, second))
+        flat = np.abs(nx) < 1e-9                       # a normal across the axis: overlap at every d or none
+        with np.errstate(divide="ignore", invalid="ignore"):
+            a, b = (-reach - offset * ny) / nx, (reach - offset * ny) / nx
+        apart = flat & (np.abs(offset * ny) > reach)
+        low = np.where(flat, np.where(apart, np.inf, low), np.maximum(low, np.minimum(a, b)))
+        high = np.where(flat, np.where(apart, -np.inf, high), np.minimum(high, np.maximum(a, b)))
+    return low, high
+
+
+def separate_row_neighbours(s: np.ndarray, t: np.ndarray, rectangles: np.ndarray, row: np.ndarray) -> np.ndarray:
     """Positions along the axis ``s`` moved as little as possible (least squares) so that neighbours of the
-    same grid ``row`` that meet across the axis (offsets ``t`` closer than their half depths ``across``) do
-    not overlap along it (centres at least their half lengths ``along`` apart); sizes are kept. Neighbours are
-    taken in order along the axis: one at an offset apart from both sides of it ends the run, so the two it
-    separates are not tested against each other."""
+    same grid ``row`` do not overlap: each (``rectangles`` (n, 3): length, depth, angle to the axis) at least
+    past the far end of its ``row_gaps`` interval from the one before it; sizes and offsets ``t`` are kept.
+    Neighbours are taken in order along the axis: two that pass each other (or lie short of their overlap)
+    end the run, so the two around them are not tested against each other."""
     s = s.copy()
     order = np.lexsort((s, row))                       # by row, then along the axis
-    gap = along[order[:-1]] + along[order[1:]]
-    linked = (row[order[:-1]] == row[order[1:]]) & (
-        np.abs(np.diff(t[order])) < across[order[:-1]] + across[order[1:]])
+    low, high = row_gaps(rectangles[order[:-1]], rectangles[order[1:]], np.diff(t[order]))
+    gap = np.maximum(high, 0.0)
+    linked = (row[order[:-1]] == row[order[1:]]) & (low < high) & (np.diff(s[order]) >= low)
     # runs of linked neighbours; in s - offset (offset: the gaps summed along the run) a run must not decrease
     for run in np.split(np.arange(len(order)), np.flatnonzero(~linked) + 1):
         if len(run) > 1 and np.any(np.diff(s[order[run]]) < gap[run[:-1]]):
@@ -343,11 +365,8 @@ def decode_block_rings(frame: BlockFrame, slots: np.ndarray, separate_cols: int 
     t = v[:, F["pos_y"]] * width / 2.0
     sx, sy = v[:, F["size_x"]] * length, v[:, F["size_y"]] * width
     if separate_cols:
-        # the sides' cosine share along and across the axis; a rotated rectangle reaches further (by the other
-        # side's sine share), but gaps from the full projection moved real layouts, which do not overlap, by
-        # 1.0 m on average over 300 Queens blocks (0.2 m with the cosine share; docs/bvae.md)
-        cos_r = np.abs(np.cos(v[:, F["rotation"]] * QUARTER))
-        s = separate_row_neighbours(s, t, sx * cos_r / 2, sy * cos_r / 2, live // separate_cols)
+        rectangles = np.column_stack([sx, sy, v[:, F["rotation"]] * QUARTER])
+        s = separate_row_neighbours(s, t, rectangles, live // separate_cols)
     centre, tangent = axis.from_axis(s, t)
     angle = tangent + v[:, F["rotation"]] * QUARTER
     c, sn = np.cos(angle), np.sin(angle)

@@ -169,6 +169,35 @@ def test_separating_row_neighbours_removes_their_overlap_and_keeps_sizes(queens_
     assert np.mean(shifts) < 0.5 and np.median(shifts) < 1e-6
 
 
+def test_row_gaps_are_where_rotated_rectangles_overlap():
+    """``row_gaps``' interval against GEOS: rectangles of random sizes and angles, the second moved along the
+    axis across a range of distances, overlap (by more than a speck) exactly inside the interval."""
+    from shapely import affinity
+    from shapely.geometry import box
+    from engine.codec import row_gaps
+    rng = np.random.default_rng(3)
+    n = 200
+    first = np.column_stack([rng.uniform(4, 30, n), rng.uniform(4, 30, n), rng.uniform(-np.pi / 4, np.pi / 4, n)])
+    second = np.column_stack([rng.uniform(4, 30, n), rng.uniform(4, 30, n), rng.uniform(-np.pi / 4, np.pi / 4, n)])
+    offset = rng.uniform(-35, 35, n)
+    low, high = row_gaps(first, second, offset)
+
+    def rectangle(r, x, y):
+        turned = affinity.rotate(box(-r[0] / 2, -r[1] / 2, r[0] / 2, r[1] / 2), r[2], origin=(0, 0), use_radians=True)
+        return affinity.translate(turned, x, y)
+
+    passing = 0
+    for k in range(n):
+        a = rectangle(first[k], 0.0, 0.0)
+        passing += bool(low[k] >= high[k])
+        for d in np.linspace(-60.0, 60.0, 97):
+            if min(abs(d - low[k]), abs(d - high[k])) < 0.1:
+                continue                                  # corners touching: GEOS' area is a speck either way
+            overlaps = a.intersection(rectangle(second[k], d, offset[k])).area > 1e-6
+            assert overlaps == bool(low[k] < d < high[k]), (k, d, low[k], high[k])
+    assert 0 < passing < n
+
+
 def test_isotonic_fit_is_the_nearest_non_decreasing_sequence():
     from engine.codec import isotonic
     assert isotonic(np.array([1.0, 3.0, 2.0, 4.0])).tolist() == [1.0, 2.5, 2.5, 4.0]
