@@ -320,10 +320,13 @@ def row_gaps(first: np.ndarray, second: np.ndarray, offset: np.ndarray) -> Tuple
     in the intersection of those four intervals."""
     low = np.full(len(offset), -np.inf)
     high = np.full(len(offset), np.inf)
-    for angle in (first[:, 2], first[:, 2] + np.pi / 2, second[:, 2], second[:, 2] + np.pi / 2):
+    # numpy's sine and cosine of a strided column can come out a last bit apart from one call to the next
+    # (its vector and scalar loops differ, and which runs depends on the memory): contiguous angles only
+    angles = [np.ascontiguousarray(r[:, 2]) for r in (first, second)]
+    for angle in (angles[0], angles[0] + np.pi / 2, angles[1], angles[1] + np.pi / 2):
         nx, ny = np.cos(angle), np.sin(angle)
-        reach = sum(np.abs(np.cos(angle - r[:, 2])) * r[:, 0] / 2 + np.abs(np.sin(angle - r[:, 2])) * r[:, 1] / 2
-                    for r in (first, second))
+        reach = sum(np.abs(np.cos(angle - phi)) * r[:, 0] / 2 + np.abs(np.sin(angle - phi)) * r[:, 1] / 2
+                    for r, phi in zip((first, second), angles))
         flat = np.abs(nx) < 1e-9                       # a normal across the axis: overlap at every d or none
         with np.errstate(divide="ignore", invalid="ignore"):
             a, b = (-reach - offset * ny) / nx, (reach - offset * ny) / nx

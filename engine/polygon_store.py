@@ -10,6 +10,7 @@ arrays exactly as shapely would.
 
 from __future__ import annotations
 
+import struct
 from typing import Dict, Iterable, List, Optional, Sequence, Union
 
 import numpy as np
@@ -19,14 +20,19 @@ from shapely.geometry.base import BaseGeometry
 Item = Union[bytes, BaseGeometry]
 
 
+#: little-endian byte order mark and geometry type 3 (polygon)
+POLYGON_HEADER = b"\x01" + struct.pack("<I", 3)
+
+
 def polygon_wkb(outer: np.ndarray, holes: Sequence[np.ndarray] = ()) -> bytes:
     """Little-endian 2-D WKB of the polygon with rings ``outer`` and ``holes`` ((vertices, 2)): the bytes
     shapely's ``Polygon(outer, holes).wkb`` gives (a ring is closed unless its last vertex is its first)."""
-    parts = [np.array([1], np.uint8).tobytes(), np.array([3, 1 + len(holes)], "<u4").tobytes()]
+    parts = [POLYGON_HEADER, struct.pack("<I", 1 + len(holes))]
     for ring in (outer, *holes):
-        closed = (ring if np.array_equal(ring[0], ring[-1]) else np.concatenate([ring, ring[:1]])).astype("<f8")
-        parts.append(np.array([len(closed)], "<u4").tobytes())
-        parts.append(closed.tobytes())
+        if ring[0, 0] != ring[-1, 0] or ring[0, 1] != ring[-1, 1]:
+            ring = np.concatenate([ring, ring[:1]])
+        parts.append(struct.pack("<I", len(ring)))
+        parts.append(ring.astype("<f8", copy=False).tobytes())
     return b"".join(parts)
 
 

@@ -9,9 +9,10 @@ remaining part) only while it keeps ``keep_share`` of its area and at least ``MI
 is dropped. The raw decoder output stays available (``tidy=False``, ``generate --raw``); docs/gmae.md
 reports both.
 
-Coordinates are tested with numpy first (all vertices inside a convex block; bounding boxes apart, or an
-edge normal that separates two outlines), so GEOS only works on the footprints that need it, and a shapely
-object is made only for those: the others stay WKB written from their coordinates.
+Coordinates are tested with numpy first (all vertices inside a convex block; all inside or all outside a
+concave one with its boundary out of the footprint's reach; bounding boxes apart, or an edge normal that
+separates two outlines), so GEOS only works on the footprints that need it, and a shapely object is made
+only for those: the others stay WKB written from their coordinates.
 """
 
 from __future__ import annotations
@@ -109,6 +110,25 @@ def boundary_segments(block: Polygon) -> Tuple[np.ndarray, np.ndarray]:
     return starts, np.concatenate([r[1:, :2] - r[:-1, :2] for r in rings])
 
 
+def beyond_reach(rings: Sequence[np.ndarray], segments: Tuple[np.ndarray, np.ndarray],
+                 margin: float = 1e-3) -> np.ndarray:
+    """For each ring, whether the block's boundary stays out of its reach: no boundary segment comes within
+    ``margin`` metres of the disc around the mean of its vertices through the farthest one. Such a ring lies
+    on one side of the boundary: wholly inside the block if its vertices are, wholly outside if they are not."""
+    if len(rings) == 0:
+        return np.zeros(0, dtype=bool)
+    starts, vectors = segments
+    origin = starts[0]                          # coordinates near the block: products of 1e6 m lose digits
+    starts = starts - origin
+    xy, counts, first = packed([r - origin for r in rings])
+    centres = np.add.reduceat(xy, first) / counts[:, None]
+    radii = np.sqrt(np.maximum.reduceat(((xy - np.repeat(centres, counts, 0)) ** 2).sum(1), first))
+    along = np.clip(((centres[:, None, :] - starts[None]) * vectors[None]).sum(-1)
+                    / np.maximum((vectors ** 2).sum(1), 1e-18), 0.0, 1.0)
+    nearest = starts[None] + along[..., None] * vectors[None] - centres[:, None, :]       # (rings, segments, 2)
+    return np.hypot(nearest[..., 0], nearest[..., 1]).min(1) > radii + margin
+
+
 def shifts_inside(block, rings: Sequence[np.ndarray], limits: Sequence[float], tries: int = 3,
                   segments: Optional[Tuple[np.ndarray, np.ndarray]] = None) -> List[Optional[np.ndarray]]:
     """For each ring, the translation (2,) that brings every vertex inside ``block``, found by moving the
@@ -170,15 +190,24 @@ def tidy_block(block: Polygon, decoded: DecodedRings, convex: bool,
             cache.append(prep(block))
         return cache[0]
 
+    edges: List = []
+
+    def segments() -> Tuple[np.ndarray, np.ndarray]:
+        """The block's ``boundary_segments``, once."""
+        if not edges:
+            edges.append(boundary_segments(block))
+        return edges[0]
+
     xy, _, starts = packed(decoded.outers)
     vertex_inside = vectorized.contains(block, xy[:, 0], xy[:, 1])
     all_inside = np.logical_and.reduceat(vertex_inside, starts)
+    none_inside = ~np.logical_or.reduceat(vertex_inside, starts)
     if not all_inside.all():                 # move footprints that leave the block inside where they fit
         outers, holes = list(decoded.outers), dict(decoded.holes)
         leaving = np.flatnonzero(~all_inside)
         shifts = shifts_inside(prepared_block(), [outers[j] for j in leaving],
                                [float(np.ptp(outers[j], axis=0).max()) for j in leaving],
-                               segments=boundary_segments(block))
+                               segments=segments())
         for j, shift in zip(leaving, shifts):
             if shift is not None:
                 outers[j] = outers[j] + shift
@@ -198,10 +227,18 @@ def tidy_block(block: Polygon, decoded: DecodedRings, convex: bool,
         return shapes[j]
 
     inside = None if convex else prepared_block()
+    # footprints GEOS need not test: every vertex outside the block (not moved inside) or, in a concave
+    # block, every vertex inside, and the boundary out of reach: they lie wholly outside or wholly inside
+    sided = (areas >= MIN_AREA_M2) & ((~all_inside & none_inside) | (all_inside if inside is not None else False))
+    clear = np.zeros(n, dtype=bool)
+    clear[sided] = beyond_reach([decoded.outers[j] for j in np.flatnonzero(sided)], segments())
     for j in range(n):
         if areas[j] < MIN_AREA_M2:                    # dropped below in any case
             continue
-        if not all_inside[j] or (inside is not None and not inside.contains(shape(j))):
+        if clear[j] and not all_inside[j]:            # wholly outside: its cut is empty
+            shapes[j], bounds[j] = Polygon(), (0.0, 0.0, 0.0, 0.0)
+            continue
+        if not all_inside[j] or (inside is not None and not clear[j] and not inside.contains(shape(j))):
             shapes[j] = largest_polygon(overlay(shape(j), "intersection", block))
             bounds[j] = shapes[j].bounds if not shapes[j].is_empty else (0.0, 0.0, 0.0, 0.0)
     overlapping = ((bounds[:, None, 0] < bounds[None, :, 2]) & (bounds[:, None, 2] > bounds[None, :, 0]) &

@@ -42,6 +42,20 @@ def test_a_concave_block_is_tested_exactly():
     assert kept.tolist() == [0] and block.contains(shapes[0]) and shapes[0].area < 1800.0 - 100.0
 
 
+def test_footprints_out_of_the_boundarys_reach_are_decided_without_geos():
+    """``beyond_reach`` on an L-shaped block: true only where no boundary segment comes near a footprint; a
+    footprint far outside is dropped as GEOS would drop it, one far inside kept whole."""
+    from engine.tidy import beyond_reach, boundary_segments
+    block = box(0, 0, 100, 100).difference(box(40, 40, 100, 100))
+    far_inside, across, near_outside, far_outside = rings((5, 5, 15, 15), (30, 30, 50, 50), (40.5, 45, 50.5, 55),
+                                                         (150, 150, 160, 160)).outers
+    reach = beyond_reach([far_inside, across, near_outside, far_outside], boundary_segments(block))
+    assert reach.tolist() == [True, False, False, True]
+    decoded = rings((5, 5, 15, 15), (150, 150, 160, 160), (40.5, 45, 50.5, 55), (60, 60, 70, 80))
+    shapes, kept = tidy_block(block, decoded, convex=False)
+    assert kept.tolist() == [0] and shapes[0].equals(box(5, 5, 15, 15))
+
+
 def test_shifts_inside_move_each_footprint_as_little_as_it_needs():
     from engine.tidy import INSIDE_MARGIN, shifts_inside
     block = box(0, 0, 100, 50)
