@@ -330,7 +330,7 @@ def row_gaps(first: np.ndarray, second: np.ndarray, offset: np.ndarray) -> Tuple
         flat = np.abs(nx) < 1e-9                       # a normal across the axis: overlap at every d or none
         with np.errstate(divide="ignore", invalid="ignore"):
             a, b = (-reach - offset * ny) / nx, (reach - offset * ny) / nx
-        apart = flat & (np.abs(offset * ny) > reach)
+        apart = flat & (np.abs(offset * ny) >= reach)        # side by side across: touching is no overlap
         low = np.where(flat, np.where(apart, np.inf, low), np.maximum(low, np.minimum(a, b)))
         high = np.where(flat, np.where(apart, -np.inf, high), np.minimum(high, np.maximum(a, b)))
     return low, high

@@ -231,7 +231,8 @@ def tidy_block(block: Polygon, decoded: DecodedRings, convex: bool,
     # block, every vertex inside, and the boundary out of reach: they lie wholly outside or wholly inside
     sided = (areas >= MIN_AREA_M2) & ((~all_inside & none_inside) | (all_inside if inside is not None else False))
     clear = np.zeros(n, dtype=bool)
-    clear[sided] = beyond_reach([decoded.outers[j] for j in np.flatnonzero(sided)], segments())
+    if sided.any():
+        clear[sided] = beyond_reach([decoded.outers[j] for j in np.flatnonzero(sided)], segments())
     for j in range(n):
         if areas[j] < MIN_AREA_M2:                    # dropped below in any case
             continue

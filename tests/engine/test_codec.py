@@ -170,8 +170,9 @@ def test_separating_row_neighbours_removes_their_overlap_and_keeps_sizes(queens_
 
 
 def test_row_gaps_are_where_rotated_rectangles_overlap():
-    """``row_gaps``' interval against GEOS: rectangles of random sizes and angles, the second moved along the
-    axis across a range of distances, overlap (by more than a speck) exactly inside the interval."""
+    """``row_gaps``' interval against GEOS: rectangles of random sizes and angles (a quarter of them square to
+    the axis, as most decoded buildings are: a side normal across the axis), the second moved along the axis
+    across a range of distances, overlap (by more than a speck) exactly inside the interval."""
     from shapely import affinity
     from shapely.geometry import box
     from engine.codec import row_gaps
@@ -179,6 +180,7 @@ def test_row_gaps_are_where_rotated_rectangles_overlap():
     n = 200
     first = np.column_stack([rng.uniform(4, 30, n), rng.uniform(4, 30, n), rng.uniform(-np.pi / 4, np.pi / 4, n)])
     second = np.column_stack([rng.uniform(4, 30, n), rng.uniform(4, 30, n), rng.uniform(-np.pi / 4, np.pi / 4, n)])
+    first[:50, 2] = second[:50, 2] = 0.0
     offset = rng.uniform(-35, 35, n)
     low, high = row_gaps(first, second, offset)
 
@@ -196,6 +198,29 @@ def test_row_gaps_are_where_rotated_rectangles_overlap():
             overlaps = a.intersection(rectangle(second[k], d, offset[k])).area > 1e-6
             assert overlaps == bool(low[k] < d < high[k]), (k, d, low[k], high[k])
     assert 0 < passing < n
+
+
+def test_turned_row_neighbours_are_moved_apart_until_they_no_longer_overlap():
+    """``separate_row_neighbours`` on rectangles turned towards the axis' normal (where a gap from the sides'
+    cosine shares is too short): after the move no two of the row overlap, and a pair whose offsets keep it
+    apart is left where it was."""
+    from shapely import affinity
+    from shapely.geometry import box
+    from engine.codec import separate_row_neighbours
+    rectangles = np.array([[10.0, 20.0, 0.7], [10.0, 20.0, -0.6], [12.0, 18.0, 0.75], [8.0, 8.0, 0.0], [8.0, 8.0, 0.0]])
+    s = np.array([0.0, 8.0, 14.0, 100.0, 103.0])
+    t = np.array([0.0, 1.0, -1.0, 0.0, 30.0])            # the last two pass each other across the axis
+    moved = separate_row_neighbours(s, t, rectangles, np.zeros(5, dtype=int))
+
+    def rectangle(r, x, y):
+        return affinity.translate(affinity.rotate(box(-r[0] / 2, -r[1] / 2, r[0] / 2, r[1] / 2), r[2],
+                                                  origin=(0, 0), use_radians=True), x, y)
+
+    before = [rectangle(r, x, y) for r, x, y in zip(rectangles, s, t)]
+    after = [rectangle(r, x, y) for r, x, y in zip(rectangles, moved, t)]
+    assert before[0].intersection(before[1]).area > 10.0
+    assert all(a.intersection(b).area < 1e-6 for k, a in enumerate(after) for b in after[k + 1:])
+    assert moved[3:].tolist() == s[3:].tolist() and np.all(np.diff(moved[:3]) > 0)
 
 
 def test_isotonic_fit_is_the_nearest_non_decreasing_sequence():

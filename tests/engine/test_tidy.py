@@ -42,18 +42,28 @@ def test_a_concave_block_is_tested_exactly():
     assert kept.tolist() == [0] and block.contains(shapes[0]) and shapes[0].area < 1800.0 - 100.0
 
 
-def test_footprints_out_of_the_boundarys_reach_are_decided_without_geos():
-    """``beyond_reach`` on an L-shaped block: true only where no boundary segment comes near a footprint; a
-    footprint far outside is dropped as GEOS would drop it, one far inside kept whole."""
+def test_footprints_out_of_the_boundarys_reach_are_decided_without_geos(monkeypatch):
+    """``beyond_reach`` on an L-shaped block: true only where no boundary segment comes near a footprint
+    (a hole's too); in tidying a footprint far outside is dropped and one far inside kept whole without GEOS,
+    while one whose vertices all lie outside but which crosses an arm of the block is still cut by GEOS."""
+    from engine import tidy
     from engine.tidy import beyond_reach, boundary_segments
     block = box(0, 0, 100, 100).difference(box(40, 40, 100, 100))
-    far_inside, across, near_outside, far_outside = rings((5, 5, 15, 15), (30, 30, 50, 50), (40.5, 45, 50.5, 55),
-                                                         (150, 150, 160, 160)).outers
-    reach = beyond_reach([far_inside, across, near_outside, far_outside], boundary_segments(block))
-    assert reach.tolist() == [True, False, False, True]
-    decoded = rings((5, 5, 15, 15), (150, 150, 160, 160), (40.5, 45, 50.5, 55), (60, 60, 70, 80))
+    far_inside, across, near_outside, far_outside, crossing = rings(
+        (5, 5, 15, 15), (30, 30, 50, 50), (40.5, 45, 50.5, 55), (150, 150, 160, 160), (-10, 60, 50, 70)).outers
+    reach = beyond_reach([far_inside, across, near_outside, far_outside, crossing], boundary_segments(block))
+    assert reach.tolist() == [True, False, False, True, False]
+    holed = box(0, 0, 100, 100).difference(box(45, 45, 55, 55))          # a hole inside the footprint's disc
+    assert beyond_reach(rings((40, 40, 60, 60)).outers, boundary_segments(holed)).tolist() == [False]
+    operations = []
+    overlay = tidy.overlay
+    monkeypatch.setattr(tidy, "overlay", lambda shape, operation, other: (
+        operations.append(operation), overlay(shape, operation, other))[1])
+    decoded = rings((5, 5, 15, 15), (150, 150, 160, 160), (-10, 60, 50, 70))
     shapes, kept = tidy_block(block, decoded, convex=False)
-    assert kept.tolist() == [0] and shapes[0].equals(box(5, 5, 15, 15))
+    assert kept.tolist() == [0, 2] and shapes[0].equals(box(5, 5, 15, 15))
+    assert shapes[1].area == pytest.approx(400.0)                     # the arm's part of the crossing one
+    assert operations == ["intersection"]                             # GEOS cut only the crossing one
 
 
 def test_shifts_inside_move_each_footprint_as_little_as_it_needs():
