@@ -197,6 +197,8 @@ def add_train_bvae(p: argparse.ArgumentParser) -> None:
                         "pooling, one vector for every slot (default %(default)s)")
     p.add_argument("--dropout", type=float, default=BVAEConfig.dropout,
                    help="dropout on the slot codes of the slot-wise readout (default %(default)s)")
+    p.add_argument("--exists-weight", type=float, default=BVAEConfig.w_exists,
+                   help="weight of the existence loss against the other losses (default %(default)s)")
     p.add_argument("--weight-decay", type=float, default=TrainConfig.weight_decay,
                    help="AdamW weight decay (default %(default)s)")
     p.add_argument("--no-augment", action="store_true", help="no flips in the canonical frame")
@@ -238,7 +240,8 @@ def run_train_bvae(args) -> int:
         import torch.distributed as dist
         dist.barrier()
     config = BVAEConfig(layer=args.layer, hidden=args.hidden, heads=args.heads, depth=args.depth, latent=args.latent,
-                        readout=args.readout, row_counts=args.row_counts, dropout=args.dropout)
+                        readout=args.readout, row_counts=args.row_counts, dropout=args.dropout,
+                        w_exists=args.exists_weight)
     train = TrainConfig(epochs=args.epochs, batch=args.batch, lr=args.lr, weight_decay=args.weight_decay,
                         seed=args.seed, threads=args.threads,
                         augment=not args.no_augment, levels=args.levels)

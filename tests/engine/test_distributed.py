@@ -68,10 +68,12 @@ def test_two_process_bvae_training_matches_one_process(tmp_path, queens_window_g
     from engine.train_bvae import load_model
     cities = write_cities(tmp_path, queens_window_graph, helsinki_graph)
     common = ["-m", "engine", "train-bvae", *cities, "--epochs", "3", "--batch", "32", "--hidden", "16", "--heads",
-              "2", "--depth", "1", "--latent", "8", "--threads", "1", "--quiet", "--dataset", str(tmp_path / "b.npz")]
+              "2", "--depth", "1", "--latent", "8", "--threads", "1", "--exists-weight", "24", "--quiet",
+              "--dataset", str(tmp_path / "b.npz")]
     one, two = train_both(tmp_path, common)
     single, double = load_model(one), load_model(two)
     assert double.meta["processes"] == 2 and single.meta["processes"] == 1
+    assert single.model.config.w_exists == double.model.config.w_exists == 24.0
     assert double.meta["train_blocks"] == single.meta["train_blocks"]
     # the same validation blocks, data and budget: the validation losses agree within the run's noise
     a, b = single.meta["best_val_total"], double.meta["best_val_total"]
