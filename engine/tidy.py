@@ -119,14 +119,21 @@ def beyond_reach(rings: Sequence[np.ndarray], segments: Tuple[np.ndarray, np.nda
         return np.zeros(0, dtype=bool)
     starts, vectors = segments
     origin = starts[0]                          # coordinates near the block: products of 1e6 m lose digits
-    starts = starts - origin
     xy, counts, first = packed([r - origin for r in rings])
     centres = np.add.reduceat(xy, first) / counts[:, None]
     radii = np.sqrt(np.maximum.reduceat(((xy - np.repeat(centres, counts, 0)) ** 2).sum(1), first))
-    along = np.clip(((centres[:, None, :] - starts[None]) * vectors[None]).sum(-1)
+    _, distance = nearest_on_segments(centres, (starts - origin, vectors))
+    return distance.min(1) > radii + margin
+
+
+def nearest_on_segments(points: np.ndarray, segments: Tuple[np.ndarray, np.ndarray]) -> Tuple[np.ndarray, np.ndarray]:
+    """For each point (k, 2) and segment (starts, vectors: (m, 2) each), the segment's point nearest to it
+    (k, m, 2) and their distance (k, m)."""
+    starts, vectors = segments
+    along = np.clip(((points[:, None, :] - starts[None]) * vectors[None]).sum(-1)
                     / np.maximum((vectors ** 2).sum(1), 1e-18), 0.0, 1.0)
-    nearest = starts[None] + along[..., None] * vectors[None] - centres[:, None, :]       # (rings, segments, 2)
-    return np.hypot(nearest[..., 0], nearest[..., 1]).min(1) > radii + margin
+    nearest = starts[None] + along[..., None] * vectors[None]
+    return nearest, np.hypot(*(nearest - points[:, None, :]).transpose(2, 0, 1))
 
 
 def shifts_inside(block, rings: Sequence[np.ndarray], limits: Sequence[float], tries: int = 3,
@@ -136,8 +143,7 @@ def shifts_inside(block, rings: Sequence[np.ndarray], limits: Sequence[float], t
     up to ``tries`` times; None if that takes more than the ring's limit in metres or does not succeed. All
     rings still moving are tested together, each as it would be alone. ``block`` may be prepared
     (``shapely.prepared.prep``), then ``segments`` (its ``boundary_segments``) must be given."""
-    starts, vectors = boundary_segments(block) if segments is None else segments
-    length2 = np.maximum((vectors ** 2).sum(1), 1e-18)
+    segments = boundary_segments(block) if segments is None else segments
     shifts = [np.zeros(2) for _ in rings]
     found: List[Optional[np.ndarray]] = [None] * len(rings)
     moving = list(range(len(rings)))
@@ -157,9 +163,7 @@ def shifts_inside(block, rings: Sequence[np.ndarray], limits: Sequence[float], t
             break
         counts = [len(q) for _, q in leaving]
         p = np.concatenate([q for _, q in leaving])                           # (k, 2) the vertices outside
-        along = np.clip((((p[:, None, :] - starts[None]) * vectors[None]).sum(-1)) / length2, 0.0, 1.0)
-        nearest = starts[None] + along[..., None] * vectors[None]              # (k, m, 2)
-        distance = np.hypot(*(nearest - p[:, None, :]).transpose(2, 0, 1))     # (k, m)
+        nearest, distance = nearest_on_segments(p, segments)                  # (k, m, 2), (k, m)
         closest = distance.argmin(1)
         gap = distance[np.arange(len(p)), closest]
         still = []
@@ -229,7 +233,7 @@ def tidy_block(block: Polygon, decoded: DecodedRings, convex: bool,
     inside = None if convex else prepared_block()
     # footprints GEOS need not test: every vertex outside the block (not moved inside) or, in a concave
     # block, every vertex inside, and the boundary out of reach: they lie wholly outside or wholly inside
-    sided = (areas >= MIN_AREA_M2) & ((~all_inside & none_inside) | (all_inside if inside is not None else False))
+    sided = (areas >= MIN_AREA_M2) & ((~all_inside & none_inside) | (all_inside & (inside is not None)))
     clear = np.zeros(n, dtype=bool)
     if sided.any():
         clear[sided] = beyond_reach([decoded.outers[j] for j in np.flatnonzero(sided)], segments())
