@@ -320,8 +320,8 @@ def row_gaps(first: np.ndarray, second: np.ndarray, offset: np.ndarray) -> Tuple
     in the intersection of those four intervals."""
     low = np.full(len(offset), -np.inf)
     high = np.full(len(offset), np.inf)
-    # numpy's sine and cosine of a strided column can come out a last bit apart from one call to the next
-    # (its vector and scalar loops differ, and which runs depends on the memory): contiguous angles only
+    # numpy's cosine of a strided column came out a last bit apart between calls on copies of the same
+    # numbers (never for a contiguous one; docs/performance.md): contiguous angles only
     angles = [np.ascontiguousarray(r[:, 2]) for r in (first, second)]
     for angle in (angles[0], angles[0] + np.pi / 2, angles[1], angles[1] + np.pi / 2):
         nx, ny = np.cos(angle), np.sin(angle)
