@@ -74,11 +74,11 @@ TRAIN_CITIES := queens vancouver liechtenstein monaco bayreuth kotka krems helsi
 TRAIN_EPOCHS ?= 100
 MODELS := resources/models
 # OPENBLAS_CORETYPE=SkylakeX: Debian's OpenBLAS misdetects this Xeon; for this long run only (never in tests)
-train:  ## train the shipped block VAE on the shared cities (about 40 minutes on 2 cores; then the GMAE and its benchmark), evaluate it, write its card
+train:  ## train the shipped block VAE on the shared cities (25-40 minutes on one core; then the GMAE and its benchmark), evaluate it, write its card
 	mkdir -p $(MODELS) out/train
 	$(PY) scripts/prepare_cities.py $(TRAIN_CITIES)
 	OPENBLAS_CORETYPE=SkylakeX $(PY) -m engine train-bvae $(TRAIN_CITIES:%=out/cities/%.gpkg) \
-	    -o $(MODELS)/bvae.pt --epochs $(TRAIN_EPOCHS) --seed 0 --threads 2 \
+	    -o $(MODELS)/bvae.pt --epochs $(TRAIN_EPOCHS) --seed 0 --threads 1 \
 	    --dataset out/train/blocks.npz --log out/train/bvae_log.jsonl --checkpoint out/train/bvae.ckpt \
 	    --resume --quiet
 	$(PY) -m engine bvae-eval out/cities/queens.gpkg --model $(MODELS)/bvae.pt --json out/train/bvae_eval_queens.json

@@ -43,7 +43,7 @@ class BVAEConfig:
     # dropout on the slot codes on both sides of the latent (slot-wise readout; training only)
     dropout: float = 0.0
     # loss weights (per slot means): existence, continuous attributes, shape class, height, KL
-    w_exists: float = 16.0
+    w_exists: float = 32.0      # 16 until 0.9.1; 32 lowered the count error by a third (docs/bvae.md)
     w_continuous: float = 8.0
     w_shape: float = 0.2
     w_height: float = 1.0

@@ -31,7 +31,7 @@ VARIANTS = {
     "gcn": ({"layer": "gcn"}, {}, {}),
     "sage": ({"layer": "sage"}, {}, {}),
     "gat-pooled": ({"readout": "pooled"}, {}, {}),
-    **{f"exists-{w}": ({"w_exists": float(w)}, {}, {}) for w in (8, 32)},
+    **{f"exists-{w}": ({"w_exists": float(w)}, {}, {}) for w in (8, 16, 64)},
     "kl-1e-4": ({"w_kl": 1e-4}, {}, {}),
     "latent-512": ({"latent": 512}, {}, {}),
     "dropout-wd": ({"dropout": 0.2}, {"weight_decay": 0.05}, {}),

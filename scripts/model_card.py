@@ -31,6 +31,12 @@ def table(results: dict) -> str:
     return "\n".join(lines)
 
 
+def threads(meta: dict) -> str:
+    """How many torch threads trained the model, in words (older files do not say: then both cores)."""
+    count = meta["train"].get("threads", 2)
+    return "one torch thread" if count == 1 else f"{count} torch threads"
+
+
 def main() -> int:
     sys.path.insert(0, str(ROOT))
     from engine.train_bvae import REFINE_STEPS, load_model
@@ -53,7 +59,7 @@ conditioned on the block's shape. Made by `make train`; CPU only.
 * **Command**: `make train` (`python3 -m engine train-bvae ... --epochs {meta["train"]["epochs"]} --seed {meta["train"]["seed"]}`).
 * **Model**: {json.dumps(loaded.model.config.as_dict())}; {sum(p.numel() for p in loaded.model.parameters()):,} parameters;
   file {size:.1f} MB (weights, normaliser, DIM-Q bins at L = {loaded.dimq.levels}, {len(loaded.sigma_bank)} training sigmas).
-* **Training**: {len(history)} epochs, {meta.get("seconds", history[-1]["seconds"])} s on 2 CPU cores; best validation loss
+* **Training**: {len(history)} epochs, {meta.get("seconds", history[-1]["seconds"])} s on 2 CPU cores, {threads(meta)}; best validation loss
   {meta["best_val_total"]:.3f}. Loss log: `out/train/bvae_log.jsonl`.
 * **Licence of the data it learned from**: © OpenStreetMap contributors, ODbL 1.0.
 
