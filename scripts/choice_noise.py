@@ -1,7 +1,10 @@
 """The schedule's ranking noise and sampling temperature against |CTS| and WD-CO (held-out cells, F = 0).
 
 Usage: /usr/bin/python3 scripts/choice_noise.py [--cities queens liechtenstein] [--seeds 3]
-       [--settings 0:1 1:1 3:1 10:1 3:1.3 3:1.7 3:2.5]   (NOISE:TEMPERATURE pairs; shipped models, tidying off)
+       [--settings 0:1 1:1 3:1 10:1 3:1.3 3:1.7 3:2.5]   (NOISE:TEMPERATURE pairs; shipped models)
+       [--split test|val] [--codes-from bins|pool] [--tidy]
+Defaults: the held-out test cells, COHO's drawn bins, untidied output (the first study's settings); choose
+settings with --split val.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def main() -> int:
     sys.path.insert(0, str(ROOT))
     import torch
-    from engine.bvae_data import TEST, block_split
+    from engine.bvae_data import TEST, VAL, block_split
     from engine.citygraph import read_city_graph
     from engine.evaluate import evaluate_layout
     from engine.layout import complete_city
@@ -29,6 +32,9 @@ def main() -> int:
     parser.add_argument("--cities", nargs="+", default=["queens", "liechtenstein"])
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--settings", nargs="+", default=["0:1", "1:1", "3:1", "10:1", "3:1.3", "3:1.7", "3:2.5"])
+    parser.add_argument("--split", choices=("test", "val"), default="test", help="cells to score")
+    parser.add_argument("--codes-from", choices=("bins", "pool"), default="bins")
+    parser.add_argument("--tidy", action="store_true", help="score the output as generate writes it")
     args = parser.parse_args()
     torch.set_num_threads(2)
     bvae, gmae = load_model(shipped_model("bvae.pt")), load_gmae(shipped_model("gmae.pt"))
@@ -36,15 +42,15 @@ def main() -> int:
     print("|---|---|---|---|---|---|---|")
     for city in args.cities:
         graph = read_city_graph(str(ROOT / "out" / "cities" / f"{city}.gpkg"))
-        test = block_split(graph) == TEST
+        scored = block_split(graph) == (TEST if args.split == "test" else VAL)
         for setting in args.settings:
             noise, temperature = (float(v) for v in setting.split(":"))
             rows = []
             for seed in range(args.seeds):
                 layout = complete_city(graph, bvae, gmae, keep_existing=False, prior_fraction=0.0, seed=seed,
-                                       choice_noise=noise, temperature=temperature, tidy=False,
-                                       codes_from="bins")
-                generated = {int(b): True for b in layout.generated_blocks if test[b]}
+                                       choice_noise=noise, temperature=temperature, tidy=args.tidy,
+                                       codes_from=args.codes_from)
+                generated = {int(b): True for b in layout.generated_blocks if scored[b]}
                 rows.append(evaluate_layout(graph, list(zip(layout.footprints, layout.block, layout.height)),
                                             generated))
             cts = [r["cts"] for r in rows]
