@@ -4,8 +4,9 @@ existence weight, KL weight, latent size, dropout and weight decay, a row-count 
 columns, the width of the encoder's readout, mu regressed onto refined codes in training).
 
 Usage: OPENBLAS_CORETYPE=SkylakeX /usr/bin/python3 scripts/bvae_ablation.py [--city out/cities/queens.gpkg]
-       [--epochs 25] [--only NAME ...] [--threads 2] [--refine-steps K] [--keep DIR]
-Each variant trains on the city's training cells with the same seed and settings and is scored on its test
+       [--epochs 25] [--only NAME ...] [--threads 2] [--refine-steps K] [--keep DIR] [--seed S]
+Each variant trains on the city's training cells with the same seed (``--seed``: the weights' and
+sampling's; the split is always seed 0's) and settings and is scored on its test
 cells (the bvae row: the continuous mu; the dimq_l20 row: the shipped codebook's way of decoding;
 dimq_l20_tidied: its footprints as generation writes them; with --refine-steps also bvae_refined and
 dimq_l20_refined, mu refined through the decoder). A relative comparison, far smaller than the shipped
@@ -61,6 +62,7 @@ def main() -> int:
     parser.add_argument("--threads", type=int, default=TrainConfig.threads)
     parser.add_argument("--only", nargs="+", choices=sorted(VARIANTS), default=list(DEFAULT),
                         help="variants to train (default: %(default)s)")
+    parser.add_argument("--seed", type=int, default=TrainConfig.seed, help="training seed (default %(default)s)")
     parser.add_argument("--keep", metavar="DIR", help="keep each variant's model as DIR/VARIANT.pt")
     parser.add_argument("--refine-steps", type=int, default=0,
                         help="also the rows of mu refined by this many steps through the decoder (default: none)")
@@ -80,7 +82,7 @@ def main() -> int:
         with tempfile.TemporaryDirectory() as folder:
             path = f"{args.keep or folder}/{name}.pt"
             meta = train_bvae(arrays, path, BVAEConfig(**model_changes),
-                              TrainConfig(epochs=args.epochs, threads=args.threads, **train_changes), codec=codec)
+                              TrainConfig(epochs=args.epochs, threads=args.threads, seed=args.seed, **train_changes), codec=codec)
             rows = evaluate_bvae(load_model(path), [graph], train_arrays=arrays, levels=(20,), vq_epochs=0,
                                  refine_steps=args.refine_steps)
         # tidied: as generation writes the footprints; refined: how much the encoder leaves to refinement
