@@ -102,6 +102,24 @@ def read_layout_file(path: str):
     return buildings, generated
 
 
+#: WD-5D's units: x, y, l, w in block units, height in tens of metres
+WD_SCALE = np.array([1.0, 1.0, 1.0, 1.0, 10.0])
+
+
+def wd_5d(real: Sequence[BlockLayout], generated: Sequence[BlockLayout]) -> float:
+    """The mean over x, y, l, w and height / 10 m of the 1-D Wasserstein distances between the buildings of
+    the real and of the generated layouts (unknown heights left out; NaN if a side has no building)."""
+    real_v = np.concatenate([r.values for r in real] + [np.zeros((0, 5))])
+    gen_v = np.concatenate([g.values for g in generated] + [np.zeros((0, 5))])
+    distances = []
+    for k in range(5):
+        r, g = real_v[:, k] / WD_SCALE[k], gen_v[:, k] / WD_SCALE[k]
+        r, g = r[np.isfinite(r)], g[np.isfinite(g)]
+        if len(r) and len(g):
+            distances.append(wasserstein_distance(r, g))
+    return float(np.mean(distances)) if distances else float("nan")
+
+
 def evaluate_layout(real: CityGraph, buildings, generated: Dict[int, bool]) -> Dict[str, float]:
     scored = [b for b, g in generated.items() if g and 0 <= b < real.n_blocks and real.known[b]]
     if not scored:
@@ -124,19 +142,10 @@ def evaluate_layout(real: CityGraph, buildings, generated: Dict[int, bool]) -> D
     ct_real = context(real_layouts, scored, real.edges)
     ct_gen = context(gen_layouts, scored, real.edges)
     quality = metrics.result()
-    real_v = np.concatenate([real_layouts[b].values for b in scored]) if scored else np.zeros((0, 5))
-    gen_v = np.concatenate([gen_layouts[b].values for b in scored if b in gen_layouts])
-    scale = np.array([1.0, 1.0, 1.0, 1.0, 10.0])
-    wd = []
-    for k in range(5):
-        r, g = real_v[:, k] / scale[k], gen_v[:, k] / scale[k]
-        r, g = r[np.isfinite(r)], g[np.isfinite(g)]
-        if len(r) and len(g):
-            wd.append(wasserstein_distance(r, g))
     counts_real = [len(real_layouts[b].values) for b in scored]
     counts_gen = [len(gen_layouts[b].values) if b in gen_layouts else 0 for b in scored]
     return {"cts": ct_gen - ct_real, "ct_real": ct_real, "ct_gen": ct_gen,
-            "wd_5d": float(np.mean(wd)) if wd else float("nan"),
+            "wd_5d": wd_5d([real_layouts[b] for b in scored], [gen_layouts[b] for b in scored]),
             "wd_co": float(wasserstein_distance(counts_real, counts_gen)),
             "overlap_pct": quality["overlap_pct"], "out_block_pct": quality["out_block_pct"],
             "n_blocks_scored": len(scored)}

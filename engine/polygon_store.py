@@ -36,6 +36,18 @@ def polygon_wkb(outer: np.ndarray, holes: Sequence[np.ndarray] = ()) -> bytes:
     return b"".join(parts)
 
 
+def polygon_wkb_rings(data: bytes) -> List[np.ndarray]:
+    """The rings ((vertices, 2), closed) of a little-endian 2-D polygon's WKB (``polygon_wkb``'s layout)."""
+    if data[:5] != POLYGON_HEADER:
+        raise ValueError("not the WKB of a little-endian 2-D polygon")
+    rings, offset = [], 9
+    for _ in range(struct.unpack_from("<I", data, 5)[0]):
+        count = struct.unpack_from("<I", data, offset)[0]
+        rings.append(np.frombuffer(data, "<f8", 2 * count, offset + 4).reshape(count, 2))
+        offset += 4 + 16 * count
+    return rings
+
+
 class PolygonStore(Sequence):
     """A list of geometries, each given as WKB or as a shapely object: ``store[i]`` is always shapely (made
     once, on first read), ``store.wkb(i)`` always bytes (no shapely object made for WKB items)."""

@@ -6,7 +6,8 @@ default: a footprint that leaves the block is moved inside it whole where a shor
 most its own size: ``shifts_inside``) and cut to it otherwise, then footprints are taken from the largest
 down and each gives up what overlaps the ones already placed. A footprint is kept (as its largest
 remaining part) only while it keeps ``keep_share`` of its area and at least ``MIN_AREA_M2``; otherwise it
-is dropped. The raw decoder output stays available (``tidy=False``, ``generate --raw``); docs/gmae.md
+is dropped. What GEOS cut loses its needles (``despiked``: where two outlines nearly share an edge, the cut
+can run out along it and back). The raw decoder output stays available (``tidy=False``, ``generate --raw``); docs/gmae.md
 reports both.
 
 Coordinates are tested with numpy first (all vertices inside a convex block; all inside or all outside a
@@ -28,12 +29,14 @@ from shapely.prepared import prep
 from shapely import vectorized
 
 from .codec import DecodedRings
-from .polygon_store import PolygonStore
+from .polygon_store import PolygonStore, polygon_wkb_rings
 
 KEEP_SHARE = 0.5
 CONVEX = 1.0 - 1e-9      # s_i's area / convex hull area above this: the block is its own hull
 MIN_AREA_M2 = 4.0
 INSIDE_MARGIN = 0.05     # m: how far past the block's edge a footprint moved inside goes
+SPIKE_COS = -0.999       # a ring that turns by more than 177.4 degrees at a vertex has a spike there
+SPIKE_AREA = 0.01        # removing a footprint's spikes may change its area by at most this share
 
 
 def largest_polygon(geometry) -> Polygon:
@@ -72,6 +75,73 @@ def ring_areas(rings: DecodedRings) -> np.ndarray:
     for j, holes in rings.holes.items():
         areas[j] -= shoelace_areas(holes).sum()
     return areas
+
+
+def spike_tips(ring: np.ndarray) -> np.ndarray:
+    """For a closed ring ((n, 2), first vertex repeated last), whether each vertex but the last is the tip of
+    a spike: the ring turns back on itself there (the edges before and after it within ``SPIKE_COS`` of
+    opposite directions)."""
+    points = ring[:-1]
+    before, after = points - np.roll(points, 1, axis=0), np.roll(points, -1, axis=0) - points
+    lengths = np.hypot(*before.T) * np.hypot(*after.T)
+    return (before * after).sum(1) < SPIKE_COS * np.maximum(lengths, 1e-18)
+
+
+def distinct_vertices(ring: np.ndarray) -> np.ndarray:
+    """A closed ring without a vertex that repeats the one before it (GEOS leaves some in what it cuts)."""
+    step = np.hypot(*np.diff(ring, axis=0).T)
+    kept = ring[:-1][step > 1e-9]
+    return np.vstack([kept, kept[:1]]) if len(kept) else ring
+
+
+def spiked(rings: Sequence[Sequence[np.ndarray]]) -> np.ndarray:
+    """For each polygon, given as its closed rings ((vertices, 2) each), whether any ring has a spike tip
+    (``spike_tips`` after ``distinct_vertices``), every ring of every polygon tested at once."""
+    owner = np.repeat(np.arange(len(rings)), [len(r) for r in rings])
+    flat = [ring[:-1] for polygon in rings for ring in polygon]
+    if not flat:
+        return np.zeros(len(rings), dtype=bool)
+    xy, counts, first = packed(flat)
+    ring = np.repeat(np.arange(len(flat)), counts)
+    k, start = np.arange(len(xy)), np.repeat(first, counts)
+    before = np.where(k == start, start + np.repeat(counts, counts) - 1, k - 1)
+    distinct = np.hypot(*(xy - xy[before]).T) > 1e-9               # a vertex repeating the one before it: out
+    xy, ring = xy[distinct], ring[distinct]
+    counts = np.bincount(ring, minlength=len(flat))
+    first, k = np.concatenate([[0], np.cumsum(counts)[:-1]]), np.arange(len(xy))
+    start, end = np.repeat(first, counts), np.repeat(first + counts - 1, counts)
+    into = xy - xy[np.where(k == start, end, k - 1)]
+    out = xy[np.where(k == end, start, k + 1)] - xy
+    tips = ((into * out).sum(1) < SPIKE_COS * np.hypot(*into.T) * np.hypot(*out.T)) & (counts[ring] > 2)
+    return np.bincount(owner[ring[tips]], minlength=len(rings)) > 0
+
+
+def despiked(shape: Polygon) -> Polygon:
+    """``shape`` without spikes: GEOS cuts footprints whose edges nearly meet into rings that run out along
+    an edge and back (next to no area, a needle metres long on the map). Tip vertices are removed until
+    none is left; ``shape`` itself if it has none, or if what is left is not a valid polygon with at most
+    its area and at least ``1 - SPIKE_AREA`` of it (a needle into the footprint stays: filling it would
+    add area that a neighbour may hold)."""
+    if shape.is_empty:
+        return shape
+    rings = [distinct_vertices(np.asarray(r.coords)[:, :2]) for r in [shape.exterior, *shape.interiors]]
+    if not any(spike_tips(r).any() for r in rings if len(r) > 3):
+        return shape
+    cleaned = []
+    for ring in rings:
+        for _ in range(len(ring)):
+            tips = spike_tips(ring) if len(ring) > 3 else np.zeros(0, dtype=bool)
+            if not tips.any():
+                break
+            kept = ring[:-1][~tips]
+            ring = distinct_vertices(np.vstack([kept, kept[:1]]))
+        cleaned.append(ring)
+    if len(cleaned[0]) < 4:
+        return shape
+    result = Polygon(cleaned[0], [r for r in cleaned[1:] if len(r) >= 4])
+    if not result.is_valid or not (1.0 - SPIKE_AREA) * shape.area <= result.area <= shape.area * (1.0 + 1e-9):
+        return shape
+    return result
 
 
 def overlay(shape: Polygon, operation: str, other) -> BaseGeometry:
@@ -274,7 +344,12 @@ def tidy_block(block: Polygon, decoded: DecodedRings, convex: bool,
         kept.append(int(i))
         placed[i] = True
     order = np.array(sorted(kept), dtype=int)
-    return PolygonStore(decoded.wkb(i) if shapes[i] is None else shapes[i] for i in order), order
+    # what GEOS cut may hold needles: tested on its WKB, which the writer needs in any case
+    made = {int(i): shapes[i].wkb for i in order if shapes[i] is not None}
+    for i, needle in zip(list(made), spiked([polygon_wkb_rings(data) for data in made.values()])):
+        if needle:
+            made[i] = despiked(shapes[i]).wkb
+    return PolygonStore(made.get(int(i)) or decoded.wkb(i) for i in order), order
 
 
 def block_footprints(graph, block: int, rings: DecodedRings, tidy: bool = True) -> Tuple[PolygonStore, np.ndarray]:

@@ -178,15 +178,15 @@ class LoadedBVAE:
 
 
 def calibrate_threshold(model: BVAE, arrays: BlockArrays, index: np.ndarray, norm: Normaliser,
-                        codec: CodecConfig) -> float:
+                        codec: CodecConfig, latents: Optional[np.ndarray] = None) -> float:
     """The existence probability threshold that best reproduces the blocks' building counts.
 
-    Decoding mu of the given (validation) blocks, it picks the threshold in 0.05 .. 0.95 with the least
-    sum over blocks of |decoded count - real count|.
+    Decoding mu of the given (validation) blocks (or ``latents``, one row per block), it picks the threshold
+    in 0.05 .. 0.95 with the least sum over blocks of |decoded count - real count|.
     """
     if len(index) == 0:
         return 0.5
-    mu, _ = encode_all(model, arrays, index, norm, codec)
+    mu = encode_all(model, arrays, index, norm, codec)[0] if latents is None else latents.astype(np.float32)
     probabilities = []
     with torch.no_grad():
         for start in range(0, len(index), 256):
@@ -304,3 +304,4 @@ def train_bvae(arrays: BlockArrays, output: str, config: BVAEConfig = BVAEConfig
     if ranks.main:
         save_model(output, model, codec, norm, DimQ.fit(mu, train.levels), sigma, meta)
     return meta
+

@@ -40,6 +40,30 @@ POOL = ("gmae_pool", "gmae_pool_T1")  # each accepted block takes the most likel
 RAW = ("gmae_raw",)   # the decoder's footprints untidied (overlaps and buildings outside their block kept)
 
 
+def city_cells(city: str, split: str):
+    """The city graph ``out/cities/CITY.gpkg`` and its held-out cells (bool per block): ``split`` test or val."""
+    from engine.bvae_data import TEST, VAL, block_split
+    from engine.citygraph import read_city_graph
+    graph = read_city_graph(str(ROOT / "out" / "cities" / f"{city}.gpkg"))
+    return graph, block_split(graph) == (TEST if split == "test" else VAL)
+
+
+def print_header(columns) -> None:
+    """A markdown table's first two lines."""
+    print("| " + " | ".join(columns) + " |")
+    print("|---" * len(columns) + "|")
+
+
+def with_neighbours(graph, blocks: np.ndarray) -> np.ndarray:
+    """``blocks`` (bool per block) and their graph neighbours: the blocks to decode for scoring ``blocks``
+    (CT reads the neighbours' layouts too)."""
+    around = blocks.copy()
+    for i, j in graph.edges:
+        around[i] |= blocks[j]
+        around[j] |= blocks[i]
+    return around
+
+
 def score_heldout(graph, bvae, gmae, fraction: float, seed: int, method: str, test: np.ndarray,
                   steps: int = 0, schedule: str = "", candidates: int = 0) -> dict:
     """Generate ``graph`` and score its generated blocks inside ``test`` (bool per block); ``steps``,
@@ -48,12 +72,9 @@ def score_heldout(graph, bvae, gmae, fraction: float, seed: int, method: str, te
     from engine.layout import complete_city
     kind, method_steps, method_schedule = METHODS[method]
     steps, schedule = steps or method_steps, schedule or method_schedule
-    around = test.copy()
-    for i, j in graph.edges:           # CT reads the neighbours' layouts too
-        around[i] |= test[j]
-        around[j] |= test[i]
     layout = complete_city(graph, bvae, gmae, keep_existing=False, prior_fraction=fraction, steps=steps,
-                           schedule=schedule, method=kind, seed=seed, decode=around, tidy=method not in RAW,
+                           schedule=schedule, method=kind, seed=seed, decode=with_neighbours(graph, test),
+                           tidy=method not in RAW,
                            codes_from="pool" if method in POOL else "bins",
                            candidates=candidates if candidates and method in POOL else METHOD_CANDIDATES.get(method))
     generated = {int(b): True for b in layout.generated_blocks if test[b]}
@@ -69,8 +90,6 @@ def summarise(rows: list) -> dict:
 
 def main() -> int:
     sys.path.insert(0, str(ROOT))
-    from engine.bvae_data import TEST, VAL, block_split
-    from engine.citygraph import read_city_graph
     from engine.resources import shipped_model
     from engine.train_bvae import load_model
     from engine.train_gmae import load_gmae
@@ -97,12 +116,10 @@ def main() -> int:
     results = {}
     started = time.monotonic()
     for city in args.cities:
-        graph = read_city_graph(str(ROOT / "out" / "cities" / f"{city}.gpkg"))
-        test = block_split(graph) == (TEST if args.split == "test" else VAL)
+        graph, test = city_cells(city, args.split)
         for fraction in args.fractions:
             print(f"\n### {city}, held-out {args.split} cells, prior fraction {fraction:g}, {args.seeds} seeds\n")
-            print("| method | |cts| (sd) | " + " | ".join(KEYS) + " |")
-            print("|---" * (len(KEYS) + 2) + "|")
+            print_header(["method", "|cts| (sd)", *KEYS])
             for method in args.methods:
                 rows = [score_heldout(graph, bvae, gmae, fraction, seed, method, test, candidates=args.candidates)
                         for seed in range(args.seeds)]

@@ -111,10 +111,12 @@ def test_decoding_in_chunks_gives_the_same_layout(monkeypatch, tiny_models, quee
     whole = layout_module.complete_city(queens_window_graph, bvae, gmae, keep_existing=False, prior_fraction=0.0)
     monkeypatch.setattr(layout_module, "DECODE_CHUNK", 7)
     parts = layout_module.complete_city(queens_window_graph, bvae, gmae, keep_existing=False, prior_fraction=0.0)
-    # the same up to float32 rounding (matrix products of other batch sizes)
+    # the same up to float32 rounding (matrix products of other batch sizes): GEOS may cut such a footprint
+    # into another list of vertices (a collinear one more or less), so areas are compared, not vertices
     assert len(whole.footprints) > 0 and parts.block == whole.block
     assert np.allclose(parts.height, whole.height, rtol=1e-5)
-    assert all(a.equals_exact(b, 1e-3) for a, b in zip(whole.footprints, parts.footprints))
+    assert all(a.symmetric_difference(b).area <= 1e-4 * max(a.area, b.area)
+               for a, b in zip(whole.footprints, parts.footprints))
 
 
 @pytest.mark.parametrize("batch, workers", [(64, 2), (8, 3), (8, 5)])

@@ -1,10 +1,11 @@
 """Polygons held as WKB: the same bytes as shapely's, shapely objects only where read."""
 
 import numpy as np
+import pytest
 from shapely.geometry import Polygon, box
 
 from engine.citygraph import read_city_graph, write_city_graph
-from engine.polygon_store import PolygonStore, polygon_wkb, wkb_at
+from engine.polygon_store import PolygonStore, polygon_wkb, polygon_wkb_rings, wkb_at
 
 
 def test_wkb_from_coordinates_is_shapelys():
@@ -14,6 +15,16 @@ def test_wkb_from_coordinates_is_shapelys():
     assert polygon_wkb(outer, [hole]) == Polygon(outer, [hole]).wkb
     closed = np.concatenate([outer, outer[:1]])                  # a ring already closed is not closed again
     assert polygon_wkb(closed) == Polygon(closed).wkb == Polygon(outer).wkb
+
+
+def test_rings_read_back_from_wkb():
+    courtyard = box(0, 0, 20, 10).difference(box(5, 3, 8, 6))
+    rings = polygon_wkb_rings(courtyard.wkb)
+    assert len(rings) == 2
+    assert np.array_equal(rings[0], np.asarray(courtyard.exterior.coords))
+    assert np.array_equal(rings[1], np.asarray(courtyard.interiors[0].coords))
+    with pytest.raises(ValueError, match="polygon"):
+        polygon_wkb_rings(courtyard.exterior.wkb)
 
 
 def test_store_reads_shapely_and_writes_wkb_without_converting():

@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
-from shapely.geometry import box
+from shapely.geometry import Polygon, box
 from shapely.ops import unary_union
 
 from engine.codec import DecodedRings
-from engine.tidy import tidy_block
+from engine.tidy import despiked, distinct_vertices, spike_tips, spiked, tidy_block
 
 
 def rings(*boxes):
@@ -98,6 +98,28 @@ def test_generated_city_has_no_overlap_and_nothing_outside(tiny_models, queens_w
                                                                      layout.height)), generated)
     assert scores[True]["overlap_pct"] < 1e-6 and scores[True]["out_block_pct"] < 1e-6
     assert len(layouts[True].footprints) <= len(layouts[False].footprints)
+    outlines = [distinct_vertices(np.asarray(g.exterior.coords)[:, :2]) for g in layouts[True].footprints]
+    assert not any(spike_tips(r).any() for r in outlines)          # no needles left by the cuts
+
+
+@pytest.mark.parametrize("tip", [[(14, 5)], [(14, 5), (14, 5)]])
+def test_a_spike_is_cut_off_and_nothing_else(tip):
+    needle = Polygon([(0, 0), (10, 0), (10, 5), *tip, (10, 5.0001), (10, 10), (0, 10)])
+    assert needle.is_valid and needle.bounds[2] == 14
+    cleaned = despiked(needle)
+    assert cleaned.is_valid and cleaned.bounds == (0, 0, 10, 10)
+    assert cleaned.symmetric_difference(box(0, 0, 10, 10)).area < 1e-3
+    square = box(0, 0, 10, 10)
+    assert despiked(square) is square                               # nothing to cut: the same object
+    polygons = [needle, square, square.difference(box(2, 2, 4, 4))]
+    rings = [[np.asarray(r.coords) for r in [p.exterior, *p.interiors]] for p in polygons]
+    assert spiked(rings).tolist() == [True, False, False]
+
+
+def test_a_wedge_with_area_is_kept():
+    wedge = Polygon([(0, 0), (10, 0), (10, 5), (30, 5), (10, 5.6), (10, 10), (0, 10)])   # 6 m2 of 106
+    assert spike_tips(np.asarray(wedge.exterior.coords)).any()
+    assert despiked(wedge) is wedge
 
 
 def test_separating_axes_rule_out_only_footprints_that_cannot_meet():
