@@ -19,7 +19,7 @@ footprint's minimum-area rectangle, height.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Dict, List, Sequence
+from typing import Dict, List, Sequence, Tuple
 
 import numpy as np
 from osgeo import ogr
@@ -73,18 +73,24 @@ def layout_sim(a: BlockLayout, b: BlockLayout) -> float:
     return float(score / norm) if norm > 0 else 1.0
 
 
-def context(layouts: Dict[int, BlockLayout], scored: Sequence[int], edges: np.ndarray) -> float:
-    """CT: mean over scored blocks of their mean LayoutSim with neighbours that have a layout."""
+def block_contexts(layouts: Dict[int, BlockLayout], scored: Sequence[int], edges: np.ndarray) -> np.ndarray:
+    """Each scored block's mean LayoutSim with its neighbours that have a layout (NaN where none has)."""
     neighbours: Dict[int, List[int]] = {}
     for i, j in edges:
         neighbours.setdefault(int(i), []).append(int(j))
         neighbours.setdefault(int(j), []).append(int(i))
-    values = []
-    for i in scored:
+    values = np.full(len(scored), np.nan)
+    for k, i in enumerate(scored):
         around = [j for j in neighbours.get(int(i), []) if j in layouts]
         if around:
-            values.append(np.mean([layout_sim(layouts[int(i)], layouts[j]) for j in around]))
-    return float(np.mean(values)) if values else 0.0
+            values[k] = np.mean([layout_sim(layouts[int(i)], layouts[j]) for j in around])
+    return values
+
+
+def context(layouts: Dict[int, BlockLayout], scored: Sequence[int], edges: np.ndarray) -> float:
+    """CT: mean over scored blocks of their mean LayoutSim with neighbours that have a layout."""
+    values = block_contexts(layouts, scored, edges)
+    return float(np.nanmean(values)) if np.isfinite(values).any() else 0.0
 
 
 def read_layout_file(path: str):
@@ -120,20 +126,33 @@ def wd_5d(real: Sequence[BlockLayout], generated: Sequence[BlockLayout]) -> floa
     return float(np.mean(distances)) if distances else float("nan")
 
 
+def buildings_by_block(buildings) -> Dict[int, list]:
+    """(geometry, height) of each block's buildings, from (geometry, block, height[, source]) rows."""
+    by_block: Dict[int, list] = {}
+    for geometry, block, height, *_ in buildings:
+        by_block.setdefault(int(block), []).append((geometry, height))
+    return by_block
+
+
+def known_layouts(real: CityGraph, by_block: Dict[int, list]) -> Tuple[Dict[int, BlockLayout], Dict[int, BlockLayout]]:
+    """The real and the given (``buildings_by_block``) layouts of every block known in ``real``: both cities'
+    contexts over the same blocks."""
+    real_layouts, layouts = {}, {}
+    for b in np.flatnonzero(real.known):
+        members = real.buildings_of(b)
+        real_layouts[b] = block_layout(real.blocks[b], [real.buildings[i] for i in members], real.heights[members])
+        items = by_block.get(int(b), [])
+        layouts[b] = block_layout(real.blocks[b], [g for g, _ in items], np.array([h for _, h in items]))
+    return real_layouts, layouts
+
+
 def evaluate_layout(real: CityGraph, buildings, generated: Dict[int, bool]) -> Dict[str, float]:
     scored = [b for b, g in generated.items() if g and 0 <= b < real.n_blocks and real.known[b]]
     if not scored:
         raise InputError("no generated block is known in the real city: nothing to score")
-    by_block: Dict[int, list] = {}
-    for geometry, block, height, *_ in buildings:        # (geometry, block, height[, source])
-        by_block.setdefault(int(block), []).append((geometry, height))
-    gen_layouts, real_layouts = {}, {}
+    by_block = buildings_by_block(buildings)
+    real_layouts, gen_layouts = known_layouts(real, by_block)
     metrics = ReconstructionMetrics()
-    for b in np.flatnonzero(real.known):     # both cities' contexts over the same, known blocks
-        members = real.buildings_of(b)
-        real_layouts[b] = block_layout(real.blocks[b], [real.buildings[i] for i in members], real.heights[members])
-        items = by_block.get(int(b), [])
-        gen_layouts[b] = block_layout(real.blocks[b], [g for g, _ in items], np.array([h for _, h in items]))
     for b in scored:
         items = by_block.get(b, [])
         members = real.buildings_of(b)

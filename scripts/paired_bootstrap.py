@@ -1,15 +1,17 @@
-"""How sure the held-out cells can make the acceptance's comparisons: the code pool (the default
-``generate``) against ``copy`` on WD-CO and WD-5D, with a paired bootstrap over the scored blocks.
+"""How sure the held-out cells can make the acceptance's comparisons: two methods of ``make heldout`` (by
+default the code pool, ``generate``'s default, against ``copy``) on |CTS|, WD-CO and WD-5D, with a paired
+bootstrap over the scored blocks.
 
-Usage: /usr/bin/python3 scripts/paired_bootstrap.py [--split test|val] [--cities liechtenstein queens]
-       [--fractions 0 0.5] [--seeds 0 1 2] [--resamples 400]   (shipped models, city graphs from make cities)
+Usage: /usr/bin/python3 scripts/paired_bootstrap.py [--pair gmae_pool copy] [--split test|val]
+       [--cities liechtenstein queens] [--fractions 0 0.5] [--seeds 0 1 2] [--resamples 400]
+       (shipped models, city graphs from make cities)
 
-For each seed both methods generate the whole city (the same priors), decoded as ``make heldout`` decodes
-it, and the generated blocks of the cells that are known in the real city are scored as ``evaluate`` scores
-them (``wd_co``, ``wd_5d``). Each resample draws the scored blocks with replacement, the same blocks for both
-methods and the real city; the table gives each metric's mean over the seeds for both methods, the 2.5 / 50
-/ 97.5 percentiles of pool - copy over every seed's resamples, and the share of resamples where the pool is
-the closer.
+For each seed both methods generate the whole city (the same priors) as ``make heldout`` does, and the
+generated blocks of the cells that are known in the real city are scored as ``evaluate`` scores them. Each
+resample draws the scored blocks with replacement, the same blocks for both methods and the real city
+(|CTS| from the drawn blocks' own CT terms, each block's mean LayoutSim with its neighbours); the table gives
+each metric's mean over the seeds for both methods, the 2.5 / 50 / 97.5 percentiles of first − second over
+every seed's resamples, and the share of resamples where the first is the better (the lower).
 """
 
 from __future__ import annotations
@@ -17,45 +19,42 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import Dict, List
+from typing import List
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-METHODS = ("gmae", "copy")
+METRICS = (("|CTS|", 3), ("WD-CO", 2), ("WD-5D", 4))
 
 
-def block_layouts(graph, layout, blocks: np.ndarray, generated: bool) -> List:
-    """The ``evaluate`` layouts (block frame units) of ``blocks``: the real ones, or ``layout``'s."""
-    from engine.evaluate import block_layout
-    if not generated:
-        return [block_layout(graph.blocks[b], [graph.buildings[i] for i in graph.buildings_of(b)],
-                             graph.heights[graph.buildings_of(b)]) for b in blocks]
-    by_block: Dict[int, list] = {}
-    for footprint, block, height in zip(layout.footprints, layout.block, layout.height):
-        by_block.setdefault(int(block), []).append((footprint, height))
-    return [block_layout(graph.blocks[b], [f for f, _ in by_block.get(int(b), [])],
-                         np.array([h for _, h in by_block.get(int(b), [])])) for b in blocks]
+def block_terms(graph, layout, blocks: np.ndarray):
+    """What each scored block adds to the metrics: its CT_gen - CT_real term (NaN without a known
+    neighbour), its generated and real layouts."""
+    from engine.evaluate import block_contexts, buildings_by_block, known_layouts
+    real, made = known_layouts(graph, buildings_by_block(zip(layout.footprints, layout.block, layout.height)))
+    terms = block_contexts(made, blocks, graph.edges) - block_contexts(real, blocks, graph.edges)
+    return terms, [made[b] for b in blocks], [real[b] for b in blocks]
 
 
-def distances(real: List, generated: List) -> np.ndarray:
-    """(WD-CO, WD-5D) of generated against real layouts of the same blocks."""
+def metrics(terms: np.ndarray, made: List, real: List) -> np.ndarray:
+    """(|CTS|, WD-CO, WD-5D) of the blocks given."""
     from scipy.stats import wasserstein_distance
     from engine.evaluate import wd_5d
-    return np.array([wasserstein_distance([len(r.values) for r in real], [len(g.values) for g in generated]),
-                     wd_5d(real, generated)])
+    cts = abs(float(np.nanmean(terms))) if np.isfinite(terms).any() else 0.0
+    return np.array([cts, wasserstein_distance([len(r.values) for r in real], [len(g.values) for g in made]),
+                     wd_5d(real, made)])
 
 
 def main() -> int:
     sys.path.insert(0, str(ROOT))
     sys.path.insert(0, str(ROOT / "scripts"))
-    from heldout_eval import city_cells, print_header, with_neighbours
-    from engine.layout import complete_city
+    from heldout_eval import METHODS, city_cells, heldout_layout, print_header
     from engine.resources import shipped_model
     from engine.runtime import use_threads
     from engine.train_bvae import load_model
     from engine.train_gmae import load_gmae
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--pair", nargs=2, default=["gmae_pool", "copy"], choices=sorted(METHODS))
     parser.add_argument("--split", choices=("test", "val"), default="test")
     parser.add_argument("--cities", nargs="+", default=["liechtenstein", "queens"])
     parser.add_argument("--fractions", nargs="+", type=float, default=[0.0, 0.5])
@@ -64,36 +63,34 @@ def main() -> int:
     args = parser.parse_args()
     use_threads(1)
     bvae, gmae = load_model(shipped_model("bvae.pt")), load_gmae(shipped_model("gmae.pt"))
+    first, second = args.pair
     print_header(["city", "cells", "F", "blocks scored"]
-                 + [text for metric in ("WD-CO", "WD-5D")
-                    for text in (f"{metric} pool / copy", "pool - copy, 2.5 / 50 / 97.5 %", "pool closer")])
+                 + [text for metric, _ in METRICS
+                    for text in (f"{metric} {first} / {second}", f"{first} - {second}, 2.5 / 50 / 97.5 %",
+                                 f"{first} better")])
     for city in args.cities:
         graph, cells = city_cells(city, args.split)
         for fraction in args.fractions:
             means, differences, scored = [], [], []
             for seed in args.seeds:
-                layouts = {method: complete_city(graph, bvae, gmae, keep_existing=False, prior_fraction=fraction,
-                                                 seed=seed, method=method, decode=with_neighbours(graph, cells))
-                           for method in METHODS}
-                blocks = np.array([b for b in layouts["gmae"].generated_blocks if cells[b] and graph.known[b]],
+                layouts = [heldout_layout(graph, bvae, gmae, fraction, seed, method, cells) for method in args.pair]
+                blocks = np.array([b for b in layouts[0].generated_blocks if cells[b] and graph.known[b]],
                                   dtype=np.int64)
-                real = block_layouts(graph, None, blocks, False)
-                made = {m: block_layouts(graph, layouts[m], blocks, True) for m in METHODS}
-                means.append([distances(real, made[m]) for m in METHODS])                  # (method, metric)
+                terms = [block_terms(graph, layout, blocks) for layout in layouts]
+                means.append([metrics(*t) for t in terms])                                 # (method, metric)
                 scored.append(len(blocks))
                 rng = np.random.default_rng(seed)
                 for _ in range(args.resamples):
                     i = rng.integers(0, len(blocks), len(blocks))
-                    pick = [real[k] for k in i]
-                    differences.append(distances(pick, [made["gmae"][k] for k in i])
-                                       - distances(pick, [made["copy"][k] for k in i]))
+                    a, b = ([c, [m[k] for k in i], [r[k] for k in i]] for c, m, r in terms)
+                    differences.append(metrics(a[0][i], *a[1:]) - metrics(b[0][i], *b[1:]))
             means, differences = np.mean(means, 0), np.array(differences)
             cells_text = []
-            for metric, digits in ((0, 2), (1, 4)):
-                low, mid, high = np.percentile(differences[:, metric], [2.5, 50, 97.5])
-                cells_text.append(f"{means[0, metric]:.{digits}f} / {means[1, metric]:.{digits}f} "
+            for k, (_, digits) in enumerate(METRICS):
+                low, mid, high = np.percentile(differences[:, k], [2.5, 50, 97.5])
+                cells_text.append(f"{means[0, k]:.{digits}f} / {means[1, k]:.{digits}f} "
                                   f"| {low:+.{digits}f} / {mid:+.{digits}f} / {high:+.{digits}f} "
-                                  f"| {np.mean(differences[:, metric] < 0):.2f}")
+                                  f"| {np.mean(differences[:, k] < 0):.2f}")
             print(f"| {city} | {args.split} | {fraction:g} | {np.mean(scored):.0f} | " + " | ".join(cells_text) + " |",
                   flush=True)
     return 0
