@@ -33,6 +33,13 @@ SPLIT_SHARES = (0.70, 0.15, 0.15)
 TRAIN, VAL, TEST = 0, 1, 2
 
 
+def split_cells(centroids: np.ndarray) -> np.ndarray:
+    """The split cell of each centroid (n, 2): an index 0 .. cells - 1, the ``SPLIT_CELL_M`` squares in
+    order of their grid coordinates."""
+    cells = np.floor(centroids / SPLIT_CELL_M).astype(np.int64)
+    return np.unique(cells, axis=0, return_inverse=True)[1].ravel()
+
+
 def split_of(city: str, centroids: np.ndarray, seed: int = 0) -> np.ndarray:
     """0 / 1 / 2 (train / validation / test) per block by its 1 km cell, deterministic in the seed.
 
@@ -41,9 +48,8 @@ def split_of(city: str, centroids: np.ndarray, seed: int = 0) -> np.ndarray:
     """
     if len(centroids) == 0:
         return np.zeros(0, dtype=np.int64)
-    cells = np.floor(centroids / SPLIT_CELL_M).astype(np.int64)
-    keys, cell_of = np.unique(cells, axis=0, return_inverse=True)
-    cell_of = cell_of.ravel()
+    cell_of = split_cells(centroids)
+    keys = np.arange(cell_of.max() + 1)
     order = np.random.default_rng([seed, zlib.crc32(city.encode())]).permutation(len(keys))
     counts = np.bincount(cell_of, minlength=len(keys))[order]
     before = (np.cumsum(counts) - counts) / len(centroids)          # share of blocks dealt before each cell

@@ -4,14 +4,16 @@ bootstrap over the scored blocks.
 
 Usage: /usr/bin/python3 scripts/paired_bootstrap.py [--pair gmae_pool copy] [--split test|val]
        [--cities liechtenstein queens] [--fractions 0 0.5] [--seeds 0 1 2] [--resamples 400]
-       (shipped models, city graphs from make cities)
+       [--resample blocks|cells]   (shipped models, city graphs from make cities)
 
 For each seed both methods generate the whole city (the same priors) as ``make heldout`` does, and the
 generated blocks of the cells that are known in the real city are scored as ``evaluate`` scores them. Each
 resample draws the scored blocks with replacement, the same blocks for both methods and the real city
 (|CTS| from the drawn blocks' own CT terms, each block's mean LayoutSim with its neighbours); the table gives
 each metric's mean over the seeds for both methods, the 2.5 / 50 / 97.5 percentiles of first − second over
-every seed's resamples, and the share of resamples where the first is the better (the lower).
+every seed's resamples, and the share of resamples where the first is the better (the lower). With
+``--resample cells`` whole 1 km split cells are drawn instead of blocks (neighbouring blocks are not
+independent: the cells are the sample the split drew, 4 to 21 per city and split here).
 """
 
 from __future__ import annotations
@@ -49,6 +51,7 @@ def main() -> int:
     sys.path.insert(0, str(ROOT))
     sys.path.insert(0, str(ROOT / "scripts"))
     from heldout_eval import METHODS, city_cells, heldout_layout, print_header
+    from engine.bvae_data import split_cells
     from engine.resources import shipped_model
     from engine.runtime import use_threads
     from engine.train_bvae import load_model
@@ -60,6 +63,8 @@ def main() -> int:
     parser.add_argument("--fractions", nargs="+", type=float, default=[0.0, 0.5])
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     parser.add_argument("--resamples", type=int, default=400)
+    parser.add_argument("--resample", choices=("blocks", "cells"), default="blocks",
+                        help="draw scored blocks, or whole split cells of them (default %(default)s)")
     args = parser.parse_args()
     use_threads(1)
     bvae, gmae = load_model(shipped_model("bvae.pt")), load_gmae(shipped_model("gmae.pt"))
@@ -80,8 +85,11 @@ def main() -> int:
                 means.append([metrics(*t) for t in terms])                                 # (method, metric)
                 scored.append(len(blocks))
                 rng = np.random.default_rng(seed)
+                groups = (split_cells(graph.centroids[blocks]) if args.resample == "cells"
+                          else np.arange(len(blocks)))
+                members = [np.flatnonzero(groups == g) for g in range(groups.max() + 1)]
                 for _ in range(args.resamples):
-                    i = rng.integers(0, len(blocks), len(blocks))
+                    i = np.concatenate([members[g] for g in rng.integers(0, len(members), len(members))])
                     a, b = ([c, [m[k] for k in i], [r[k] for k in i]] for c, m, r in terms)
                     differences.append(metrics(a[0][i], *a[1:]) - metrics(b[0][i], *b[1:]))
             means, differences = np.mean(means, 0), np.array(differences)
