@@ -7,8 +7,8 @@ most its own size: ``shifts_inside``) and cut to it otherwise, then footprints a
 down and each gives up what overlaps the ones already placed. A footprint is kept (as its largest
 remaining part) only while it keeps ``keep_share`` of its area and at least ``MIN_AREA_M2``; otherwise it
 is dropped. What GEOS cut loses its needles (``despiked``: where two outlines nearly share an edge, the cut
-can run out along it and back). The raw decoder output stays available (``tidy=False``, ``generate --raw``); docs/gmae.md
-reports both.
+can run out along it and back). The raw decoder output stays available (``tidy=False``, ``generate
+--raw``); docs/gmae.md reports both.
 
 Coordinates are tested with numpy first (all vertices inside a convex block; all inside or all outside a
 concave one with its boundary out of the footprint's reach; bounding boxes apart, or an edge normal that
@@ -77,43 +77,49 @@ def ring_areas(rings: DecodedRings) -> np.ndarray:
     return areas
 
 
-def spike_tips(ring: np.ndarray) -> np.ndarray:
-    """For a closed ring ((n, 2), first vertex repeated last), whether each vertex but the last is the tip of
+def distinct_packed(xy: np.ndarray, counts: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Open rings packed one after the other ((N, 2), ``counts`` vertices each) without the vertices that
+    repeat the one before them (GEOS leaves some in what it cuts), and the rings' new vertex counts."""
+    ring = np.repeat(np.arange(len(counts)), counts)
+    k, start = np.arange(len(xy)), np.repeat(np.cumsum(counts) - counts, counts)
+    before = np.where(k == start, start + np.repeat(counts, counts) - 1, k - 1)
+    distinct = np.hypot(*(xy - xy[before]).T) > 1e-9
+    return xy[distinct], np.bincount(ring[distinct], minlength=len(counts))
+
+
+def packed_spike_tips(xy: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """For open rings packed one after the other (``distinct_packed``'s), whether each vertex is the tip of
     a spike: the ring turns back on itself there (the edges before and after it within ``SPIKE_COS`` of
-    opposite directions)."""
-    points = ring[:-1]
-    before, after = points - np.roll(points, 1, axis=0), np.roll(points, -1, axis=0) - points
-    lengths = np.hypot(*before.T) * np.hypot(*after.T)
-    return (before * after).sum(1) < SPIKE_COS * np.maximum(lengths, 1e-18)
+    opposite directions). Rings of fewer than 3 vertices have none."""
+    k, start = np.arange(len(xy)), np.repeat(np.cumsum(counts) - counts, counts)
+    end = start + np.repeat(counts, counts) - 1
+    into = xy - xy[np.where(k == start, end, k - 1)]
+    out = xy[np.where(k == end, start, k + 1)] - xy
+    return ((into * out).sum(1) < SPIKE_COS * np.hypot(*into.T) * np.hypot(*out.T)) & (np.repeat(counts, counts) > 2)
 
 
 def distinct_vertices(ring: np.ndarray) -> np.ndarray:
-    """A closed ring without a vertex that repeats the one before it (GEOS leaves some in what it cuts)."""
-    step = np.hypot(*np.diff(ring, axis=0).T)
-    kept = ring[:-1][step > 1e-9]
+    """A closed ring ((n, 2), first vertex repeated last) without repeated vertices (``distinct_packed``)."""
+    kept, _ = distinct_packed(ring[:-1], np.array([len(ring) - 1]))
     return np.vstack([kept, kept[:1]]) if len(kept) else ring
 
 
+def spike_tips(ring: np.ndarray) -> np.ndarray:
+    """For a closed ring without repeated vertices, whether each vertex but the last is a spike's tip."""
+    return packed_spike_tips(ring[:-1], np.array([len(ring) - 1]))
+
+
 def spiked(rings: Sequence[Sequence[np.ndarray]]) -> np.ndarray:
-    """For each polygon, given as its closed rings ((vertices, 2) each), whether any ring has a spike tip
-    (``spike_tips`` after ``distinct_vertices``), every ring of every polygon tested at once."""
+    """For each polygon, given as its closed rings ((vertices, 2) each), whether any ring has a spike tip,
+    every ring of every polygon tested at once."""
     owner = np.repeat(np.arange(len(rings)), [len(r) for r in rings])
     flat = [ring[:-1] for polygon in rings for ring in polygon]
     if not flat:
         return np.zeros(len(rings), dtype=bool)
-    xy, counts, first = packed(flat)
-    ring = np.repeat(np.arange(len(flat)), counts)
-    k, start = np.arange(len(xy)), np.repeat(first, counts)
-    before = np.where(k == start, start + np.repeat(counts, counts) - 1, k - 1)
-    distinct = np.hypot(*(xy - xy[before]).T) > 1e-9               # a vertex repeating the one before it: out
-    xy, ring = xy[distinct], ring[distinct]
-    counts = np.bincount(ring, minlength=len(flat))
-    first, k = np.concatenate([[0], np.cumsum(counts)[:-1]]), np.arange(len(xy))
-    start, end = np.repeat(first, counts), np.repeat(first + counts - 1, counts)
-    into = xy - xy[np.where(k == start, end, k - 1)]
-    out = xy[np.where(k == end, start, k + 1)] - xy
-    tips = ((into * out).sum(1) < SPIKE_COS * np.hypot(*into.T) * np.hypot(*out.T)) & (counts[ring] > 2)
-    return np.bincount(owner[ring[tips]], minlength=len(rings)) > 0
+    xy, counts, _ = packed(flat)
+    xy, counts = distinct_packed(xy, counts)
+    tips = packed_spike_tips(xy, counts)
+    return np.bincount(owner[np.repeat(np.arange(len(flat)), counts)[tips]], minlength=len(rings)) > 0
 
 
 def despiked(shape: Polygon) -> Polygon:
