@@ -49,11 +49,11 @@ def split_of(city: str, centroids: np.ndarray, seed: int = 0) -> np.ndarray:
     if len(centroids) == 0:
         return np.zeros(0, dtype=np.int64)
     cell_of = split_cells(centroids)
-    keys = np.arange(cell_of.max() + 1)
-    order = np.random.default_rng([seed, zlib.crc32(city.encode())]).permutation(len(keys))
-    counts = np.bincount(cell_of, minlength=len(keys))[order]
+    n_cells = int(cell_of.max()) + 1
+    order = np.random.default_rng([seed, zlib.crc32(city.encode())]).permutation(n_cells)
+    counts = np.bincount(cell_of, minlength=n_cells)[order]
     before = (np.cumsum(counts) - counts) / len(centroids)          # share of blocks dealt before each cell
-    split_of_cell = np.empty(len(keys), dtype=np.int64)
+    split_of_cell = np.empty(n_cells, dtype=np.int64)
     split_of_cell[order] = np.digitize(before, np.cumsum(SPLIT_SHARES)[:-1])
     return split_of_cell[cell_of]
 

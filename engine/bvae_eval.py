@@ -19,7 +19,7 @@ import torch
 from .bvae_data import TEST, TRAIN, BlockArrays, encode_graphs, slots_from_outputs
 from .citygraph import CityGraph
 from .codec import block_frame, decode_block_rings
-from .dimq import DimQ, sample_sigma
+from .dimq import DimQ, sigma_noise
 from .metrics import ReconstructionMetrics
 from .runtime import torch_threads
 from .tidy import block_footprints
@@ -92,7 +92,7 @@ def evaluate_bvae(loaded: LoadedBVAE, graphs: Sequence[CityGraph], train_arrays:
     train_index = np.flatnonzero(train_source.split == TRAIN)
     train_mu, _ = encode_all(loaded.model, train_source, train_index, loaded.norm, loaded.codec)
     rows: Dict[str, np.ndarray] = {"bvae": mu}
-    noise = sample_sigma(loaded.sigma_bank, len(index), rng) * rng.standard_normal(mu.shape)
+    noise = sigma_noise(loaded.sigma_bank, len(index), rng)
     for level in levels:
         dimq = loaded.dimq if level == loaded.dimq.levels else DimQ.fit(train_mu, level)
         rows[f"dimq_l{level}"] = dimq.dequantise(dimq.quantise(mu)) + noise

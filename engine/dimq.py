@@ -40,3 +40,10 @@ class DimQ:
 def sample_sigma(bank: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
     """n sigma vectors drawn (with replacement) from the training bank."""
     return bank[rng.integers(0, len(bank), size=n)]
+
+
+def sigma_noise(bank: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    """What decoding adds to n de-quantised codes (n, D): a training sigma each (``sample_sigma``) times
+    standard normal noise."""
+    sigma = sample_sigma(bank, n, rng)
+    return sigma * rng.standard_normal(sigma.shape)

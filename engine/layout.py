@@ -27,7 +27,7 @@ from .bvae_eval import DECODE_BATCH, decode_latents
 from .citygraph import CityGraph
 from .codec import block_frame, decode_block_rings
 from .crs import srs_from_user
-from .dimq import sample_sigma
+from .dimq import sigma_noise
 from .errors import InputError
 from .forked import can_fork, forked_map
 from .generate import CHOICE_NOISE, CodePool, scheduled_generation
@@ -158,7 +158,7 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
     clock.lap(f"{method} generation")
     todo = np.flatnonzero(generate & (True if decode is None else decode))
     z = bvae.dimq.dequantise(np.clip(q[todo], 0, bvae.dimq.levels - 1))
-    z = z + sample_sigma(bvae.sigma_bank, len(todo), rng) * rng.standard_normal(z.shape)
+    z = z + sigma_noise(bvae.sigma_bank, len(todo), rng)
     layout = Layout(generated_blocks=todo, block_step=block_step, block_confidence=block_confidence)
     for b in np.flatnonzero(prior):
         for i in graph.buildings_of(b):

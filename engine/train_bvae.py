@@ -304,4 +304,3 @@ def train_bvae(arrays: BlockArrays, output: str, config: BVAEConfig = BVAEConfig
     if ranks.main:
         save_model(output, model, codec, norm, DimQ.fit(mu, train.levels), sigma, meta)
     return meta
-

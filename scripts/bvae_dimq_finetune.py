@@ -26,7 +26,7 @@ sys.path.insert(0, str(ROOT))
 from engine.bvae import reconstruction_loss  # noqa: E402
 from engine.bvae_data import TRAIN, VAL, BlockArrays, encode_graphs  # noqa: E402
 from engine.citygraph import read_city_graph  # noqa: E402
-from engine.dimq import sample_sigma  # noqa: E402
+from engine.dimq import sigma_noise  # noqa: E402
 from engine.progress import ProgressCallback, silent  # noqa: E402
 from engine.train_bvae import (LoadedBVAE, calibrate_threshold, encode_all, load_model, save_model,  # noqa: E402
                                set_determinism, to_tensors)
@@ -44,7 +44,7 @@ def dequantised_noisy(loaded: LoadedBVAE, mu: np.ndarray, rng: np.random.Generat
     standard normal noise (float32)."""
     dimq = loaded.dimq
     z = dimq.dequantise(dimq.quantise(mu))
-    return (z + sample_sigma(loaded.sigma_bank, len(mu), rng) * rng.standard_normal(z.shape)).astype(np.float32)
+    return (z + sigma_noise(loaded.sigma_bank, len(mu), rng)).astype(np.float32)
 
 
 def finetune_decoder(loaded: LoadedBVAE, arrays: BlockArrays, output: str, epochs: int = 20, lr: float = 5e-4,

@@ -27,7 +27,7 @@ def main() -> int:
     from engine.bvae_data import TEST, TRAIN, encode_graphs
     from engine.bvae_eval import decode_latents, layout_metrics
     from engine.citygraph import read_city_graph
-    from engine.dimq import sample_sigma
+    from engine.dimq import sigma_noise
     from engine.train_bvae import encode_all, load_model, refine_mu
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--city", default=str(ROOT / "out" / "cities" / "queens.gpkg"))
@@ -47,7 +47,7 @@ def main() -> int:
             index = index[:args.train_blocks]
         mu, _ = encode_all(loaded.model, arrays, index, loaded.norm, loaded.codec)
         rng = np.random.default_rng(0)
-        noise = sample_sigma(loaded.sigma_bank, len(index), rng) * rng.standard_normal(mu.shape)
+        noise = sigma_noise(loaded.sigma_bank, len(index), rng)
 
         def row(label: str, z: np.ndarray, seconds: str = "-") -> None:
             metrics = layout_metrics([graph], arrays, index, decode_latents(loaded, arrays, index, z), loaded)
