@@ -23,4 +23,4 @@ Shared pieces: ``geometry`` (numpy kernels), ``graph_layers`` (GAT / GCN / SAGE)
 ``errors``, ``plots``, ``cli``.
 """
 
-__version__ = "0.9.3"
+__version__ = "0.9.4"

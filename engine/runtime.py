@@ -49,6 +49,21 @@ def torch_threads(count: int) -> Iterator[None]:
 
 
 @contextmanager
+def deterministic_ops() -> Iterator[None]:
+    """torch's deterministic algorithms inside the block (or the decorated function), the setting before
+    restored after it. With more than one thread, the gradient of an index gather with repeated, unsorted
+    indices (a neighbour table's ``x[:, edge_source]``) is otherwise summed in the order the threads happen
+    to run: two GMAE trainings of the same seed on two threads ended with different weights."""
+    import torch
+    before = torch.are_deterministic_algorithms_enabled()
+    torch.use_deterministic_algorithms(True)
+    try:
+        yield
+    finally:
+        torch.use_deterministic_algorithms(before)
+
+
+@contextmanager
 def collector_paused() -> Iterator[None]:
     """Python's cyclic garbage collector paused inside the block (or the decorated function), and resumed
     after it if it ran before; only in the main thread (elsewhere, e.g. a QGIS task's thread, the collector

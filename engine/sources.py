@@ -54,6 +54,12 @@ GREEN_TAGS = {
 }
 WATER_TAGS = {"natural": {"water", "bay"}, "landuse": {"reservoir", "basin"}}
 
+#: what GDAL's OSM driver says of a file whose nodes are not sorted by id (its fast node index needs them
+#: sorted, as osmium sort leaves them; some extracts are not): such a file is read again with the
+#: driver's slower general index (open option USE_CUSTOM_INDEXING=NO)
+OSM_UNSORTED = "Non increasing node id"
+OSM_GENERAL_INDEX = ("USE_CUSTOM_INDEXING=NO",)
+
 #: attribute names (lower case) that the polygon reader looks at
 POLYGON_FIELDS = ("building", "other_tags", "osm_id", "osm_way_id", "height", "building:height", "building:levels",
                   "building_levels", "levels", "leisure", "landuse", "natural", "amenity")
@@ -161,13 +167,17 @@ def gdal_path(path: str, scratch: str) -> str:
     return path
 
 
-def open_vector(uri: str, scratch: str) -> Tuple[gdal.Dataset, List[ogr.Layer]]:
-    """Open a vector source read-only and return its dataset and the layers to use."""
+def open_vector(uri: str, scratch: str, osm_options: Sequence[str] = ()) -> Tuple[gdal.Dataset, List[ogr.Layer]]:
+    """Open a vector source read-only and return its dataset and the layers to use; ``osm_options``: open
+    options for GDAL's OSM driver (an OSM file is then opened again with them)."""
     path, layer_name = split_uri(uri)
     if not os.path.exists(path):
         raise InputError(f"{path}: no such file")
+    flags = gdal.OF_VECTOR | gdal.OF_READONLY
     try:
-        dataset = gdal.OpenEx(gdal_path(path, scratch), gdal.OF_VECTOR | gdal.OF_READONLY)
+        dataset = gdal.OpenEx(gdal_path(path, scratch), flags)
+        if osm_options and dataset is not None and is_osm(dataset):
+            dataset = gdal.OpenEx(gdal_path(path, scratch), flags, open_options=list(osm_options))
     except RuntimeError as err:
         raise InputError(f"{path}: not a vector data source GDAL can read ({err})") from err
     if dataset is None or dataset.GetLayerCount() == 0:
@@ -433,19 +443,27 @@ def quiet_geometry_messages() -> Iterator[None]:
 
 def read_sources(sources: Sequence[str], blocks: Optional[str] = None,
                  options: ReadOptions = ReadOptions()) -> SourceData:
-    """Read roads and buildings from ``sources`` (and blocks from ``blocks``) into the working CRS."""
+    """Read roads and buildings from ``sources`` (and blocks from ``blocks``) into the working CRS; an OSM
+    file whose nodes are not sorted by id is read again with the OSM driver's general index."""
+    try:
+        with quiet_geometry_messages(), tempfile.TemporaryDirectory(prefix="coho-") as scratch:
+            return _read_all(sources, blocks, options, scratch)
+    except (InputError, RuntimeError) as err:
+        if OSM_UNSORTED not in str(err):
+            raise
     with quiet_geometry_messages(), tempfile.TemporaryDirectory(prefix="coho-") as scratch:
-        return _read_all(sources, blocks, options, scratch)
+        return _read_all(sources, blocks, options, scratch, OSM_GENERAL_INDEX)
 
 
-def _read_all(sources: Sequence[str], blocks: Optional[str], options: ReadOptions, scratch: str) -> SourceData:
+def _read_all(sources: Sequence[str], blocks: Optional[str], options: ReadOptions, scratch: str,
+              osm_options: Sequence[str] = ()) -> SourceData:
     if not sources and blocks is None:
         raise InputError("no input: give at least one road or building source")
     reader = _Reader(options)
     opened = []  # keep datasets alive while their layers are read
     plan: List[Tuple[str, ogr.Layer, osr.SpatialReference, str, bool]] = []
     for uri, as_blocks in [(s, False) for s in sources] + ([(blocks, True)] if blocks else []):
-        dataset, layers = open_vector(uri, scratch)
+        dataset, layers = open_vector(uri, scratch, osm_options)
         opened.append(dataset)
         osm = is_osm(dataset)
         reader.data.files.append(split_uri(uri)[0])

@@ -21,6 +21,7 @@ from .bvae_data import TRAIN, VAL, BlockArrays, Normaliser, drop_buildings, flip
 from .codec import CodecConfig
 from .dimq import DimQ
 from .errors import InputError
+from .runtime import deterministic_ops
 from .distributed import Ranks, combine_gradients, total
 from .model_file import (load_checkpoint, load_payload, load_state, restore_training, save_checkpoint, save_payload,
                          training_state)
@@ -214,6 +215,7 @@ def load_model(path: str) -> LoadedBVAE:
                       payload["sigma_bank"].numpy(), json.loads(payload["meta"]))
 
 
+@deterministic_ops()
 def train_bvae(arrays: BlockArrays, output: str, config: BVAEConfig = BVAEConfig(),
                train: TrainConfig = TrainConfig(), codec: CodecConfig = CodecConfig(), resume: bool = False,
                progress: ProgressCallback = silent, log: Optional[TextIO] = None,

@@ -27,6 +27,7 @@ from .model_file import (load_checkpoint, load_payload, load_state, restore_trai
 from .gmae import GMAE, GMAEConfig, mask_ratio, shape_inputs
 from .graph_layers import TableNeighbours, neighbour_table
 from .progress import ProgressCallback, silent
+from .runtime import deterministic_ops
 from .train_bvae import LoadedBVAE, encode_all
 
 MODEL_FORMAT = "coho-gmae/1"
@@ -171,6 +172,7 @@ def load_gmae(path: str) -> GMAE:
     return model
 
 
+@deterministic_ops()
 def train_gmae(cities: List[CityCodes], bvae: LoadedBVAE, output: str, config: Optional[GMAEConfig] = None,
                train: GMAETrainConfig = GMAETrainConfig(), progress: ProgressCallback = silent,
                log: Optional[TextIO] = None, checkpoint: Optional[str] = None, resume: bool = False,

@@ -22,16 +22,17 @@ import torch
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "scripts"))
 
 from engine.bvae import reconstruction_loss  # noqa: E402
 from engine.bvae_data import TRAIN, VAL, BlockArrays, encode_graphs  # noqa: E402
 from engine.citygraph import read_city_graph  # noqa: E402
 from engine.dimq import sigma_noise  # noqa: E402
 from engine.progress import ProgressCallback, silent  # noqa: E402
+from prepare_cities import TRAINING_CITIES as CITIES  # noqa: E402
 from engine.train_bvae import (LoadedBVAE, calibrate_threshold, encode_all, load_model, save_model,  # noqa: E402
                                set_determinism, to_tensors)
 
-CITIES = ("queens", "vancouver", "liechtenstein", "monaco", "bayreuth", "kotka", "krems", "helsinki")
 
 
 #: ``finetune_decoder``: the parts of the model that decode (the encoder, the condition and the slot

@@ -22,7 +22,6 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-CITIES = ("queens", "vancouver", "liechtenstein", "monaco", "bayreuth", "kotka", "krems", "helsinki")
 SCORED = ("queens", "liechtenstein")
 KEYS = ("cts", "wd_5d", "wd_co", "overlap_pct", "out_block_pct")
 TRAINED = {"base (GAT, D = 3, mask [0.5, 1])": {}, "GCN": {"layer": "gcn"}, "SAGE": {"layer": "sage"},
@@ -42,6 +41,7 @@ def main() -> int:
     from engine.train_bvae import load_model
     from engine.train_gmae import GMAETrainConfig, city_codes, load_gmae, train_gmae
     from heldout_eval import score_heldout
+    from prepare_cities import TRAINING_CITIES as CITIES
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=600)
     parser.add_argument("--seeds", type=int, default=3)

@@ -36,7 +36,20 @@ CITIES = {
     "liege": ("neatnet/liege_1656_original.gpkg", []),
     "slc": ("neatnet/slc_4881_original.gpkg", []),
     "wuhan": ("neatnet/wuhan_8989_original.gpkg", []),
+    "columbus": ("opentripplanner/columbus.osm.pbf", []),
+    "campogrande": ("graphhopper/campo-grande.osm.gz", []),
+    "harrisburg": ("valhalla/harrisburg.osm.pbf", []),
+    "andorra": ("graphhopper/andorra.osm.pbf", []),
+    "moscow": ("graphhopper/moscow.osm.gz", []),
+    "heidelberg": ("valhalla/bus.osm.pbf", []),
+    "moorgate": ("opentripplanner/moorgate.osm.pbf", []),
 }
+#: the cities both shipped models train on (the Makefile's TRAIN_CITIES)
+TRAINING_CITIES = ("queens", "vancouver", "liechtenstein", "monaco", "bayreuth", "kotka", "krems", "helsinki")
+#: the other extracts whose blocks hold buildings: five sparsely mapped (3 to 13 buildings an occupied
+#: block), two small (Heidelberg, Moorgate); not trained on (docs/gmae.md, "How much it learns from how
+#: much data")
+SPARSE_CITIES = ("columbus", "campogrande", "harrisburg", "andorra", "moscow", "heidelberg", "moorgate")
 COLUMNS = ("blocks", "occupied_blocks", "known_blocks", "buildings", "assigned_pct", "edges", "edges_bridged")
 
 

@@ -334,3 +334,22 @@ def test_pool_codes_come_from_the_candidates_and_keep_the_priors(tiny_models, qu
     copy = complete_city(queens_window_graph, bvae, gmae, keep_existing=False, prior_fraction=0.0,
                          method="copy", seed=1)
     assert [f.wkb for f in one.footprints] == [f.wkb for f in copy.footprints]
+
+
+
+def test_gmae_training_on_two_threads_is_deterministic(tmp_path, tiny_models, queens_pbf):
+    """On two threads the GMAE's training was not repeatable before 0.9.4 (deterministic_ops): this test
+    failed three times of three then. It shows on graphs this big, not on the Queens window."""
+    import torch
+    from engine.citygraph import prepare
+    from engine.train_gmae import GMAETrainConfig, city_codes, load_gmae, train_gmae
+    bvae = tiny_models[0]
+    codes = city_codes(prepare([queens_pbf], name="queens"), bvae)
+    config = GMAETrainConfig(steps=15, batch=16, eval_every=15, threads=2)
+    names = ("a", "b", "c", "d")
+    for name in names:
+        train_gmae([codes], bvae, str(tmp_path / f"{name}.pt"), train=config)
+    states = [load_gmae(str(tmp_path / f"{name}.pt")).state_dict() for name in names]
+    for key, value in states[0].items():
+        assert all(torch.equal(value, other[key]) for other in states[1:]), key
+    assert not torch.are_deterministic_algorithms_enabled()       # the setting is restored after training

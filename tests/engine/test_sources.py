@@ -66,3 +66,12 @@ def test_compressed_osm_xml_gzip_and_bzip2():
         data = read_sources([raw_file(relative)])
         assert len(data.road_wkb) > 10 and len(data.buildings) > 10
         assert data.working_crs.startswith("EPSG:326")
+
+
+def test_osm_file_not_sorted_by_id_is_read():
+    """Northern Moscow's extract lists its nodes out of id order, which GDAL's fast OSM index refuses."""
+    from tests.conftest import raw_file
+    path = raw_file("graphhopper/moscow.osm.gz")
+    data = read_sources([path])
+    assert len(data.road_wkb) > 100 and len(data.buildings) > 500
+    assert data.working_crs == "EPSG:32637"
