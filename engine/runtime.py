@@ -51,9 +51,9 @@ def torch_threads(count: int) -> Iterator[None]:
 @contextmanager
 def deterministic_ops() -> Iterator[None]:
     """torch's deterministic algorithms inside the block (or the decorated function), the setting before
-    restored after it. With more than one thread, the gradient of an index gather with repeated, unsorted
-    indices (a neighbour table's ``x[:, edge_source]``) is otherwise summed in the order the threads happen
-    to run: two GMAE trainings of the same seed on two threads ended with different weights."""
+    restored after it. Without them two GMAE trainings of the same seed on two threads ended with different
+    weights; the likely cause is the gradient of an index gather with repeated, unsorted indices (as a
+    neighbour table's ``x[:, edge_source]`` is), which was summed in the order the threads happened to run."""
     import torch
     before = torch.are_deterministic_algorithms_enabled()
     torch.use_deterministic_algorithms(True)
