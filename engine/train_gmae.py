@@ -172,6 +172,21 @@ def load_gmae(path: str) -> GMAE:
     return model
 
 
+def validation_batches(cities: Sequence[CityCodes], train: GMAETrainConfig, ranks: Ranks = Ranks()) -> List[Dict]:
+    """The fixed validation batches of a training: communities of the validation cells, 55 % masked, drawn
+    from the seed (and the rank), so every run of one seed on the same cities scores on the same ones."""
+    rng = np.random.default_rng(train.seed + 1 if not ranks.distributed else [train.seed + 1, ranks.rank])
+    batch = max(1, round(train.batch / ranks.world))
+    return [batch_of_communities(cities, rng, batch, train.radius_m, VAL, fixed_ratio=0.55) for _ in range(4)]
+
+
+def batches_loss(model: GMAE, batches: Sequence[Dict]) -> float:
+    """The mean masked cross-entropy of ``model`` (in evaluation mode) over ``batches``."""
+    model.train(False)
+    with torch.no_grad():
+        return float(np.mean([float(masked_loss(model, b)) for b in batches]))
+
+
 @deterministic_ops()
 def train_gmae(cities: List[CityCodes], bvae: LoadedBVAE, output: str, config: Optional[GMAEConfig] = None,
                train: GMAETrainConfig = GMAETrainConfig(), progress: ProgressCallback = silent,
@@ -196,12 +211,10 @@ def train_gmae(cities: List[CityCodes], bvae: LoadedBVAE, output: str, config: O
     local_train = sum(int((c.has_code & (c.split == TRAIN)).sum()) for c in cities)
     weight = local_train / max(total(local_train, ranks), 1.0)   # this rank's share of each step
     batch = max(1, round(train.batch / ranks.world))
-    val_rng = np.random.default_rng(train.seed + 1 if not ranks.distributed else [train.seed + 1, ranks.rank])
     local_val = sum(int((c.has_code & (c.split == VAL)).sum()) for c in cities)
     all_val = total(local_val, ranks)
     val_weight = local_val / max(all_val, 1.0)
-    val_batches = [batch_of_communities(cities, val_rng, batch, train.radius_m, VAL, fixed_ratio=0.55)
-                   for _ in range(4)] if local_val else []
+    val_batches = validation_batches(cities, train, ranks) if local_val else []
     checkpoint = (checkpoint or output + ".ckpt") + (f".rank{ranks.rank}" if ranks.distributed else "")
     history, best, best_state, first, spent = [], float("inf"), None, 1, 0.0
     if resume and os.path.exists(checkpoint):
@@ -224,9 +237,7 @@ def train_gmae(cities: List[CityCodes], bvae: LoadedBVAE, output: str, config: O
         running += float(loss) * weight
         progress(step / train.steps, f"step {step}/{train.steps} loss {float(loss):.3f}")
         if step % train.eval_every == 0 or step == train.steps:
-            model.train(False)
-            with torch.no_grad():
-                local = float(np.mean([float(masked_loss(model, b)) for b in val_batches])) if val_batches else 0.0
+            local = batches_loss(model, val_batches) if val_batches else 0.0
             count = (step - 1) % train.eval_every + 1
             train_ce = total(running, ranks) / count
             val = total(local * val_weight, ranks) if all_val else train_ce

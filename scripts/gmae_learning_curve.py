@@ -50,20 +50,6 @@ def with_training_share(cities: Sequence, share: float, seed: int) -> List:
     return kept
 
 
-def validation_ce(model, cities: Sequence, seed: int) -> float:
-    """Masked cross-entropy on the validation batches ``train_gmae`` draws for these cities and seed."""
-    import torch
-    from engine.bvae_data import VAL
-    from engine.train_gmae import GMAETrainConfig, batch_of_communities, masked_loss
-    config = GMAETrainConfig()
-    rng = np.random.default_rng(seed + 1)
-    batches = [batch_of_communities(cities, rng, config.batch, config.radius_m, VAL, fixed_ratio=0.55)
-               for _ in range(4)]
-    model.train(False)
-    with torch.no_grad():
-        return float(np.mean([float(masked_loss(model, batch)) for batch in batches]))
-
-
 def main() -> int:
     sys.path.insert(0, str(ROOT))
     sys.path.insert(0, str(ROOT / "scripts"))
@@ -74,7 +60,8 @@ def main() -> int:
     from engine.resources import shipped_model
     from engine.runtime import use_threads
     from engine.train_bvae import load_model
-    from engine.train_gmae import CodeBank, GMAETrainConfig, city_codes, load_gmae, train_gmae
+    from engine.train_gmae import (CodeBank, GMAETrainConfig, batches_loss, city_codes, load_gmae, train_gmae,
+                                   validation_batches)
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--shares", nargs="+", type=float, default=[0.25, 0.5, 1.0])
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1])
@@ -84,9 +71,10 @@ def main() -> int:
     args = parser.parse_args()
     os.makedirs(args.out, exist_ok=True)
     bvae = load_model(shipped_model("bvae.pt"))
-    graph_of = lambda name: read_city_graph(str(ROOT / "out" / "cities" / f"{name}.gpkg"))  # noqa: E731
-    base = [city_codes(graph_of(name), bvae) for name in TRAINING_CITIES]
-    sparse = [city_codes(graph_of(name), bvae) for name in SPARSE_CITIES] if args.sparse else []
+    def codes_of(names: Sequence[str]) -> List:
+        return [city_codes(read_city_graph(str(ROOT / "out" / "cities" / f"{name}.gpkg")), bvae) for name in names]
+
+    base, sparse = codes_of(TRAINING_CITIES), codes_of(SPARSE_CITIES if args.sparse else ())
     bank = CodeBank.of(base)
     runs = [(f"share {share:g}", share, seed, with_training_share(base, share, seed))
             for share in args.shares for seed in args.seeds]
@@ -119,7 +107,7 @@ def main() -> int:
                 summaries.append(summary)
                 cells.append(f"{summary['abs_cts']:.3f} / {summary['wd_5d']:.4f} / {summary['wd_co']:.2f}")
         blocks = sum(int((c.has_code & (c.split == TRAIN)).sum()) for c in cities)
-        ce = validation_ce(model, base, seed)
+        ce = batches_loss(model, validation_batches(base, GMAETrainConfig(seed=seed)))
         means = [float(np.mean([s[key] for s in summaries])) for key in ("abs_cts", "wd_co")]
         print(f"| {label} | {seed} | {blocks:,} | {ce:.3f} ({best_step}) | " + " | ".join(cells)
               + f" | {means[0]:.3f} / {means[1]:.2f} |", flush=True)
