@@ -15,6 +15,8 @@ class CohoPlugin:
         self.action = None
 
     def initProcessing(self) -> None:  # noqa: N802
+        from .interrupts import watch
+        watch()                              # qgis_process only: an early Ctrl-C stops the run (interrupts)
         from .processing.provider import CohoProvider
         provider = CohoProvider()
         # a refused duplicate is deleted by the registry: keep only a provider that was added
@@ -28,7 +30,9 @@ class CohoPlugin:
         self.dock = CohoDock(self.iface.mainWindow())
         self.dock.hide()
         self.iface.addDockWidget(Qt.RightDockWidgetArea, self.dock)
-        self.action = QAction("COHO city layouts", self.iface.mainWindow())
+        from qgis.PyQt.QtGui import QIcon
+        from .processing.provider import ICON
+        self.action = QAction(QIcon(ICON), "COHO city layouts", self.iface.mainWindow())
         self.action.setCheckable(True)
         self.action.toggled.connect(self.dock.setVisible)
         self.iface.addPluginToMenu("&COHO", self.action)
@@ -43,6 +47,7 @@ class CohoPlugin:
         if self.dock is not None:
             if hasattr(self.iface, "removeDockWidget"):
                 self.iface.removeDockWidget(self.dock)
+            self.dock.detach()
             self.dock.deleteLater()
             self.dock = None
         if self.provider is not None:

@@ -7,11 +7,19 @@ colours and the 3D extrusion) and ``buildings_25d.qml`` (QGIS's 2.5D renderer, f
 
 from __future__ import annotations
 
+import os
+from typing import Optional
+
 from qgis.core import (QgsClassificationQuantile, QgsFillSymbol, QgsGradientColorRamp, QgsGraduatedSymbolRenderer,
                        QgsProperty, QgsRendererRange, QgsVectorLayer)
 from qgis.PyQt.QtGui import QColor
 
 HEIGHT_FIELD = "height"
+#: the QML files of ``resources/styles`` (``make styles`` writes them from this module)
+STYLES_DIR = os.path.join(os.path.dirname(__file__), "resources", "styles")
+HEIGHT_QML = os.path.join(STYLES_DIR, "buildings_height.qml")
+#: destinations that are no file of their own (a memory layer; a table in a database file)
+NOT_OWN_FILES = ("", "TEMPORARY_OUTPUT", "memory:")
 #: height class limits in metres: garages, houses, low-rise, mid-rise, high-rise
 HEIGHT_BREAKS = (0.0, 4.0, 8.0, 12.0, 20.0, 40.0, 1000.0)
 LOW, HIGH = QColor("#fde9b5"), QColor("#8c1d40")
@@ -125,3 +133,43 @@ def attach_style(algorithm, context, dest, style) -> None:
 
 def attach_building_style(algorithm, context, dest) -> None:
     attach_style(algorithm, context, dest, style_buildings)
+
+
+def style_file_for(dest: Optional[str]) -> Optional[str]:
+    """The ``.qml`` path QGIS reads as the default style of a written file destination (``out.shp`` ->
+    ``out.qml``), or None where the destination is no file of its own: a memory layer, or a table of a file
+    that may hold others (``path|layername=...``: one .qml beside it would style every layer of the file)."""
+    if dest is None or dest.strip() in NOT_OWN_FILES or dest.startswith(("memory:", "ogr:", "spatialite:",
+                                                                         "postgres", "TEMPORARY")):
+        return None
+    if "|" in dest:
+        return None
+    if not os.path.isfile(dest):
+        return None
+    return os.path.splitext(dest)[0] + ".qml"
+
+
+def write_style_beside(dest: Optional[str], qml: str = HEIGHT_QML) -> Optional[str]:
+    """Store the building style (``qml``) with a written file destination, so that it opens styled by height
+    in QGIS: a ``.qml`` beside a file of its own (``style_file_for``; a Shapefile, a GeoPackage of one
+    layer), or, for a table of a GeoPackage (``path|layername=name``), the table's default style in the
+    GeoPackage's ``layer_styles``. Returns where it went, or None where ``dest`` is no file (a memory layer)
+    or the style could not be stored. The .qml is written completely or not at all."""
+    if dest is None:
+        return None
+    path = dest.split("|", 1)[0]
+    if "|layername=" in dest and os.path.isfile(path) and path.lower().endswith(".gpkg"):
+        layer = QgsVectorLayer(dest, "styled", "ogr")
+        if not layer.isValid():
+            return None
+        _, loaded = layer.loadNamedStyle(qml)
+        if not loaded or layer.saveStyleToDatabase("COHO height", "COHO: buildings by height", True, ""):
+            return None                       # (saveStyleToDatabase returns its error message)
+        return f"{path} (the default style of layer {dest.split('layername=', 1)[1].split('|')[0]})"
+    target = style_file_for(dest)
+    if target is None:
+        return None
+    from .engine.files import write_text
+    with open(qml, encoding="utf-8") as handle:
+        write_text(target, handle.read())
+    return target

@@ -17,10 +17,12 @@ The package reads as its pipeline, one module a stage:
 13. ``generate``   priority-scheduled generation (``layout`` completion / generation to footprints)
 14. ``evaluate``   the generation metrics of Tab. 1
 15. ``probe``      the socio-economic probe; ``style`` semantic manipulation by super nodes
+16. ``heights``    heights for kept buildings that have none (``schema``: the fields of the layouts written)
 
 Shared pieces: ``geometry`` (numpy kernels), ``graph_layers`` (GAT / GCN / SAGE), ``gpkg`` (writing),
 ``ogr_columns`` (reading layers a batch of columns at a time), ``polygon_store``, ``forked``, ``progress``,
-``errors``, ``plots``, ``cli``.
+``errors``, ``files`` (output paths checked against the inputs, written complete or not at all),
+``plots``, ``cli``.
 """
 
-__version__ = "0.9.4"
+__version__ = "0.9.5"

@@ -14,14 +14,20 @@ override this for all empty blocks (``known`` or ``unknown``).
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
-from typing import List, Sequence, Tuple
+from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
+import shapely
 from shapely.prepared import prep
 from shapely.geometry import Polygon
 
-from .geometry import areas_centroids, exterior_rings, points_in_polygons
+SHAPELY_2 = shapely.__version__.startswith("2")
+if not SHAPELY_2:
+    from shapely.geos import WKBWriter, lgeos
+
+from .geometry import Rings, areas_centroids, exterior_rings, exterior_xy, points_in_polygons
 
 STRADDLE_SHARE = 0.5
 KNOWN_POLICIES = ("auto", "known", "unknown")
@@ -34,11 +40,37 @@ class KnownOptions:
     mapped_neighbour_share: float = 0.75
 
 
-def building_centroids(buildings: Sequence[Polygon]) -> np.ndarray:
-    """Centroid of each building's outer ring, (n, 2)."""
+_writers = threading.local()
+
+
+def outer_rings(polygons: Sequence[Polygon]) -> Rings:
+    """``geometry.exterior_rings`` of shapely polygons, the same arrays, about twice as fast: one GEOS WKB
+    writer (per thread) for all of them instead of a new one per polygon (shapely 1.8's ``.wkb``)."""
+    if SHAPELY_2:
+        return exterior_rings(polygons)
+    writer = getattr(_writers, "writer", None)
+    if writer is None:
+        writer = _writers.writer = WKBWriter(lgeos)
+    arrays = []
+    for polygon in polygons:
+        data = writer.write(polygon)
+        if data[0] == 1 and int.from_bytes(data[1:5], "little") == 3 and len(data) >= 13:
+            count = int.from_bytes(data[9:13], "little")
+            xy = np.frombuffer(data, dtype="<f8", count=2 * count, offset=13).reshape(-1, 2)
+            arrays.append(xy[:-1] if len(xy) > 1 and np.array_equal(xy[0], xy[-1]) else xy)
+        else:                                             # 3-D, big-endian, empty: the general path
+            arrays.append(exterior_xy(polygon))
+    return Rings.of(arrays)
+
+
+def building_centroids(buildings: Sequence[Polygon], rings: Optional[Rings] = None) -> np.ndarray:
+    """Centroid of each building's outer ring, (n, 2); ``rings``: those rings where already made (used
+    when they are as many as the buildings)."""
     if len(buildings) == 0:
         return np.zeros((0, 2))
-    return areas_centroids(exterior_rings(buildings))[:, 1:]
+    if rings is None or len(rings.counts) != len(buildings):
+        rings = outer_rings(buildings)
+    return areas_centroids(rings)[:, 1:]
 
 
 def assign_to_faces(faces: Sequence[Polygon], centroids: np.ndarray) -> np.ndarray:

@@ -10,6 +10,11 @@ Thresholds (``BlockOptions``) follow the measured block statistics of our cities
   stands in it (then it is a narrow block, kept);
 * every other face is a ``block``.
 
+Before polygonising, a road end within ``snap_m`` (1 mm) of another road that does not pass exactly
+through it is joined to that road (its point inserted into the nearest segment): a T-junction that misses by
+a rounding error (about 1e-9 m once a layer went to EPSG:4326 and back) bounds its blocks as in the CRS the
+network was drawn in, so a network gives the same blocks in any CRS.
+
 Dangles (dead ends) and cut edges bound no face, so polygonising drops them by construction.
 
 An extract cuts the network at its edge, leaving the outermost buildings in no face (5 % of Queens).
@@ -21,9 +26,10 @@ context; training may leave them out).
 from __future__ import annotations
 
 import ctypes
+import struct
 import warnings
 from dataclasses import dataclass
-from typing import List, Optional, Sequence, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 import shapely
@@ -52,6 +58,7 @@ class BlockOptions:
     sliver_aspect: float = 10.0
     water_share: float = 0.5
     close_boundary: bool = True
+    snap_m: float = 1e-3      # road ends this close to another road are joined to it (0: off)
 
 
 @dataclass
@@ -83,13 +90,19 @@ def _faces_of(lines: BaseGeometry) -> List[Polygon]:
     return [face for face in getattr(collection, "geoms", []) if face.area > 0.0]
 
 
-def polygonise(roads: Optional[MultiLineString], close_boundary: bool = True) -> Tuple[List[Polygon], np.ndarray]:
+def polygonise(roads: Optional[MultiLineString], close_boundary: bool = True, snap_m: float = 1e-3,
+               report: Optional[Dict[str, int]] = None) -> Tuple[List[Polygon], np.ndarray]:
     """Faces of the noded road network and whether each is bounded by the closing hull.
 
-    GEOS unary_union nodes the lines, polygonize finds the faces.
+    Road ends within ``snap_m`` of another road are joined to it first (``snap_road_ends``; their number
+    goes to ``report["road_ends_snapped"]``); GEOS unary_union nodes the lines, polygonize finds the faces.
     """
     if roads is None or roads.is_empty:
         raise InputError("no road lines to build blocks from (empty layer, or no road of the chosen classes)")
+    if snap_m > 0:
+        roads, snapped = snap_road_ends(roads, snap_m)
+        if report is not None:
+            report["road_ends_snapped"] = snapped
     hull = roads.convex_hull
     closing = hull.exterior if close_boundary and isinstance(hull, Polygon) else None
     faces = _faces_of(roads if closing is None else _with_ring(roads, closing))
@@ -103,6 +116,130 @@ def polygonise(roads: Optional[MultiLineString], close_boundary: bool = True) ->
         touching = np.unique(rings.owner()[on_ring])
         at_edge[touching] = [faces[i].exterior.intersection(closing).length > 1.0 for i in touching]
     return faces, at_edge
+
+
+# ------------------------------------------------------------------------------------------ snapping ends
+
+#: cell side (m) of the grid that pairs road ends with the segments near them (a longer segment is
+#: registered in the cells of each of its pieces of at most this length)
+_CELL_M = 50.0
+#: candidate (end, segment) pairs measured at once: bounds the memory of a dense network
+_PAIRS_AT_ONCE = 2_000_000
+
+
+def _line_arrays(roads: MultiLineString) -> Tuple[np.ndarray, np.ndarray, List[Tuple[int, int]], bytes]:
+    """(vertices (V, 2), first vertex of each line (n + 1 offsets), each line's byte span in the WKB, the
+    WKB) of a MultiLineString; the WKB made 2-D little-endian first where it is not."""
+    data = roads.wkb
+    spans: List[Tuple[int, int]] = []
+    if data[0] == 1 and struct.unpack_from("<I", data, 1)[0] == 5:
+        offset, unpack = 9, struct.Struct("<BII").unpack_from
+        for _ in range(struct.unpack_from("<I", data, 5)[0]):
+            order, kind, count = unpack(data, offset)
+            if order != 1 or kind != 2:
+                spans = []
+                break
+            spans.append((offset, count))
+            offset += 9 + 16 * count
+    if not spans and not roads.is_empty:
+        lines = [LineString(np.asarray(g.coords)[:, :2]) for g in getattr(roads, "geoms", [roads])]
+        return _line_arrays(MultiLineString(lines)) if lines else (np.zeros((0, 2)), np.zeros(1, np.int64), [], data)
+    counts = np.array([c for _, c in spans], dtype=np.int64)
+    starts = np.array([o + 9 for o, _ in spans], dtype=np.int64)
+    size = 16 * counts
+    raw = np.frombuffer(data, dtype=np.uint8)
+    index = np.repeat(starts - (np.cumsum(size) - size), size) + np.arange(int(size.sum()))
+    xy = raw[index].view("<f8").reshape(-1, 2) if len(index) else np.zeros((0, 2))
+    return xy, np.concatenate([[0], np.cumsum(counts)]), [(o, 9 + 16 * c) for o, c in spans], data
+
+
+def _cell_pairs(a: np.ndarray, b: np.ndarray, tolerance: float, origin: np.ndarray, width: int):
+    """(cell key, segment) of every grid cell that a segment's pieces (at most ``_CELL_M`` long), grown by
+    ``tolerance``, reach."""
+    pieces = np.maximum(1, np.ceil(np.hypot(*(b - a).T) / _CELL_M)).astype(np.int64)
+    segment = np.repeat(np.arange(len(a)), pieces)
+    j = (np.arange(int(pieces.sum())) - np.repeat(np.cumsum(pieces) - pieces, pieces))[:, None]
+    k = pieces[segment][:, None]
+    start = a[segment] + (b - a)[segment] * (j / k)
+    end = a[segment] + (b - a)[segment] * ((j + 1) / k)
+    low = np.floor((np.minimum(start, end) - tolerance - origin) / _CELL_M).astype(np.int64)
+    high = np.floor((np.maximum(start, end) + tolerance - origin) / _CELL_M).astype(np.int64)
+    columns, rows = high[:, 0] - low[:, 0] + 1, high[:, 1] - low[:, 1] + 1
+    counts = columns * rows
+    owner = np.repeat(np.arange(len(segment)), counts)
+    local = np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts)
+    keys = (low[owner, 0] + local // rows[owner]) * width + (low[owner, 1] + local % rows[owner])
+    return keys, segment[owner]
+
+
+def _near_pairs(points: np.ndarray, a: np.ndarray, b: np.ndarray, tolerance: float) -> Tuple[np.ndarray, ...]:
+    """(point, segment, parameter along the segment, distance) of every point within ``tolerance`` of a
+    segment a-b that does not have the point as one of its two ends."""
+    origin = np.minimum(points.min(0), np.minimum(a.min(0), b.min(0))) - 2 * tolerance
+    top = np.maximum(points.max(0), np.maximum(a.max(0), b.max(0))) + 2 * tolerance
+    width = int(np.floor((top[1] - origin[1]) / _CELL_M)) + 2
+    keys, segment = _cell_pairs(a, b, tolerance, origin, width)
+    order = np.argsort(keys, kind="stable")
+    keys, segment = keys[order], segment[order]
+    cell = np.floor((points - origin) / _CELL_M).astype(np.int64)
+    point_keys = cell[:, 0] * width + cell[:, 1]
+    lo, hi = np.searchsorted(keys, point_keys, "left"), np.searchsorted(keys, point_keys, "right")
+    per_point = hi - lo
+    found = []
+    start = 0
+    while start < len(points):                    # points in chunks of at most _PAIRS_AT_ONCE candidates
+        stop = start + max(1, int(np.searchsorted(np.cumsum(per_point[start:]), _PAIRS_AT_ONCE, "right")))
+        n = per_point[start:stop]
+        p = np.repeat(np.arange(start, stop), n)
+        s = segment[np.repeat(lo[start:stop] - (np.cumsum(n) - n), n) + np.arange(int(n.sum()))]
+        pa, ab = points[p] - a[s], b[s] - a[s]
+        length2 = (ab ** 2).sum(1)
+        t = np.clip(np.divide((pa * ab).sum(1), length2, out=np.zeros(len(p)), where=length2 > 0), 0.0, 1.0)
+        distance = np.hypot(*(pa - t[:, None] * ab).T)
+        keep = (distance <= tolerance) & ~(points[p] == a[s]).all(1) & ~(points[p] == b[s]).all(1)
+        found.append((p[keep], s[keep], t[keep], distance[keep]))
+        start = stop
+    return tuple(np.concatenate([f[i] for f in found]) for i in range(4))
+
+
+def snap_road_ends(roads: MultiLineString, tolerance: float) -> Tuple[MultiLineString, int]:
+    """``roads`` with each line end that lies within ``tolerance`` of a segment of a line that does not
+    pass exactly through it inserted into that line (into its nearest such segment), and how many ends
+    were joined so. Only vertices are added, none moved: a network noded exactly comes back unchanged."""
+    xy, first, spans, data = _line_arrays(roads)
+    if len(spans) == 0 or len(xy) < 2:
+        return roads, 0
+    line_of = np.repeat(np.arange(len(spans)), np.diff(first))
+    heads = np.flatnonzero(line_of[:-1] == line_of[1:])          # segment k runs from vertex k to k + 1
+    if len(heads) == 0:
+        return roads, 0
+    ends = np.concatenate([xy[first[:-1]], xy[first[1:] - 1]])
+    ends = ends[np.lexsort((ends[:, 1], ends[:, 0]))]
+    ends = ends[np.concatenate([[True], (ends[1:] != ends[:-1]).any(1)])]      # each end point once
+    p, s, t, distance = _near_pairs(ends, xy[heads], xy[heads + 1], tolerance)
+    if len(p) == 0:
+        return roads, 0
+    line = line_of[heads[s]]
+    order = np.lexsort((distance, line, p))                      # the nearest segment of each line per end
+    p, s, t, line = p[order], s[order], t[order], line[order]
+    nearest = np.ones(len(p), dtype=bool)
+    nearest[1:] = (p[1:] != p[:-1]) | (line[1:] != line[:-1])
+    inserts: Dict[int, List[Tuple[int, float, int]]] = {}
+    for end, seg, along, owner in zip(p[nearest].tolist(), s[nearest].tolist(), t[nearest].tolist(),
+                                      line[nearest].tolist()):
+        inserts.setdefault(owner, []).append((int(heads[seg]), along, end))
+    pieces, previous = [data[:5], struct.pack("<I", len(spans))], 9
+    for owner in sorted(inserts):
+        out, vertex_from = [], first[owner]
+        for vertex, _, end in sorted(inserts[owner]):
+            out += [xy[vertex_from:vertex + 1], ends[end][None, :]]
+            vertex_from = vertex + 1
+        out.append(xy[vertex_from:first[owner + 1]])
+        offset, size = spans[owner]
+        pieces += [data[previous:offset], LineString(np.concatenate(out)).wkb]
+        previous = offset + size
+    pieces.append(data[previous:])
+    return wkb.loads(b"".join(pieces)), int(len(np.unique(p[nearest])))
 
 
 def _with_ring(roads: MultiLineString, ring) -> MultiLineString:

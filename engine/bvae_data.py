@@ -24,6 +24,7 @@ from shapely import vectorized
 
 from .citygraph import CityGraph
 from .codec import F, CodecConfig, encode_block
+from .files import atomic_path
 from .progress import ProgressCallback, silent
 
 MASK_SIDE = 16
@@ -95,7 +96,8 @@ class BlockArrays:
     FIELDS = ("slots", "mask", "frame", "split", "city", "block", "building")
 
     def save(self, path: str) -> None:
-        np.savez_compressed(path, cities=np.array(self.cities), **{k: getattr(self, k) for k in self.FIELDS})
+        with atomic_path(path) as temporary, open(temporary, "wb") as handle:
+            np.savez_compressed(handle, cities=np.array(self.cities), **{k: getattr(self, k) for k in self.FIELDS})
 
     @classmethod
     def load(cls, path: str) -> "BlockArrays":

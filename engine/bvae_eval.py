@@ -16,15 +16,18 @@ from typing import Callable, Dict, Optional, Sequence
 import numpy as np
 import torch
 
-from .bvae_data import TEST, TRAIN, BlockArrays, encode_graphs, slots_from_outputs
+from .bvae_data import TEST, TRAIN, VAL, BlockArrays, encode_graphs, slots_from_outputs
 from .citygraph import CityGraph
 from .codec import block_frame, decode_block_rings
 from .dimq import DimQ, sigma_noise
+from .errors import InputError
 from .metrics import ReconstructionMetrics
 from .runtime import torch_threads
 from .tidy import block_footprints
 from .train_bvae import LoadedBVAE, encode_all, refine_mu
 
+
+SPLIT_NAMES = {TEST: "test", VAL: "validation"}
 
 #: blocks decoded at once: a block's decoded grid can differ in its last bits with the other blocks of its
 #: batch (the matrix kernels), so whoever splits the decoding keeps these batches whole
@@ -86,6 +89,16 @@ def evaluate_bvae(loaded: LoadedBVAE, graphs: Sequence[CityGraph], train_arrays:
     (``refine_mu``; ``bvae-eval`` asks for ``REFINE_STEPS``)."""
     arrays = encode_graphs(graphs, loaded.codec, seed=seed)
     index = np.flatnonzero((arrays.split == split) & (arrays.slots[..., 0].sum(1) > 0))
+    names = ", ".join(g.name or "?" for g in graphs)
+    if len(index) == 0:
+        occupied = int((arrays.slots[..., 0].sum(1) > 0).sum()) if len(arrays) else 0
+        raise InputError(f"no occupied block of {names} lies in the held-out {SPLIT_NAMES.get(split, split)} cells "
+                         f"({occupied} occupied blocks in all): nothing to score; give a city with buildings "
+                         f"(spread over more than a few 1 km cells)")
+    source = train_arrays if train_arrays is not None else arrays
+    if (source.split == TRAIN).sum() < 2:
+        raise InputError(f"fewer than two blocks of {names} lie in the training cells: the DIM-Q and k-means rows need "
+                         f"their codes; give a larger city")
     rng = np.random.default_rng(seed)
     mu, _ = encode_all(loaded.model, arrays, index, loaded.norm, loaded.codec)
     train_source = train_arrays if train_arrays is not None else arrays

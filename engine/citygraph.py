@@ -5,9 +5,14 @@ File format (``FORMAT_VERSION``), one GeoPackage per city, in the working (metri
 * ``blocks`` (polygon): ``block_id``, ``s_aspect``, ``s_area``, ``s_convexity``, ``s_centroid_dist``,
   ``at_edge`` (1 where the data extent, not a road, bounds it), ``n_buildings``, ``known`` (1 / 0), ``known_reason``, ``green_share``;
 * ``buildings`` (polygon): ``building_id``, ``block_id`` (NULL if in no block), ``height`` (m, NULL if
-  unknown), ``height_source``, ``source_id``, ``inside_share``;
+  unknown), ``height_source``, ``source_id``, ``inside_share``, ``levels`` (the tagged storeys, NULL where
+  none; format 2), ``attributes`` (the input feature's attributes as one JSON object text; format 2);
 * ``block_edges`` (line between centroids): ``src``, ``dst``, ``distance`` (m), ``kind``;
-* ``metadata`` (table): ``key``, ``value`` rows: format version, name, sources, CRSs, options, report.
+* ``metadata`` (table): ``key``, ``value`` rows: format version, name, sources, CRSs, options, report,
+  ``building_attribute_fields`` (format 2: JSON list of [name, kind] of the attributes, in the input's order).
+
+Format 1 (before 0.9.5) had no ``levels`` and ``attributes``: such files still read, with ``levels`` None
+(``heights.levels_of`` then derives them from heights that came from levels) and no attributes.
 """
 
 from __future__ import annotations
@@ -25,7 +30,7 @@ from . import __version__
 from .adjacency import AdjacencyOptions, block_edges
 from .assign import (KnownOptions, STRADDLE_SHARE, assign_to_faces, building_centroids, inside_shares,
                            known_blocks)
-from .blocks import BLOCK, SLIVER, SMALL, BlockOptions, Faces, classify_faces, polygonise, share_covered
+from .blocks import BLOCK, HUGE, SLIVER, SMALL, WATER, BlockOptions, Faces, classify_faces, polygonise, share_covered
 from .crs import srs_from_user
 from .gpkg import GeoPackageDraft, add_layer, segment_wkb, write_geopackage, write_records
 from .errors import InputError
@@ -35,9 +40,16 @@ from .ogr_columns import read_columns
 from .polygon_store import PolygonStore, wkb_at
 from .progress import ProgressCallback, silent
 from .runtime import collector_paused
-from .sources import ReadOptions, SourceData, read_sources
+from .sources import STOREY_HEIGHT_M, ReadOptions, SourceData, read_sources
 
-FORMAT_VERSION = "1"
+FORMAT_VERSION = "2"
+#: the formats ``read_city_graph`` reads (1: without levels and attributes)
+READABLE_FORMATS = ("1", "2")
+#: the kinds of the buildings' input attributes (``metadata.building_attribute_fields``)
+ATTRIBUTE_KINDS = ("int", "int64", "real", "str")
+#: the report's counts of features dropped for a coordinate that is not a finite number (``sources``)
+NONFINITE_KEYS = ("roads_nonfinite_dropped", "buildings_nonfinite_dropped", "blocks_nonfinite_dropped",
+                  "landuse_nonfinite_dropped")
 
 
 @dataclass(frozen=True)
@@ -75,6 +87,9 @@ class CityGraph:
     edges: np.ndarray               # (m, 2) block indices, i < j
     edge_kind: np.ndarray           # (m,) str
     metadata: Dict[str, str] = field(default_factory=dict)
+    levels: Optional[np.ndarray] = None     # (k,) tagged storeys, nan where none; None: not known (format 1)
+    building_attributes: Optional[List[Optional[str]]] = None   # (k,) JSON object text of the input's attributes
+    attribute_fields: List[Tuple[str, str]] = field(default_factory=list)   # (name, kind) in the input's order
 
     @property
     def n_blocks(self) -> int:
@@ -107,19 +122,60 @@ class CityGraph:
             "buildings_straddling": int(((self.inside_share < STRADDLE_SHARE) & (self.building_block >= 0)).sum()),
             "edges": len(self.edges),
             "edges_bridged": int((self.edge_kind == "bridged").sum()),
+            **self.dropped(),
+            **self.left_out(),
         }
+
+    def report(self) -> Dict:
+        """The file's ``report`` (counts of every skip and repair), {} where it has none."""
+        try:
+            report = json.loads(self.metadata.get("report") or "{}")
+        except ValueError:
+            return {}
+        return report if isinstance(report, dict) else {}
+
+    def left_out(self) -> Dict:
+        """What prepare left out, from the report: ``buildings_outside_size_limits`` (buildings in faces
+        smaller than --min-area or larger than --max-area: kept, in no block, never generated into), and
+        where there were any, ``stray_features_dropped`` and ``stray_where`` (the largest groups: features,
+        lon, lat and km from the main data)."""
+        report, out = self.report(), {}
+        if any(f"buildings_in_{s}_face" in report for s in (SMALL, HUGE)):
+            out["buildings_outside_size_limits"] = sum(int(report.get(f"buildings_in_{s}_face", 0))
+                                                       for s in (SMALL, HUGE))
+        strays = report.get("stray_features_dropped", 0)
+        if isinstance(strays, int) and strays > 0:
+            out["stray_features_dropped"] = strays
+            groups = report.get("stray_groups") or []
+            out["stray_where"] = "; ".join(f"{g['features']} at {g['lon']:.3f},{g['lat']:.3f} ({g['km']:.0f} km)"
+                                           for g in groups[:3] if isinstance(g, dict)) + \
+                ("; ..." if len(groups) > 3 else "")
+        return out
+
+    def dropped(self) -> Dict[str, int]:
+        """How many features of each kind were dropped for a coordinate that is not a finite number (NaN,
+        infinite), from the file's report; only the kinds that lost any."""
+        try:
+            report = json.loads(self.metadata.get("report") or "{}")
+        except ValueError:
+            return {}
+        return {key: int(report[key]) for key in NONFINITE_KEYS
+                if isinstance(report, dict) and isinstance(report.get(key), (int, float)) and report[key] > 0}
 
 
 def build_city_graph(data: SourceData, name: str, options: PrepareOptions = PrepareOptions(),
                      progress: ProgressCallback = silent) -> CityGraph:
     """Blocks, assignment, features and edges from the data read by ``read_sources``."""
     progress(0.30, "polygonising roads")
+    report = dict(data.report)
     if data.blocks:
         face_polygons, at_edge = list(data.blocks), np.zeros(len(data.blocks), dtype=bool)
     else:
-        face_polygons, at_edge = polygonise(data.roads(), options.blocks.close_boundary)
+        face_polygons, at_edge = polygonise(data.roads(), options.blocks.close_boundary, options.blocks.snap_m,
+                                            report)
     progress(0.45, "assigning buildings")
-    centroids = building_centroids(data.buildings)
+    centroids = building_centroids(data.buildings, data.building_rings)
+    check_building_layers(data, centroids, face_polygons)
     face_of = assign_to_faces(face_polygons, centroids)
     occupied = np.bincount(face_of[face_of >= 0], minlength=len(face_polygons)) > 0
     progress(0.55, "classifying faces")
@@ -148,11 +204,14 @@ def build_city_graph(data: SourceData, name: str, options: PrepareOptions = Prep
     green = share_covered(blocks, data.green)
     n_buildings = np.bincount(building_block[building_block >= 0], minlength=len(blocks))
     known, reason = known_blocks(n_buildings, green, edges, options.known)
-    report = dict(data.report)
     for status in np.unique(faces.status):
         report[f"faces_{status}"] = int((faces.status == status).sum())
     report["buildings_in_no_face"] = int((face_of < 0).sum())
-    report["buildings_in_dropped_face"] = int(((face_of >= 0) & (building_block < 0)).sum())
+    dropped_face = (face_of >= 0) & (building_block < 0)
+    report["buildings_in_dropped_face"] = int(dropped_face.sum())
+    for status in (SMALL, HUGE, WATER, SLIVER):     # faces outside the size limits, water (slivers: never)
+        report[f"buildings_in_{status}_face"] = int((faces.status[face_of[dropped_face]] == status).sum())
+    attribute_fields = list(data.attribute_fields.items())
     metadata = {
         "format_version": FORMAT_VERSION,
         "engine_version": __version__,
@@ -162,6 +221,7 @@ def build_city_graph(data: SourceData, name: str, options: PrepareOptions = Prep
         "working_crs": data.working_crs,
         "options": json.dumps(options.as_dict()),
         "report": json.dumps(report, sort_keys=True),
+        "building_attribute_fields": json.dumps(attribute_fields, ensure_ascii=False),
     }
     return CityGraph(
         name=name, crs=data.working_crs, blocks=blocks, centroids=block_centres, features=features, at_edge=faces.at_edge[block_faces],
@@ -169,7 +229,38 @@ def build_city_graph(data: SourceData, name: str, options: PrepareOptions = Prep
         green_share=green, buildings=list(data.buildings), building_block=building_block,
         heights=np.asarray(data.heights, dtype=float), height_sources=list(data.height_sources),
         building_source_ids=list(data.building_source_ids), inside_share=inside, edges=edges,
-        edge_kind=edge_kind, metadata=metadata)
+        edge_kind=edge_kind, metadata=metadata, levels=_per_building(data.levels, len(data.buildings), np.nan),
+        building_attributes=list(_per_building(data.building_attributes, len(data.buildings), None)),
+        attribute_fields=attribute_fields)
+
+
+def _per_building(values: Sequence, n: int, missing) -> np.ndarray:
+    """A per-building list of ``SourceData`` as an array of ``n`` (``missing`` where a reader gave none)."""
+    if len(values) == n:
+        return np.asarray(values, dtype=float if missing is not None else object)
+    return np.full(n, missing, dtype=float if missing is not None else object)
+
+
+def check_building_layers(data: SourceData, centroids: np.ndarray, faces: Sequence[Polygon]) -> None:
+    """Refuse a building layer of which no building's centroid lies within the extent of the roads (of the
+    given blocks): the likely cause is a layer in another CRS than it declares (or of another place)."""
+    if not data.building_layers:
+        return
+    if data.blocks or data.road_extent is None:
+        bounds = np.array([face.bounds for face in faces]).reshape(-1, 4)
+        if len(bounds) == 0:
+            return
+        extent, what = (*bounds[:, :2].min(0), *bounds[:, 2:].max(0)), "blocks" if data.blocks else "roads"
+    else:
+        extent, what = data.road_extent, "roads"
+    x0, y0, x1, y1 = extent
+    for path, layer, crs, first, end in data.building_layers:
+        c = centroids[first:end]
+        if not ((c[:, 0] >= x0) & (c[:, 0] <= x1) & (c[:, 1] >= y0) & (c[:, 1] <= y1)).any():
+            raise InputError(
+                f"{path}: none of the {end - first} buildings of layer {layer!r} lies within the extent of the "
+                f"{what} (x {x0:.0f} to {x1:.0f}, y {y0:.0f} to {y1:.0f} in {data.working_crs}): is the layer's "
+                f"CRS ({crs}) the one its coordinates are in? (or does it cover another place?)")
 
 
 @collector_paused()
@@ -178,10 +269,22 @@ def prepare(sources: Sequence[str], name: Optional[str] = None, blocks: Optional
     """Read the sources and build the city graph (without writing it)."""
     progress(0.0, "reading sources")
     data = read_sources(sources, blocks=blocks, options=options.read)
+    if blocks and not data.blocks:
+        raise InputError(f"{blocks}: no block polygon read from it{_dropped_note(data, 'blocks')}")
     if not data.blocks and not data.road_wkb:
-        raise InputError("no road lines found in the sources (empty layer, or no road of the chosen classes)")
+        raise InputError("no road lines found in the sources (empty layer, or no road of the chosen classes)"
+                         + _dropped_note(data, "roads"))
     name = name or os.path.splitext(os.path.basename(sources[0] if sources else blocks))[0].split(".")[0]
     return build_city_graph(data, name, options, progress)
+
+
+def _dropped_note(data: SourceData, what: str) -> str:
+    """'; N dropped for ...' where features of ``what`` were dropped or skipped in reading, else ''."""
+    counts = [(data.report.get(f"{what}_{key}", 0), why) for key, why in (
+        ("nonfinite_dropped", "a coordinate that is not a finite number"),
+        ("unreadable_skipped", "geometry that cannot be read or transformed"), ("empty_skipped", "no geometry"))]
+    notes = [f"{n} with {why}" for n, why in counts if n]
+    return f" (features dropped: {', '.join(notes)})" if notes else ""
 
 
 # ---------------------------------------------------------------------------------------------------- file
@@ -190,7 +293,10 @@ def prepare(sources: Sequence[str], name: Optional[str] = None, blocks: Optional
 BLOCK_FIELDS: List[Tuple[str, str]] = [("block_id", "int")] + [(n, "real") for n in FEATURE_NAMES] + [
     ("at_edge", "int"), ("n_buildings", "int"), ("known", "int"), ("known_reason", "str"), ("green_share", "real")]
 BUILDING_FIELDS: List[Tuple[str, str]] = [("building_id", "int"), ("block_id", "int"), ("height", "real"),
-                                          ("height_source", "str"), ("source_id", "str"), ("inside_share", "real")]
+                                          ("height_source", "str"), ("source_id", "str"), ("inside_share", "real"),
+                                          ("levels", "real"), ("attributes", "str")]
+#: the buildings' columns that format 1 did not have
+FORMAT_2_BUILDING_COLUMNS = ("levels", "attributes")
 EDGE_FIELDS: List[Tuple[str, str]] = [("src", "int"), ("dst", "int"), ("distance", "real"), ("kind", "str")]
 
 
@@ -203,11 +309,23 @@ def block_records(graph: CityGraph) -> Iterator[Tuple[bytes, List]]:
 
 
 def building_records(graph: CityGraph) -> Iterator[Tuple[bytes, List]]:
-    """(geometry, row in BUILDING_FIELDS order) of every building; block_id None where unassigned."""
+    """(geometry, row in BUILDING_FIELDS order) of every building; block_id None where unassigned; levels
+    NaN (NULL) where none (a graph of format 1: those that came from levels), attributes None where none."""
+    levels = graph_levels(graph)
+    attributes = graph.building_attributes if graph.building_attributes is not None else [None] * len(graph.buildings)
     for i in range(len(graph.buildings)):
         block = int(graph.building_block[i])
         yield wkb_at(graph.buildings, i), [i, block if block >= 0 else None, float(graph.heights[i]), graph.height_sources[i],
-                         graph.building_source_ids[i], float(graph.inside_share[i])]
+                         graph.building_source_ids[i], float(graph.inside_share[i]), float(levels[i]), attributes[i]]
+
+
+def graph_levels(graph: CityGraph) -> np.ndarray:
+    """The tagged storeys per building (NaN where none): ``graph.levels``, or for a graph of format 1 the
+    storeys of the heights that came from levels (the only ones it knows)."""
+    if graph.levels is not None:
+        return np.asarray(graph.levels, dtype=float)
+    from_levels = np.array([s == "levels" for s in graph.height_sources], dtype=bool)
+    return np.where(from_levels, np.asarray(graph.heights, dtype=float) / STOREY_HEIGHT_M, np.nan)
 
 
 def edge_records(graph: CityGraph) -> Iterator[Tuple[bytes, List]]:
@@ -227,17 +345,58 @@ def write_city_graph(graph: CityGraph, path: str) -> None:
                                             ("block_edges", ogr.wkbLineString, EDGE_FIELDS, edge_records(graph))):
             write_records(add_layer(dataset, name, srs, kind, fields), records)
         meta = add_layer(dataset, "metadata", None, ogr.wkbNone, [("key", "str"), ("value", "str")])
-        write_records(meta, ((None, [k, v]) for k, v in graph.metadata.items()))
+        metadata = {**graph.metadata, "format_version": FORMAT_VERSION,
+                    "building_attribute_fields": json.dumps([list(f) for f in graph.attribute_fields],
+                                                            ensure_ascii=False)}
+        write_records(meta, ((None, [k, v]) for k, v in metadata.items()))
 
     write_geopackage(path, fill)
 
 
-def _read_layer(dataset, name: str, path: str) -> Tuple[Dict[str, np.ndarray], List[Optional[bytes]]]:
-    """The columns and the WKB geometries of a layer of the file (``ogr_columns.read_columns``)."""
+#: the columns each layer of the file must have (``metadata``: key and value)
+REQUIRED_COLUMNS = {"metadata": ["key", "value"], "blocks": [n for n, _ in BLOCK_FIELDS if n != "n_buildings"],
+                    "buildings": [n for n, _ in BUILDING_FIELDS], "block_edges": ["src", "dst", "kind"]}
+#: format 1's buildings layer: without levels and attributes
+REQUIRED_COLUMNS_1 = {**REQUIRED_COLUMNS,
+                      "buildings": [n for n, _ in BUILDING_FIELDS if n not in FORMAT_2_BUILDING_COLUMNS]}
+
+
+def _read_layer(dataset, name: str, path: str, required: Optional[Dict[str, List[str]]] = None
+                ) -> Tuple[Dict[str, np.ndarray], List[Optional[bytes]]]:
+    """The columns and the WKB geometries of a layer of the file (``ogr_columns.read_columns``); a missing
+    layer or column is an InputError naming it."""
     layer = dataset.GetLayerByName(name)
     if layer is None:
         raise InputError(f"{path}: not a COHO city graph file (no {name!r} layer); make one with 'prepare'")
-    return read_columns(layer)
+    try:
+        columns, geometries = read_columns(layer)
+    except RuntimeError as err:
+        raise InputError(f"{path}: layer {name!r} cannot be read ({err})") from err
+    missing = [c for c in (required or REQUIRED_COLUMNS)[name] if c not in columns]
+    if missing:
+        raise InputError(f"{path}: layer {name!r} has no column {', '.join(map(repr, missing))}: not a city graph "
+                         f"file as 'prepare' writes it; prepare the city again")
+    return columns, geometries
+
+
+def _polygons(geometries: List[Optional[bytes]], ids: np.ndarray, layer: str, path: str) -> None:
+    """Refuse a NULL geometry or one with a coordinate that is not a finite number."""
+    from .sources import wkb_is_finite
+    for i, data in enumerate(geometries):
+        if data is None or not wkb_is_finite(data):
+            what = "no geometry" if data is None else "a coordinate that is not a finite number"
+            raise InputError(f"{path}: feature {ids[i]} of layer {layer!r} has {what}; prepare the city again")
+
+
+def _whole(column: np.ndarray, name: str, layer: str, path: str, allow_null: bool = False) -> np.ndarray:
+    """A column of whole numbers as int64 (NULL as -1 where ``allow_null``); anything else an InputError."""
+    values = column.astype(float) if column.dtype != object else \
+        np.array([np.nan if v is None else v for v in column], dtype=float)
+    null = np.isnan(values)
+    if (null.any() and not allow_null) or not np.all(np.isfinite(values[~null])) or \
+            not np.all(values[~null] == np.round(values[~null])):
+        raise InputError(f"{path}: column {name!r} of layer {layer!r} holds a value that is not a whole number")
+    return np.where(null, -1, values).astype(np.int64)
 
 
 def read_city_graph(path: str) -> CityGraph:
@@ -252,37 +411,94 @@ def read_city_graph(path: str) -> CityGraph:
         raise InputError(f"{path}: not a GeoPackage GDAL can read")
     meta, _ = _read_layer(dataset, "metadata", path)
     metadata = dict(zip(meta.get("key", []), meta.get("value", [])))
-    if metadata.get("format_version") != FORMAT_VERSION:
-        raise InputError(f"{path}: city graph format {metadata.get('format_version')!r}, "
-                         f"this engine reads {FORMAT_VERSION!r}; prepare the city again")
+    version = metadata.get("format_version")
+    if version not in READABLE_FORMATS:
+        raise InputError(f"{path}: city graph format {version!r}, this engine reads "
+                         f"{' and '.join(map(repr, READABLE_FORMATS))}; prepare the city again")
+    required = REQUIRED_COLUMNS if version == FORMAT_VERSION else REQUIRED_COLUMNS_1
     block, blocks = _read_layer(dataset, "blocks", path)
-    order = np.argsort(block["block_id"], kind="stable")
+    block_ids = _whole(block["block_id"], "block_id", "blocks", path)
+    _polygons(blocks, block_ids, "blocks", path)
+    order = np.argsort(block_ids, kind="stable")
+    if not np.array_equal(block_ids[order], np.arange(len(order))):
+        raise InputError(f"{path}: the block ids of layer 'blocks' are not 0 to {len(order) - 1}, each once; "
+                         f"prepare the city again")
     block = {k: v[order] for k, v in block.items()}
     blocks = PolygonStore(blocks[i] for i in order)
-    features = np.column_stack([block[n].astype(float) for n in FEATURE_NAMES]).reshape(-1, 4)
-    building, buildings = _read_layer(dataset, "buildings", path)
-    order = np.argsort(building["building_id"], kind="stable")
+    try:
+        features = np.column_stack([block[n].astype(float) for n in FEATURE_NAMES]).reshape(-1, 4)
+    except (TypeError, ValueError) as err:
+        raise InputError(f"{path}: a shape feature column of layer 'blocks' is not numeric ({err})") from err
+    if not np.isfinite(features).all():
+        raise InputError(f"{path}: a block's shape features (s_*) are NULL or not finite; prepare the city again")
+    building, buildings = _read_layer(dataset, "buildings", path, required)
+    building_ids = _whole(building["building_id"], "building_id", "buildings", path)
+    _polygons(buildings, building_ids, "buildings", path)
+    order = np.argsort(building_ids, kind="stable")
     building = {k: v[order] for k, v in building.items()}
     buildings = PolygonStore(buildings[i] for i in order)   # made shapely only where read
+    owner = _whole(building["block_id"], "block_id", "buildings", path, allow_null=True)
+    if len(owner) and (owner.min() < -1 or owner.max() >= len(blocks)):
+        raise InputError(f"{path}: a building's block_id names no block of the file; prepare the city again")
     edge, _ = _read_layer(dataset, "block_edges", path)
-    edges = np.column_stack([edge["src"], edge["dst"]]).astype(np.int64).reshape(-1, 2)
+    edges = np.column_stack([_whole(edge["src"], "src", "block_edges", path),
+                             _whole(edge["dst"], "dst", "block_edges", path)]).reshape(-1, 2)
+    if len(edges) and (edges.min() < 0 or edges.max() >= len(blocks)):
+        raise InputError(f"{path}: an edge of layer 'block_edges' names no block of the file; prepare the city again")
     srs = dataset.GetLayerByName("blocks").GetSpatialRef()
     crs = metadata.get("working_crs") or (srs.ExportToWkt() if srs else "")
 
     def numbers(column: np.ndarray, default: float, dtype) -> np.ndarray:
-        values = column.astype(float)
+        try:
+            values = np.array([np.nan if v is None else v for v in column], dtype=float) \
+                if column.dtype == object else column.astype(float)
+        except (TypeError, ValueError) as err:
+            raise InputError(f"{path}: a numeric column holds text ({err}); prepare the city again") from err
+        if np.isinf(values).any():
+            raise InputError(f"{path}: a numeric column holds an infinite value; prepare the city again")
         return np.where(np.isnan(values), default, values).astype(dtype)
 
     def texts(column: np.ndarray, default: str) -> List[str]:
-        return [default if v is None else v for v in column]
+        return [default if v is None else str(v) for v in column]
+
+    def within(values: np.ndarray, low: float, high: float, what: str) -> np.ndarray:
+        """``values`` (NaN: unknown) refused unless each known one lies in [low, high]."""
+        known = values[~np.isnan(values)] if values.dtype.kind == "f" else values
+        if len(known) and (known.min() < low or known.max() > high):
+            raise InputError(f"{path}: {what} outside {low:g} to {high:g}; prepare the city again")
+        return values
+
+    counted = numbers(block["n_buildings"], 0, int) if "n_buildings" in block else None
+    if counted is not None and not np.array_equal(counted, np.bincount(owner[owner >= 0], minlength=len(blocks))):
+        raise InputError(f"{path}: the blocks' n_buildings do not match the buildings layer; prepare the city again")
 
     return CityGraph(
         name=metadata.get("name", ""), crs=crs, blocks=blocks, centroids=block_centroids(blocks), features=features,
-        at_edge=numbers(block["at_edge"], 0, bool), known=numbers(block["known"], 0, bool),
+        at_edge=within(numbers(block["at_edge"], 0, int), 0, 1, "at_edge").astype(bool),
+        known=within(numbers(block["known"], 0, int), 0, 1, "known").astype(bool),
         known_reason=texts(block["known_reason"], ""), green_share=numbers(block["green_share"], 0.0, float),
-        buildings=buildings, building_block=numbers(building["block_id"], -1, np.int64),
-        heights=numbers(building["height"], np.nan, float),
+        buildings=buildings, building_block=owner,
+        heights=within(numbers(building["height"], np.nan, float), 0.0, 1000.0, "a building height (m)"),
         height_sources=texts(building["height_source"], "missing"),
         building_source_ids=texts(building["source_id"], ""),
         inside_share=numbers(building["inside_share"], 1.0, float),
-        edges=edges, edge_kind=np.array(texts(edge["kind"], ""), dtype=str).reshape(-1), metadata=metadata)
+        edges=edges, edge_kind=np.array(texts(edge["kind"], ""), dtype=str).reshape(-1), metadata=metadata,
+        levels=within(numbers(building["levels"], np.nan, float), 0.0, 1000.0, "a building's levels")
+        if version != "1" else None,
+        building_attributes=[None if v is None else str(v) for v in building["attributes"]]
+        if version != "1" else None,
+        attribute_fields=_attribute_fields(metadata, path) if version != "1" else [])
+
+
+def _attribute_fields(metadata: Dict[str, str], path: str) -> List[Tuple[str, str]]:
+    """The (name, kind) list of ``metadata.building_attribute_fields``; an InputError where it is damaged."""
+    try:
+        fields = json.loads(metadata.get("building_attribute_fields") or "[]")
+        out = [(str(name), str(kind)) for name, kind in fields]
+    except (ValueError, TypeError) as err:
+        raise InputError(f"{path}: metadata 'building_attribute_fields' is not a JSON list of [name, kind] "
+                         f"({err}); prepare the city again") from err
+    if any(kind not in ATTRIBUTE_KINDS for _, kind in out):
+        raise InputError(f"{path}: metadata 'building_attribute_fields' names a kind that is not one of "
+                         f"{', '.join(ATTRIBUTE_KINDS)}; prepare the city again")
+    return out

@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import argparse
-import json
 import os
+import re
+import signal
 import sys
 import time
+import zipfile
 
 import numpy as np
-from typing import Callable, Dict, Optional, Sequence, Tuple
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 from .adjacency import AdjacencyOptions
 from .assign import KNOWN_POLICIES, KnownOptions
@@ -18,6 +20,8 @@ from .citygraph import PrepareOptions, prepare, read_city_graph, write_city_grap
 from .codec import CodecConfig
 from .crs import label as crs_label
 from .errors import InputError
+from .files import (Interrupted, atomic_path, check_destinations, interruptible, remove_live_temporaries,
+                    same_file, write_json)
 from .forked import WorkerError
 from .progress import TerminalBar, silent
 from .resources import shipped_model
@@ -41,25 +45,76 @@ def command(name: str, summary: str) -> Callable:
     return register
 
 
+class CommandParser(argparse.ArgumentParser):
+    """argparse's parser, but a bad option ends with the engine's one line ``error: ...`` and exit 2."""
+
+    def error(self, message: str):
+        sys.stderr.write(f"error: {self.prog}: {message} (see --help)\n")
+        sys.exit(2)
+
+
 def _bbox(text: str):
     try:
         values = tuple(float(v) for v in text.split(","))
     except ValueError:
         values = ()
-    if len(values) != 4 or not (values[0] < values[2] and values[1] < values[3]):
-        raise argparse.ArgumentTypeError("--bbox takes MIN_LON,MIN_LAT,MAX_LON,MAX_LAT")
+    if (len(values) != 4 or not all(np.isfinite(values)) or not (values[0] < values[2] and values[1] < values[3])
+            or min(values[0], values[2]) < -180 or max(values[0], values[2]) > 180
+            or min(values[1], values[3]) < -90 or max(values[1], values[3]) > 90):
+        raise argparse.ArgumentTypeError("--bbox takes MIN_LON,MIN_LAT,MAX_LON,MAX_LAT in degrees, west < east, "
+                                         "south < north")
     return values
 
 
-def _positive(text: str) -> float:
-    value = float(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a non-negative number, got {text}")
-    return value
+def _number(low: Optional[float] = None, high: Optional[float] = None, above: bool = False) -> Callable[[str], float]:
+    """An argparse type: a finite number at least ``low`` (more than it with ``above``) and at most ``high``."""
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            value = float("nan")
+        if (not np.isfinite(value) or (low is not None and (value <= low if above else value < low))
+                or (high is not None and value > high)):
+            bounds = [f"{'above' if above else 'at least'} {low:g}"] if low is not None else []
+            bounds += [f"at most {high:g}"] if high is not None else []
+            raise argparse.ArgumentTypeError(f"expected a finite number {' and '.join(bounds)}, got {text!r}")
+        return value
+    return parse
 
 
-def _same_file(a: str, b: str) -> bool:
-    return os.path.exists(a) and os.path.exists(b) and os.path.samefile(a, b)
+def _count(low: int = 1, high: Optional[int] = None) -> Callable[[str], int]:
+    """An argparse type: a whole number at least ``low`` (and at most ``high``)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if value < low or (high is not None and value > high):
+            span = f"from {low} to {high}" if high is not None else f"at least {low}"
+            raise argparse.ArgumentTypeError(f"expected a whole number {span}, got {text}")
+        return value
+    return parse
+
+
+#: random seeds: what numpy's and torch's generators both take
+MAX_SEED = 2 ** 32 - 1
+_seed = _count(0, MAX_SEED)
+_positive = _number(0.0)
+
+
+def _ids(text: str) -> List[int]:
+    try:
+        ids = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated block ids, got {text!r}") from None
+    if not ids:
+        raise argparse.ArgumentTypeError("expected at least one block id")
+    return ids
+
+
+def _path_of(uri: Optional[str]) -> Optional[str]:
+    """The file of an OGR source (``PATH|layername=...``), or None."""
+    return split_uri(uri)[0] if uri else None
 
 
 def _print_table(title: str, rows: Dict[str, object]) -> None:
@@ -93,6 +148,12 @@ def add_prepare(p: argparse.ArgumentParser) -> None:
                    help="longer-to-wider empty faces are road medians (default %(default)s)")
     p.add_argument("--no-close-boundary", action="store_true",
                    help="do not close the network along the data extent")
+    p.add_argument("--stray-km", type=_number(0.0, 1000.0), default=ReadOptions.stray_km,
+                   help="km; features away from the main data by more than about this are left out and reported "
+                        "(docs/city-graph.md; 0: keep every feature; default %(default)s)")
+    p.add_argument("--snap", type=_number(0.0, 10.0), default=BlockOptions.snap_m,
+                   help="m; a road end this close to another road is joined to it (0: off; default %(default)s; "
+                        "about 1-2 m for roads cut at vector-tile edges)")
     p.add_argument("--bridge", type=_positive, default=AdjacencyOptions.bridge_m,
                    help="m; blocks this close across a dropped median are adjacent (default %(default)s)")
     p.add_argument("--empty-blocks", choices=KNOWN_POLICIES, default="auto",
@@ -105,15 +166,24 @@ def add_prepare(p: argparse.ArgumentParser) -> None:
 def run_prepare(args) -> int:
     if not args.sources and not args.blocks:
         raise InputError("give at least one SRC (roads and buildings) or --blocks")
-    for uri in list(args.sources) + ([args.blocks] if args.blocks else []):
-        if _same_file(split_uri(uri)[0], args.output):
-            raise InputError(f"the output {args.output} is one of the inputs; inputs are never overwritten")
+    check_destinations([("-o", args.output)], [_path_of(u) for u in list(args.sources) + [args.blocks]])
+    named = [_path_of(u) for u in args.sources]
+    for k, path in enumerate(named):
+        twice = [u for u, other in zip(args.sources[:k], named[:k]) if same_file(path, other)
+                 and split_uri(u)[1] == split_uri(args.sources[k])[1]]
+        if twice:
+            raise InputError(f"{args.sources[k]} is given twice (also as {twice[0]}): its features would count double")
     classes = tuple(c.strip() for c in args.road_classes.split(",") if c.strip())
+    if not classes and not args.blocks:
+        raise InputError("--road-classes names no class")
+    if args.min_area >= args.max_area:
+        raise InputError(f"--min-area {args.min_area:g} must be below --max-area {args.max_area:g}")
     options = PrepareOptions(
         read=ReadOptions(road_classes=classes, bbox_lonlat=args.bbox, assume_crs=args.crs,
-                         drop_tunnels=not args.keep_tunnels),
+                         drop_tunnels=not args.keep_tunnels, stray_km=args.stray_km),
         blocks=BlockOptions(min_area_m2=args.min_area, max_area_m2=args.max_area, sliver_width_m=args.sliver_width,
-                            sliver_aspect=args.sliver_aspect, close_boundary=not args.no_close_boundary),
+                            sliver_aspect=args.sliver_aspect, close_boundary=not args.no_close_boundary,
+                            snap_m=args.snap),
         adjacency=AdjacencyOptions(bridge_m=args.bridge),
         known=KnownOptions(policy=args.empty_blocks))
     start = time.monotonic()
@@ -135,8 +205,8 @@ def add_codec_eval(p: argparse.ArgumentParser) -> None:
                      "back and print the reconstruction metrics (docs/metrics.md).")
     p.add_argument("city", metavar="CITY.gpkg", help="city graph file made by 'prepare'")
     p.add_argument("--json", metavar="OUT.json", help="also write the metrics as JSON")
-    p.add_argument("--rows", type=int, default=CodecConfig.rows, help="grid rows (default %(default)s)")
-    p.add_argument("--cols", type=int, default=CodecConfig.cols, help="grid columns (default %(default)s)")
+    p.add_argument("--rows", type=_count(1, 64), default=CodecConfig.rows, help="grid rows (default %(default)s)")
+    p.add_argument("--cols", type=_count(1, 256), default=CodecConfig.cols, help="grid columns (default %(default)s)")
     p.add_argument("--decoded", metavar="OUT.gpkg", help="also write the decoded and real buildings")
     p.add_argument("--png", metavar="OUT.png", help="also draw real against decoded buildings")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -145,31 +215,21 @@ def add_codec_eval(p: argparse.ArgumentParser) -> None:
 
 def run_codec_eval(args) -> int:
     from .codec_eval import evaluate_codec, write_decoded
-    if args.rows < 1 or args.cols < 1:
-        raise InputError("--rows and --cols must be at least 1")
-    for out in (args.json, args.decoded, args.png):
-        if out and _same_file(out, args.city):
-            raise InputError(f"the output {out} is the input city graph; inputs are never overwritten")
+    check_destinations([("--json", args.json), ("--decoded", args.decoded), ("--png", args.png)], [args.city])
     graph = read_city_graph(args.city)
     decoded: list = []
     result = evaluate_codec(graph, CodecConfig(rows=args.rows, cols=args.cols),
                             progress=silent if args.quiet else TerminalBar(), decoded=decoded)
     _print_table(f"codec round trip of {graph.name}", result)
     if args.json:
-        _write_json(args.json, result)
+        write_json(args.json, result)
     if args.decoded:
         write_decoded(args.decoded, graph, decoded)
     if args.png:
         from .plots import plot_round_trip
-        os.makedirs(os.path.dirname(os.path.abspath(args.png)), exist_ok=True)
-        plot_round_trip(graph, decoded, args.png)
+        with atomic_path(args.png) as temporary:
+            plot_round_trip(graph, decoded, temporary)
     return 0
-
-
-def _write_json(path: str, data: Dict) -> None:
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    with open(path, "w", encoding="utf-8") as handle:
-        json.dump(data, handle, indent=2, sort_keys=True)
 
 
 @command("train-bvae", "train the block VAE and its DIM-Q codebook")
@@ -181,25 +241,25 @@ def add_train_bvae(p: argparse.ArgumentParser) -> None:
                      "the model file.")
     p.add_argument("cities", nargs="+", metavar="CITY.gpkg", help="city graph files made by 'prepare'")
     p.add_argument("-o", "--output", required=True, metavar="MODEL.pt")
-    p.add_argument("--epochs", type=int, default=TrainConfig.epochs)
-    p.add_argument("--batch", type=int, default=TrainConfig.batch)
-    p.add_argument("--lr", type=float, default=TrainConfig.lr)
-    p.add_argument("--seed", type=int, default=TrainConfig.seed)
-    p.add_argument("--threads", type=int, default=TrainConfig.threads, help="torch threads (default %(default)s)")
-    p.add_argument("--levels", type=int, default=TrainConfig.levels, help="DIM-Q bins per dimension")
+    p.add_argument("--epochs", type=_count(1), default=TrainConfig.epochs)
+    p.add_argument("--batch", type=_count(1), default=TrainConfig.batch)
+    p.add_argument("--lr", type=_number(0.0, 10.0, above=True), default=TrainConfig.lr)
+    p.add_argument("--seed", type=_seed, default=TrainConfig.seed)
+    p.add_argument("--threads", type=_count(1, 256), default=TrainConfig.threads, help="torch threads (default %(default)s)")
+    p.add_argument("--levels", type=_count(2, 4096), default=TrainConfig.levels, help="DIM-Q bins per dimension")
     p.add_argument("--layer", choices=("gat", "gcn", "sage"), default=BVAEConfig.layer)
-    p.add_argument("--hidden", type=int, default=BVAEConfig.hidden)
-    p.add_argument("--heads", type=int, default=BVAEConfig.heads)
-    p.add_argument("--depth", type=int, default=BVAEConfig.depth)
-    p.add_argument("--latent", type=int, default=BVAEConfig.latent)
+    p.add_argument("--hidden", type=_count(1, 4096), default=BVAEConfig.hidden)
+    p.add_argument("--heads", type=_count(1, 64), default=BVAEConfig.heads)
+    p.add_argument("--depth", type=_count(1, 32), default=BVAEConfig.depth)
+    p.add_argument("--latent", type=_count(1, 8192), default=BVAEConfig.latent)
     p.add_argument("--readout", choices=("slotwise", "pooled"), default=BVAEConfig.readout,
                    help="slot-wise: each slot reads and writes its own part of the latent; pooled: mean and max "
                         "pooling, one vector for every slot (default %(default)s)")
-    p.add_argument("--dropout", type=float, default=BVAEConfig.dropout,
+    p.add_argument("--dropout", type=_number(0.0, 0.99), default=BVAEConfig.dropout,
                    help="dropout on the slot codes of the slot-wise readout (default %(default)s)")
-    p.add_argument("--exists-weight", type=float, default=BVAEConfig.w_exists,
+    p.add_argument("--exists-weight", type=_number(0.0), default=BVAEConfig.w_exists,
                    help="weight of the existence loss against the other losses (default %(default)s)")
-    p.add_argument("--weight-decay", type=float, default=TrainConfig.weight_decay,
+    p.add_argument("--weight-decay", type=_number(0.0), default=TrainConfig.weight_decay,
                    help="AdamW weight decay (default %(default)s)")
     p.add_argument("--no-augment", action="store_true", help="no flips in the canonical frame")
     p.add_argument("--row-counts", action="store_true", help="predict each row's building count (packed columns)")
@@ -215,9 +275,8 @@ def run_train_bvae(args) -> int:
     from .bvae import BVAEConfig
     from .bvae_data import BlockArrays, encode_graphs
     from .train_bvae import TrainConfig, train_bvae
-    for city in args.cities:
-        if _same_file(city, args.output):
-            raise InputError(f"the output {args.output} is one of the inputs; inputs are never overwritten")
+    check_destinations([("-o", args.output), ("--checkpoint", args.checkpoint or args.output + ".ckpt"),
+                        ("--log", args.log), ("--dataset", args.dataset)], args.cities)
     from .distributed import start, stop
     ranks = start()                               # torchrun: this process's rank; else one process
     if ranks.distributed and not args.dataset:
@@ -230,7 +289,7 @@ def run_train_bvae(args) -> int:
     if args.dataset and os.path.exists(args.dataset):
         try:
             arrays = BlockArrays.load(args.dataset)
-        except (KeyError, ValueError, OSError):   # a cache of an older layout or a broken file: encode again
+        except (KeyError, ValueError, OSError, EOFError, zipfile.BadZipFile):  # older layout or broken: encode again
             arrays = None
     if arrays is None:
         arrays = encode_graphs([read_city_graph(c) for c in args.cities], seed=args.seed, progress=progress)
@@ -269,8 +328,8 @@ def add_bvae_eval(p: argparse.ArgumentParser) -> None:
     p.add_argument("cities", nargs="+", metavar="CITY.gpkg")
     p.add_argument("--model", required=True, metavar="MODEL.pt")
     p.add_argument("--split", choices=("test", "val"), default="test", help="held-out blocks to score")
-    p.add_argument("--seed", type=int, default=0, help="split and sigma sampling seed (as in training)")
-    p.add_argument("--refine-steps", type=int, default=None,
+    p.add_argument("--seed", type=_seed, default=0, help="split and sigma sampling seed (as in training)")
+    p.add_argument("--refine-steps", type=_count(0, 10000), default=None,
                    help="also the rows of mu refined by this many steps through the decoder (default: the "
                         "engine's setting; 0: none)")
     p.add_argument("--json", metavar="OUT.json")
@@ -281,6 +340,7 @@ def run_bvae_eval(args) -> int:
     from .bvae_data import TEST, VAL
     from .bvae_eval import evaluate_bvae
     from .train_bvae import REFINE_STEPS, load_model
+    check_destinations([("--json", args.json)], list(args.cities) + [args.model])
     loaded = load_model(args.model)
     graphs = [read_city_graph(c) for c in args.cities]
     results = evaluate_bvae(loaded, graphs, seed=args.seed, split=TEST if args.split == "test" else VAL,
@@ -291,7 +351,7 @@ def run_bvae_eval(args) -> int:
     for name, row in results.items():
         print(f"| {name} | " + " | ".join(f"{row[k]:.2f}" for k in keys) + f" | {row['n_test_blocks']} |")
     if args.json:
-        _write_json(args.json, results)
+        write_json(args.json, results)
     return 0
 
 
@@ -303,18 +363,18 @@ def add_train_gmae(p: argparse.ArgumentParser) -> None:
     p.add_argument("cities", nargs="+", metavar="CITY.gpkg")
     p.add_argument("--bvae", required=True, metavar="BVAE.pt")
     p.add_argument("-o", "--output", required=True, metavar="GMAE.pt")
-    p.add_argument("--steps", type=int, default=GMAETrainConfig.steps)
-    p.add_argument("--batch", type=int, default=GMAETrainConfig.batch, help="communities per step")
-    p.add_argument("--radius", type=float, default=GMAETrainConfig.radius_m, help="community radius, m")
-    p.add_argument("--lr", type=float, default=GMAETrainConfig.lr)
-    p.add_argument("--weight-decay", type=float, default=GMAETrainConfig.weight_decay)
-    p.add_argument("--isolate", type=float, default=GMAETrainConfig.isolate,
+    p.add_argument("--steps", type=_count(1), default=GMAETrainConfig.steps)
+    p.add_argument("--batch", type=_count(1), default=GMAETrainConfig.batch, help="communities per step")
+    p.add_argument("--radius", type=_number(0.0, above=True), default=GMAETrainConfig.radius_m, help="community radius, m")
+    p.add_argument("--lr", type=_number(0.0, 10.0, above=True), default=GMAETrainConfig.lr)
+    p.add_argument("--weight-decay", type=_number(0.0), default=GMAETrainConfig.weight_decay)
+    p.add_argument("--isolate", type=_number(0.0, 1.0), default=GMAETrainConfig.isolate,
                    help="share of training blocks whose edges are dropped in each batch")
-    p.add_argument("--eval-every", type=int, default=GMAETrainConfig.eval_every, help="steps between evaluations")
-    p.add_argument("--seed", type=int, default=GMAETrainConfig.seed)
-    p.add_argument("--split-seed", type=int, metavar="SEED",
+    p.add_argument("--eval-every", type=_count(1), default=GMAETrainConfig.eval_every, help="steps between evaluations")
+    p.add_argument("--seed", type=_seed, default=GMAETrainConfig.seed)
+    p.add_argument("--split-seed", type=_seed, metavar="SEED",
                    help="seed of the spatial split (default: --seed); keep it to vary only the training run")
-    p.add_argument("--threads", type=int, default=GMAETrainConfig.threads)
+    p.add_argument("--threads", type=_count(1, 256), default=GMAETrainConfig.threads)
     p.add_argument("--log", metavar="LOG.jsonl")
     p.add_argument("--checkpoint", metavar="CKPT", help="checkpoint file (default: OUTPUT.ckpt)")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint if there is one")
@@ -326,6 +386,8 @@ def run_train_gmae(args) -> int:
     from .train_bvae import load_model
     from .train_gmae import GMAETrainConfig, city_codes, train_gmae
     from .distributed import shard, start, stop
+    check_destinations([("-o", args.output), ("--checkpoint", args.checkpoint or args.output + ".ckpt"),
+                        ("--log", args.log)], list(args.cities) + [args.bvae])
     ranks = start()                               # torchrun: this process's rank; else one process
     bvae = load_model(args.bvae)
     mine = shard(args.cities, ranks)
@@ -358,12 +420,21 @@ def _add_model_arguments(p) -> None:
     p.add_argument("--bvae", metavar="BVAE.pt", help="block VAE model (default: the shipped one)")
 
 
+def _model_paths(args) -> List[str]:
+    """The block VAE and GMAE files ``--bvae`` / ``--model`` name, or the shipped ones."""
+    return [args.bvae or shipped_model("bvae.pt"), args.model or shipped_model("gmae.pt")]
+
+
 def _load_models(args, gmae_needed: bool = True):
     """The (block VAE, GMAE) of ``--bvae`` / ``--model``, the shipped ones by default; GMAE None if not needed."""
     from .train_bvae import load_model
     from .train_gmae import load_gmae
-    bvae = load_model(args.bvae or shipped_model("bvae.pt"))
-    return bvae, load_gmae(args.model or shipped_model("gmae.pt")) if gmae_needed else None
+    bvae_path = args.bvae or shipped_model("bvae.pt")
+    bvae = load_model(bvae_path)
+    if not gmae_needed:
+        return bvae, None
+    # a GMAE only with the block VAE whose codes it was trained on (train_gmae.check_pair)
+    return bvae, load_gmae(args.model or shipped_model("gmae.pt"), bvae=bvae, bvae_path=bvae_path)
 
 
 @command("generate", "complete or generate a city's building layout")
@@ -379,39 +450,46 @@ def add_generate(p: argparse.ArgumentParser) -> None:
     p.add_argument("--method", choices=METHODS, default="gmae")
     group = p.add_mutually_exclusive_group()
     group.add_argument("--keep-existing", action="store_true", help="completion: blocks with buildings are priors")
-    group.add_argument("--prior-fraction", type=float, help="keep this share of the blocks with buildings")
-    p.add_argument("--steps", type=int, default=12)
+    group.add_argument("--prior-fraction", type=_number(0.0, 1.0), help="keep this share of the blocks with buildings")
+    p.add_argument("--steps", type=_count(1, 1000), default=12)
     p.add_argument("--schedule", choices=SCHEDULES, default="cosine")
-    p.add_argument("--choice-noise", type=float, default=CHOICE_NOISE,
+    p.add_argument("--choice-noise", type=_number(0.0), default=CHOICE_NOISE,
                    help="Gumbel noise on the confidence ranking, annealed to 0 (default %(default)s; 0: greedy)")
     p.add_argument("--codes-from", choices=CODE_SOURCES,
                    help="gmae: give each block the most likely real code of the known blocks most similar in shape "
                         "(pool, the default), or draw each dimension's bin from the prediction (bins, as COHO; the "
                         "default with --style-from)")
-    p.add_argument("--candidates", type=int,
+    p.add_argument("--candidates", type=_count(1, 1000),
                    help=f"how many known blocks of the most similar shape: the code pool chooses the most likely "
                         f"(default {CANDIDATES}); copy takes one at random (default {COPY_CANDIDATES}: the nearest)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("--raw", action="store_true",
                    help="write the decoder's footprints as they are (default: moved inside or cut to the block, "
                         "overlaps removed)")
+    p.add_argument("--fill-open-space", action="store_true",
+                   help="also generate buildings in blocks the data marks as open space (parks, water, cemeteries, "
+                        "pitches: known_reason landuse); by default they stay empty")
+    p.add_argument("--no-height-fill", action="store_true",
+                   help="leave kept buildings without a height (and without levels) NULL; by default their height "
+                        "is predicted from their footprint and the city's known heights (height_src: predicted)")
     p.add_argument("--png", metavar="OUT.png", help="also draw the layout (the blocks nearest the centre)")
     p.add_argument("--timings", metavar="OUT.json", help="write the seconds of each stage (make bench reads it)")
-    p.add_argument("--workers", type=int, default=None,
+    p.add_argument("--workers", type=_count(1, 64), default=None,
                    help="processes that decode and tidy the generated blocks (default: the available cores, at "
                         f"most {MAX_WORKERS}; the output is the same for any number)")
     p.add_argument("--style-from", metavar="OTHER.gpkg", help="steer generation towards this city's blocks")
-    p.add_argument("--style-blocks", metavar="IDS", help="comma-separated block ids of the style city to use")
-    p.add_argument("--style-strength", type=int, default=4, help="super nodes per generated block (default 4)")
+    p.add_argument("--style-blocks", type=_ids, metavar="IDS", help="comma-separated block ids of the style city to use")
+    p.add_argument("--style-strength", type=_count(1, 64), default=4, help="super nodes per generated block (default 4)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=run_generate)
 
 
 def run_generate(args) -> int:
-    from .layout import complete_city, write_layout
-    if _same_file(args.city, args.output):
-        raise InputError(f"the output {args.output} is the input city graph; inputs are never overwritten")
-    if args.steps < 1:
-        raise InputError("--steps must be at least 1")
+    from .layout import complete_city, fill_kept_heights, write_layout
+    check_destinations([("-o", args.output), ("--png", args.png), ("--timings", args.timings)],
+                       [args.city, args.style_from] + _model_paths(args))
+    if args.style_blocks and not args.style_from:
+        raise InputError("--style-blocks needs --style-from")
     clock = time.perf_counter()
     bvae, gmae = _load_models(args, gmae_needed=args.method != "random")
     timings = {"load models": time.perf_counter() - clock}
@@ -424,8 +502,8 @@ def run_generate(args) -> int:
         from .style import StyleSource
         from .train_gmae import city_codes
         other = read_city_graph(args.style_from)
-        ids = [int(v) for v in args.style_blocks.split(",")] if args.style_blocks else None
-        style = StyleSource.from_codes(city_codes(other, bvae, args.seed), ids, other.n_buildings_per_block > 0)
+        style = StyleSource.from_codes(city_codes(other, bvae, args.seed), args.style_blocks,
+                                       other.n_buildings_per_block > 0)
     # without --prior-fraction this is completion (--keep-existing, the default)
     layout = complete_city(graph, bvae, gmae, keep_existing=args.prior_fraction is None,
                            prior_fraction=args.prior_fraction, steps=args.steps,
@@ -433,20 +511,26 @@ def run_generate(args) -> int:
                            style_strength=args.style_strength if style is not None else 0,
                            choice_noise=args.choice_noise, tidy=not args.raw, codes_from=args.codes_from,
                            candidates=args.candidates, timings=timings,
-                           workers=min(MAX_WORKERS, available_cores()) if args.workers is None else args.workers)
+                           workers=min(MAX_WORKERS, available_cores()) if args.workers is None else args.workers,
+                           fill_open_space=args.fill_open_space, progress=None if args.quiet else TerminalBar())
+    clock = time.perf_counter()
+    filled = 0 if args.no_height_fill else fill_kept_heights(graph, layout)
+    timings["kept buildings' missing heights"] = time.perf_counter() - clock
     clock = time.perf_counter()
     write_layout(args.output, graph, layout)
     timings["write GeoPackage"] = time.perf_counter() - clock
     if args.timings:
-        _write_json(args.timings, {"blocks": graph.n_blocks, "buildings": len(layout.footprints), "stages": timings})
+        write_json(args.timings, {"blocks": graph.n_blocks, "buildings": len(layout.footprints), "stages": timings})
     if args.png:
         from .plots import plot_layout
-        os.makedirs(os.path.dirname(os.path.abspath(args.png)), exist_ok=True)
-        plot_layout(graph, layout.footprints, layout.height, layout.source, args.png,
-                    f"{graph.name}: {args.method} layout, {args.steps} steps")
+        with atomic_path(args.png) as temporary:
+            plot_layout(graph, layout.footprints, layout.height, layout.source, temporary,
+                        f"{graph.name}: {args.method} layout, {args.steps} steps")
     sources = np.array(layout.source)
     _print_table(f"{args.output}: {args.method} layout of {graph.name}",
                  {"blocks_generated": len(layout.generated_blocks), "buildings_prior": int((sources == "prior").sum()),
+                  "buildings_in_no_block_kept": int((sources == "unassigned").sum()),
+                  "kept_heights_predicted": filled,
                   "buildings_generated": int((sources == "generated").sum()),
                   "seconds": time.monotonic() - start})
     return 0
@@ -464,12 +548,13 @@ def add_evaluate(p: argparse.ArgumentParser) -> None:
 
 def run_evaluate(args) -> int:
     from .evaluate import evaluate_layout, read_layout_file
+    check_destinations([("--json", args.json)], [args.real, args.generated])
     graph = read_city_graph(args.real)
-    buildings, generated = read_layout_file(args.generated)
+    buildings, generated = read_layout_file(args.generated, city=graph)   # refused unless a layout of --real
     result = evaluate_layout(graph, buildings, generated)
     _print_table(f"{args.generated} against {args.real}", result)
     if args.json:
-        _write_json(args.json, result)
+        write_json(args.json, result)
     return 0
 
 
@@ -482,13 +567,13 @@ def add_probe(p: argparse.ArgumentParser) -> None:
     p.add_argument("city", metavar="CITY.gpkg")
     p.add_argument("--labels", required=True, metavar="POLYGONS", help="label polygons (any OGR source)")
     p.add_argument("--field", required=True, help="numeric field of the label polygons")
-    p.add_argument("--low", type=float, default=1 / 3, help="quantile below which a block is one class (1/3)")
-    p.add_argument("--high", type=float, default=2 / 3, help="quantile above which it is the other (2/3)")
+    p.add_argument("--low", type=_number(0.0, 1.0, above=True), default=1 / 3, help="quantile below which a block is one class (1/3)")
+    p.add_argument("--high", type=_number(0.0, 1.0), default=2 / 3, help="quantile above which it is the other (2/3)")
     p.add_argument("--higher-is-disadvantaged", action="store_true",
                    help="high values are the disadvantaged class (e.g. poverty); default: low values (income)")
     p.add_argument("--classifier", choices=CLASSIFIERS, default="svm")
     _add_model_arguments(p)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("-o", "--output", required=True, metavar="PROBE.gpkg")
     p.add_argument("--json", metavar="OUT.json")
     p.set_defaults(run=run_probe)
@@ -496,8 +581,10 @@ def add_probe(p: argparse.ArgumentParser) -> None:
 
 def run_probe(args) -> int:
     from .probe import label_blocks, probe_city, read_labels, write_probe
-    if _same_file(args.city, args.output) or _same_file(args.labels, args.output):
-        raise InputError(f"the output {args.output} is an input; inputs are never overwritten")
+    check_destinations([("-o", args.output), ("--json", args.json)],
+                       [args.city, _path_of(args.labels)] + _model_paths(args))
+    if args.low >= args.high:
+        raise InputError(f"--low {args.low:g} must be below --high {args.high:g}")
     bvae, gmae = _load_models(args)
     graph = read_city_graph(args.city)
     polygons, values = read_labels(args.labels, args.field, graph.crs)
@@ -507,7 +594,7 @@ def run_probe(args) -> int:
     for name, scores in result["scores"].items():
         _print_table(f"{name} ({args.classifier}, grouped by label polygon)", scores)
     if args.json:
-        _write_json(args.json, result["scores"])
+        write_json(args.json, result["scores"])
     return 0
 
 
@@ -519,7 +606,7 @@ def add_plot(p: argparse.ArgumentParser) -> None:
     p.add_argument("city", metavar="CITY.gpkg")
     p.add_argument("layouts", nargs="+", metavar="LAYOUT.gpkg")
     p.add_argument("--titles", help="comma-separated panel titles for the layouts (default: file names)")
-    p.add_argument("--blocks", type=int, default=60, help="how many central blocks to draw (60)")
+    p.add_argument("--blocks", type=_count(1), default=60, help="how many central blocks to draw (60)")
     p.add_argument("-o", "--output", required=True, metavar="OUT.png")
     p.set_defaults(run=run_plot)
 
@@ -527,16 +614,17 @@ def add_plot(p: argparse.ArgumentParser) -> None:
 def run_plot(args) -> int:
     from .evaluate import read_layout_file
     from .plots import Panel, plot_panels, real_panel
+    check_destinations([("-o", args.output)], [args.city] + list(args.layouts))
     graph = read_city_graph(args.city)
     titles = args.titles.split(",") if args.titles else [os.path.basename(p) for p in args.layouts]
     if len(titles) != len(args.layouts):
         raise InputError(f"--titles names {len(titles)} panels for {len(args.layouts)} layouts")
     panels = [real_panel(graph)]
     for title, path in zip(titles, args.layouts):
-        buildings, _ = read_layout_file(path)
+        buildings, _ = read_layout_file(path, city=graph)
         panels.append(Panel(title, [b[0] for b in buildings], [b[2] for b in buildings], [b[3] for b in buildings]))
-    os.makedirs(os.path.dirname(os.path.abspath(args.output)), exist_ok=True)
-    plot_panels(graph, panels, args.output, graph.name, args.blocks, counts=True)
+    with atomic_path(args.output) as temporary:
+        plot_panels(graph, panels, temporary, graph.name, args.blocks, counts=True)
     print(args.output)
     return 0
 
@@ -550,7 +638,7 @@ def parser(wanted: Optional[str] = None) -> argparse.ArgumentParser:
     ``wanted`` and the others' names and summaries ("" or an unknown name: no command's options). The model
     commands' option defaults come from modules that import torch (0.8 s and 185 MB here), which
     ``prepare``, ``codec-eval``, ``evaluate`` and ``plot`` do not need."""
-    top = argparse.ArgumentParser(prog="python3 -m engine", description="COHO city layout engine")
+    top = CommandParser(prog="python3 -m engine", description="COHO city layout engine")
     commands = top.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, (summary, add) in COMMANDS.items():
         sub = commands.add_parser(name, help=summary)
@@ -560,16 +648,58 @@ def parser(wanted: Optional[str] = None) -> argparse.ArgumentParser:
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Run one command: 0 when it succeeded; 2 and one line ``error: ...`` on stderr for bad input or an
+    output that cannot be written; 130 / 143 when interrupted by SIGINT / SIGTERM (nothing half-written is
+    left); 1 for a failure of the engine itself (its traceback only with COHO_DEBUG=1)."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    args = parser(next((a for a in argv if not a.startswith("-")), "")).parse_args(argv)
-    if args.command in INFERENCE_COMMANDS:
-        from .runtime import use_threads
-        use_threads()
     try:
-        return args.run(args)
+        with interruptible():
+            args = parser(next((a for a in argv if not a.startswith("-")), "")).parse_args(argv)
+            if args.command in INFERENCE_COMMANDS:
+                from .runtime import use_threads
+                use_threads()
+            return args.run(args)
     except InputError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+        return _fail(str(err), 2)
+    except KeyboardInterrupt as err:
+        signum = err.signum if isinstance(err, Interrupted) else signal.SIGINT
+        return _interrupted(signum)
     except WorkerError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 1
+        return _fail(str(err), 1)
+    except MemoryError:
+        return _fail("out of memory (try fewer --workers or a smaller area)", 1)
+    except BrokenPipeError:                   # the summary's reader left (``| head``): the work is done
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 0
+    except OSError as err:
+        where = f"{err.filename}: " if err.filename else ""
+        return _fail(f"{where}{err.strerror or err}", 2)
+    except Exception as err:  # an engine failure: one line unless asked for the traceback
+        interrupted = INTERRUPTED_BY.match(str(err))  # torch turns a signal during its import into this
+        if isinstance(err, RuntimeError) and interrupted:
+            return _interrupted(int(interrupted.group(1)))
+        if os.environ.get("COHO_DEBUG"):
+            raise
+        return _fail(f"unexpected {type(err).__name__}: {err} (COHO_DEBUG=1 shows where; please report it)", 1)
+
+
+#: how torch reports a signal that came while it was busy
+INTERRUPTED_BY = re.compile(r"Interrupted: signal (\d+)")
+
+
+def _interrupted(signum: int) -> int:
+    """The one line of an interrupted run; what was half-written is removed, the rest of the shutdown is
+    quiet (objects that still hold a removed file may complain while they go)."""
+    sys.unraisablehook = lambda unraisable: None
+    return _fail(f"interrupted by {signal.Signals(signum).name}; every file not yet complete was removed",
+                 128 + signum)
+
+
+def _fail(message: str, status: int) -> int:
+    """Remove what is half-written, print the one error line, return ``status``."""
+    remove_live_temporaries()
+    TerminalBar.end_open_lines()
+    first = message.strip().splitlines()[0] if message.strip() else "failed"
+    print(f"error: {first}", file=sys.stderr)
+    return status

@@ -18,19 +18,24 @@ footprint's minimum-area rectangle, height.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
-from typing import Dict, List, Sequence, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
-from osgeo import ogr
+from osgeo import ogr, osr
 from scipy.optimize import linear_sum_assignment
 from scipy.stats import wasserstein_distance
 from shapely import wkb
+from shapely.errors import ShapelyError
 
 from .citygraph import CityGraph
+from .crs import describe
 from .errors import InputError
 from .geometry import exterior_rings, hull_rect, min_area_rects
 from .metrics import ReconstructionMetrics
+from .polygon_store import wkb_at
+from .sources import wkb_is_finite
 
 
 @dataclass
@@ -93,19 +98,96 @@ def context(layouts: Dict[int, BlockLayout], scored: Sequence[int], edges: np.nd
     return float(np.nanmean(values)) if np.isfinite(values).any() else 0.0
 
 
-def read_layout_file(path: str):
-    """Buildings (geometry, block_id, height, source) and the generated flag per block of a ``generate`` output."""
+#: the fields a layout written by ``generate`` has in each of its layers
+LAYOUT_FIELDS = {"buildings": ("block_id", "height", "source"), "blocks": ("block_id", "generated")}
+
+
+def read_layout_file(path: str, city: Optional[CityGraph] = None):
+    """Buildings (geometry, block_id, height, source) and the generated flag per block of a ``generate``
+    output; with ``city``, refused unless it is a layout of that city: the same CRS and the same blocks
+    (ids and geometries, ``check_layout_blocks``). A file that is not such a layout (a city graph file, say),
+    a NULL geometry or block id, or a coordinate that is not a finite number is an InputError."""
+    if not os.path.exists(path):
+        raise InputError(f"{path}: no such file")
     try:
         data = ogr.Open(path)
     except RuntimeError as err:
         raise InputError(f"{path}: not a GeoPackage GDAL can read ({err})") from err
     if data is None or data.GetLayerByName("buildings") is None or data.GetLayerByName("blocks") is None:
         raise InputError(f"{path}: not a layout written by 'generate' (needs layers buildings and blocks)")
-    buildings = [(wkb.loads(bytes(f.GetGeometryRef().ExportToWkb())), f.GetField("block_id"),
-                  f.GetField("height") if f.GetField("height") is not None else np.nan, f.GetField("source"))
-                 for f in data.GetLayerByName("buildings")]
-    generated = {f.GetField("block_id"): bool(f.GetField("generated")) for f in data.GetLayerByName("blocks")}
+    for name, fields in LAYOUT_FIELDS.items():
+        definition = data.GetLayerByName(name).GetLayerDefn()
+        missing = [f for f in fields if definition.GetFieldIndex(f) < 0]
+        if missing:
+            hint = " (it is a city graph file: give the output of 'generate')" \
+                if data.GetLayerByName("block_edges") is not None else ""
+            raise InputError(f"{path}: not a layout written by 'generate': layer {name!r} has no field "
+                             f"{', '.join(map(repr, missing))}{hint}")
+    try:
+        buildings = []
+        for f in data.GetLayerByName("buildings"):
+            geometry, block = f.GetGeometryRef(), f.GetField("block_id")
+            if geometry is None or block is None:
+                raise InputError(f"{path}: building {f.GetFID()} of the layout has no "
+                                 f"{'geometry' if geometry is None else 'block_id'}")
+            data_wkb = bytes(geometry.ExportToWkb(ogr.wkbNDR))
+            if not wkb_is_finite(data_wkb):
+                raise InputError(f"{path}: building {f.GetFID()} of the layout has a coordinate that is not a "
+                                 f"finite number")
+            height = f.GetField("height")
+            if height is not None and not abs(float(height)) <= 1000.0:     # inf, or absurd; NaN is read as NULL
+                raise InputError(f"{path}: building {f.GetFID()} of the layout has a height of {height} m, not a "
+                                 "building's")
+            buildings.append((wkb.loads(data_wkb), int(block), np.nan if height is None else float(height),
+                              f.GetField("source")))
+        generated, shapes = {}, {}
+        for f in data.GetLayerByName("blocks"):
+            block = f.GetField("block_id")
+            if block is None:
+                raise InputError(f"{path}: block {f.GetFID()} of the layout has no block_id")
+            generated[int(block)] = bool(f.GetField("generated"))
+            geometry = f.GetGeometryRef()
+            shapes[int(block)] = None if geometry is None else bytes(geometry.ExportToWkb(ogr.wkbNDR))
+        srs = data.GetLayerByName("blocks").GetSpatialRef()
+    except (RuntimeError, ShapelyError, ValueError, TypeError) as err:
+        if isinstance(err, InputError):
+            raise
+        raise InputError(f"{path}: the layout cannot be read ({type(err).__name__}: {err})") from err
+    if city is not None:
+        check_layout_blocks(path, city, srs, shapes)
     return buildings, generated
+
+
+def check_layout_blocks(path: str, city: CityGraph, srs: Optional[osr.SpatialReference],
+                        shapes: Dict[int, Optional[bytes]], tolerance_m: float = 1e-3) -> None:
+    """Refuse a layout that is not of ``city``: its CRS another, or its blocks not the city's blocks (every
+    block id 0 .. n - 1 once, each geometry the city's to ``tolerance_m``); a layout of another city
+    (or of this city prepared again with other options) would be scored against the wrong blocks."""
+    from .crs import srs_from_user
+    name = city.name or "the city"
+    if srs is None:
+        raise InputError(f"{path}: the layout's blocks have no CRS; it cannot be a layout of {name}")
+    city_srs = srs_from_user(city.crs)
+    if not srs.IsSame(city_srs):
+        raise InputError(f"{path}: the layout is in another CRS ({describe(srs)}) than {name} "
+                         f"({describe(city_srs)}): not a layout of this city")
+    if sorted(shapes) != list(range(city.n_blocks)):
+        raise InputError(f"{path}: the layout's {len(shapes)} blocks are not the {city.n_blocks} blocks of {name} "
+                         f"(block ids 0 to {city.n_blocks - 1}): a layout of another city, or of another "
+                         f"preparation of it")
+    for b in range(city.n_blocks):
+        mine, theirs = shapes[b], wkb_at(city.blocks, b)
+        if mine == theirs:
+            continue
+        if mine is None or not wkb_is_finite(mine) or not _same_polygon(wkb.loads(mine), city.blocks[b], tolerance_m):
+            raise InputError(f"{path}: block {b} of the layout is not block {b} of {name}: a layout of another "
+                             f"city, or of another preparation of it")
+
+
+def _same_polygon(a, b, tolerance_m: float) -> bool:
+    """The same polygon to ``tolerance_m``: bounds within it and the areas within it times the perimeter."""
+    return bool(np.allclose(a.bounds, b.bounds, rtol=0.0, atol=tolerance_m)
+                and abs(a.area - b.area) <= tolerance_m * max(a.length, b.length))
 
 
 #: WD-5D's units: x, y, l, w in block units, height in tens of metres

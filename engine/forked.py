@@ -24,6 +24,8 @@ from typing import Callable, Dict, List, Sequence, TypeVar
 
 import numpy as np
 
+from .files import Interrupted
+
 Part = TypeVar("Part")
 Arrays = Dict[str, np.ndarray]
 
@@ -113,4 +115,4 @@ def _stop(pid: int) -> None:
 
 
 def _raise_interrupt(signum, frame) -> None:
-    raise KeyboardInterrupt(f"signal {signum}")
+    raise Interrupted(signum)

@@ -17,13 +17,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional, Tuple
+from typing import Callable, Optional, Tuple
 
 import numpy as np
 import torch
 
 from .gmae import GMAE
 from .graph_layers import TableNeighbours
+from .progress import ProgressCallback
 from .train_gmae import graph_tensors
 
 SCHEDULES = ("cosine", "linear", "log")
@@ -111,10 +112,11 @@ class Prediction:
 
 def predict(model: GMAE, features: torch.Tensor, blocks: np.ndarray, temperature: float,
             generator: Optional[torch.Generator], pool: Optional[CodePool] = None,
-            chunk: int = CHUNK) -> Prediction:
+            chunk: int = CHUNK, after_chunk: Optional[Callable[[float], None]] = None) -> Prediction:
     """Draw a code for each of ``blocks`` from its context features and score it; with a ``pool`` also pick
     its most likely candidate, from the same logits. ``chunk`` blocks at a time. With a pool and no
-    ``generator`` nothing is drawn (``score`` is then empty)."""
+    ``generator`` nothing is drawn (``score`` is then empty). ``after_chunk``, if given, is called with the
+    share of ``blocks`` done after each chunk (a progress callback may stop the work there)."""
     if pool is None and generator is None:
         raise ValueError("predict needs a generator to draw codes without a pool")
     codes, scores, picks, pick_scores = [], [], [], []
@@ -128,12 +130,16 @@ def predict(model: GMAE, features: torch.Tensor, blocks: np.ndarray, temperature
                 scores.append((logits.gather(1, drawn.unsqueeze(1))[:, 0] - log_normaliser).mean(1).numpy())
             if pool is None:
                 codes.append(drawn.numpy())
+                if after_chunk is not None:
+                    after_chunk(min(start + chunk, len(blocks)) / len(blocks))
                 continue
             options = torch.from_numpy(pool.q[pool.candidates[part]])                 # (n, K, D)
             score = mean_log_probabilities(logits, log_normaliser, options)
             best = score.argmax(1)
             picks.append(best.numpy())
             pick_scores.append(score[torch.arange(len(part)), best].numpy())
+            if after_chunk is not None:
+                after_chunk(min(start + chunk, len(blocks)) / len(blocks))
     if pool is None:
         return Prediction(joined(scores, np.zeros(0, np.float32)),
                           codes=joined(codes, np.zeros((0, model.config.dims), np.int64)))
@@ -164,12 +170,15 @@ class Generated:
 def scheduled_generation(model: GMAE, q: np.ndarray, prior: np.ndarray, generate: np.ndarray, s: np.ndarray,
                          edges, centroids: np.ndarray, steps: int = 12, schedule: str = "cosine",
                          seed: int = 0, temperature: float = 1.0, choice_noise: float = CHOICE_NOISE,
-                         pool: Optional[CodePool] = None) -> Generated:
+                         pool: Optional[CodePool] = None, progress: Optional[ProgressCallback] = None) -> Generated:
     """Generate the blocks ``generate`` (bool) given the ``prior`` (bool) codes in ``q``.
 
     Blocks that are neither priors nor generated (no code: unknown, cut by the extent) stay masked context.
     With a ``pool`` each accepted block takes the candidate real code most likely under its prediction
     instead of its drawn bins; the ranking still uses the drawn bins' confidence.
+    ``progress``, if given, is called before each step's graph pass and after each chunk of its predictions
+    (a callback that raises, e.g. ``progress.Cancelled``, stops generation there); it draws nothing, so
+    the result is the same with and without it.
     """
     n = len(q)
     q = q.copy()
@@ -190,8 +199,13 @@ def scheduled_generation(model: GMAE, q: np.ndarray, prior: np.ndarray, generate
             left = todo[masked.numpy()[todo]]
             if len(left) == 0:
                 break
+            step_done = None
+            if progress is not None:
+                progress((t - 1) / steps, f"generation step {t} of {steps}")
+                step_done = lambda share, t=t: progress((t - 1 + share) / steps, f"generation step {t} of {steps}")
             features = model.encode(torch.from_numpy(q), masked, base["s"], graph, base["distance"], fixed)
-            prediction = predict(model, features, left, temperature, generator, pool)   # only blocks left
+            prediction = predict(model, features, left, temperature, generator, pool,   # only blocks left
+                                 after_chunk=step_done)
             take = counts[t - 1] - done
             score = prediction.score
             rank = score
@@ -208,4 +222,6 @@ def scheduled_generation(model: GMAE, q: np.ndarray, prior: np.ndarray, generate
             step[chosen] = t
             masked[torch.from_numpy(chosen)] = False
             done += len(chosen)
+    if progress is not None:
+        progress(1.0, "generated")
     return Generated(q, step, confidence)

@@ -9,21 +9,22 @@ per-feature path (a Python call per field and feature) took most of the writing 
 from __future__ import annotations
 
 import itertools
-import os
 import sqlite3
 import struct
-import tempfile
 from dataclasses import dataclass, field
 from typing import Callable, Iterable, List, Optional, Sequence, Tuple
 
 import numpy as np
 from osgeo import ogr, osr
 
+from .errors import InputError
+from .files import atomic_path
+
 ogr.UseExceptions()
 
-Field = Tuple[str, str]   # (name, "int" | "real" | "str")
-OGR_TYPES = {"int": ogr.OFTInteger, "real": ogr.OFTReal, "str": ogr.OFTString}
-CASTS = {"int": int, "real": float, "str": str}   # each kind's Python value as SQLite stores it
+Field = Tuple[str, str]   # (name, "int" | "int64" | "real" | "str")
+OGR_TYPES = {"int": ogr.OFTInteger, "int64": ogr.OFTInteger64, "real": ogr.OFTReal, "str": ogr.OFTString}
+CASTS = {"int": int, "int64": int, "real": float, "str": str}   # each kind's Python value as SQLite stores it
 _ENVELOPE_HEADER = struct.Struct("<2sBBi4d")   # "GP", version 0, flags, srs_id, minx, maxx, miny, maxy
 _EMPTY_HEADER = struct.Struct("<2sBBi")
 _LITTLE_ENDIAN, _XY_ENVELOPE, _EMPTY = 0x01, 0x02, 0x10   # GeoPackage blob flag bits
@@ -50,23 +51,19 @@ class GeoPackageDraft:
 
 def write_geopackage(path: str, fill: Callable[[GeoPackageDraft], None]) -> None:
     """Let ``fill`` add the layers (``add_layer``) and their records (``write_records``), write them to a
-    temporary GeoPackage beside ``path`` and only then rename it onto ``path``: the file is written completely
-    or not at all."""
+    temporary GeoPackage beside ``path`` and only then rename it onto ``path`` (``files.atomic_path``): the
+    file is written completely or not at all."""
     draft = GeoPackageDraft()
     fill(draft)
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(suffix=".gpkg", dir=directory)
-    os.close(handle)
-    os.unlink(temporary)
-    try:
-        create_layers(temporary, draft.layers)
-        insert_records(temporary, draft.layers)
-        os.replace(temporary, path)
-    finally:
-        for leftover in (temporary, temporary + "-journal", temporary + "-wal", temporary + "-shm"):
-            if os.path.exists(leftover):
-                os.unlink(leftover)
+    with atomic_path(path) as temporary:
+        try:
+            create_layers(temporary, draft.layers)
+        except RuntimeError as err:                     # GDAL's (a full disk, a lost folder)
+            raise InputError(f"{path}: could not be written ({err or 'the disk may be full'})") from err
+        try:
+            insert_records(temporary, draft.layers)
+        except sqlite3.Error as err:                    # SQLite's (a full disk); a record's own error passes
+            raise InputError(f"{path}: could not be written ({err})") from err
 
 
 def add_layer(dataset: GeoPackageDraft, name: str, srs: Optional[osr.SpatialReference], geometry_type: int,

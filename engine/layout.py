@@ -2,7 +2,10 @@
 
 ``complete_city`` picks the priors (``keep_existing``: every block with buildings; or a random
 ``prior_fraction`` of them), gives every other block a code by one of ``METHODS`` and decodes each
-generated code with the BVAE into footprints with heights. Priors keep their real buildings.
+generated code with the BVAE into footprints with heights. Priors keep their real buildings; completion
+(``keep_existing``) also passes through the buildings that stand in no block (source ``unassigned``).
+A kept building keeps its input attributes: ``write_layout`` writes them after ``schema.BUILDING_FIELDS``
+(``building_fields``, ``building_rows``; ``kept_attributes`` gives them by the input's own names).
 
 * ``gmae``: priority-scheduled GMAE generation (COHO).
 * ``random``: bins drawn from the per-dimension marginals (uniform, by construction of DIM-Q).
@@ -14,9 +17,10 @@ generated code with the BVAE into footprints with heights. Priors keep their rea
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import dataclass, field
-from typing import Dict, List, Optional
+from typing import Dict, Iterator, List, Optional, Tuple
 
 import numpy as np
 from osgeo import ogr
@@ -33,7 +37,10 @@ from .forked import can_fork, forked_map
 from .generate import CHOICE_NOISE, CodePool, scheduled_generation
 from .gpkg import GeoPackageDraft, add_layer, write_geopackage, write_records
 from .polygon_store import PolygonStore, wkb_at
+from .progress import ProgressCallback, substep
+from .heights import HeightOptions, fit_predict, levels_of
 from .runtime import collector_paused
+from .schema import BLOCK_FIELDS, BUILDING_FIELDS, HEIGHT_SOURCES, attribute_names
 from .tidy import block_footprints
 from .train_bvae import LoadedBVAE
 from .train_gmae import city_codes
@@ -62,9 +69,22 @@ class Layout:
     source: List[str] = field(default_factory=list)
     confidence: List[float] = field(default_factory=list)
     step: List[int] = field(default_factory=list)
+    origin: List[int] = field(default_factory=list)          # a kept building's index in the city graph, or -1
+    height_source: List[str] = field(default_factory=list)   # schema.HEIGHT_SOURCES' words, or "generated"
     generated_blocks: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     block_step: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     block_confidence: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+
+#: why a block may be known to be empty that makes it open space: land use (parks, water, cemeteries,
+#: pitches: ``assign.known_blocks``); such blocks receive no generated building unless asked for
+OPEN_SPACE_REASONS = ("landuse",)
+
+
+def open_space_blocks(graph: CityGraph) -> np.ndarray:
+    """Blocks without buildings that the data marks as open space (bool per block)."""
+    reason = np.asarray(graph.known_reason, dtype=object)
+    return (graph.n_buildings_per_block == 0) & np.asarray(graph.known, dtype=bool) & np.isin(reason, OPEN_SPACE_REASONS)
 
 
 def choose_priors(graph: CityGraph, has_code: np.ndarray, keep_existing: bool, prior_fraction: Optional[float],
@@ -89,7 +109,8 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
                   decode: Optional[np.ndarray] = None, choice_noise: float = CHOICE_NOISE,
                   temperature: float = 1.0, tidy: bool = True, codes_from: Optional[str] = None,
                   candidates: Optional[int] = None, timings: Optional[Dict[str, float]] = None,
-                  workers: int = 1) -> Layout:
+                  workers: int = 1, fill_open_space: bool = False,
+                  progress: Optional[ProgressCallback] = None) -> Layout:
     """``style`` (a ``style.StyleSource``) with ``style_strength`` > 0 steers the GMAE by super nodes.
 
     ``decode`` (bool per block): decode only these generated blocks to footprints (an evaluation of part of
@@ -103,6 +124,12 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
     random. ``candidates`` None: ``CANDIDATES`` for the pool, ``COPY_CANDIDATES`` (the nearest) for copy.
     ``workers`` > 1: the generated blocks are decoded and tidied in up to that many processes (one per share
     of whole decoding batches; ``forked``): the same output as one process, in the same order.
+    Blocks the data marks as open space (``open_space_blocks``: parks, water, ...) stay empty unless
+    ``fill_open_space`` (the benchmarks fill them, as the paper's protocol generates every block).
+    ``progress``, if given, is called between the pieces of the work (``PROGRESS_SHARES``: the priors'
+    codes, each generation step and chunk of its predictions, each decoding batch and each decoded block,
+    in one process); a callback that raises (``progress.Cancelled``) stops the work there. It draws
+    nothing and splits no batch: the layout is the same with and without it.
     """
     clock = Stopwatch(timings)
     if method not in METHODS:
@@ -125,9 +152,15 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
     has_code = np.zeros(graph.n_blocks, dtype=bool)
     has_code[trainable_blocks(graph)] = True
     prior = choose_priors(graph, has_code, keep_existing, prior_fraction, rng)
-    codes = city_codes(graph, bvae, seed, only=prior)       # only the priors' codes are ever read
+    report = StageProgress(progress)
+    report("priors", 0.0, "codes of the priors")
+    codes = city_codes(graph, bvae, seed, only=prior,       # only the priors' codes are ever read
+                       progress=report.part("priors"))
     clock.lap("codes of the priors")
+    report("generation", 0.0, f"{method} generation")
     generate = ~prior                        # priors without a code (at the extent's edge) are context only
+    if not fill_open_space:
+        generate &= ~open_space_blocks(graph)
     known = prior & codes.has_code
     block_step, block_confidence = np.where(prior, 0, 1), np.zeros(graph.n_blocks)
     if gmae is not None:                     # the known layouts that copy and the code pool take from
@@ -143,11 +176,12 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
             options[np.flatnonzero(generate)] = nearest_rows(codes.s[generate], pool_s, options.shape[1])
             pool = CodePool(pool_q, options)
         result = scheduled_generation(gmae, *inputs, steps, schedule, seed, temperature=temperature,
-                                      choice_noise=choice_noise, pool=pool)
+                                      choice_noise=choice_noise, pool=pool, progress=report.part("generation"))
         n = graph.n_blocks                       # super nodes (beyond n) are dropped here
         q, block_step, block_confidence = result.q[:n], result.step[:n], result.confidence[:n]
     elif method == "independent":
-        result = scheduled_generation(gmae, codes.q, known, generate, codes.s, [], graph.centroids, 1, schedule, seed)
+        result = scheduled_generation(gmae, codes.q, known, generate, codes.s, [], graph.centroids, 1, schedule, seed,
+                                      progress=report.part("generation"))
         q, block_confidence = result.q, result.confidence
     elif method == "copy":
         q = codes.q.copy()
@@ -155,19 +189,20 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
     else:
         q = codes.q.copy()
         q[generate] = rng.integers(0, bvae.dimq.levels, size=(int(generate.sum()), q.shape[1]))
+    if method in ("copy", "random"):         # no model probability: confidence NULL
+        block_confidence = np.where(generate, np.nan, 0.0)
     clock.lap(f"{method} generation")
+    report("decoding", 0.0, "decoding")
     todo = np.flatnonzero(generate & (True if decode is None else decode))
     z = bvae.dimq.dequantise(np.clip(q[todo], 0, bvae.dimq.levels - 1))
     z = z + sigma_noise(bvae.sigma_bank, len(todo), rng)
     layout = Layout(generated_blocks=todo, block_step=block_step, block_confidence=block_confidence)
     for b in np.flatnonzero(prior):
         for i in graph.buildings_of(b):
-            layout.footprints.append_from(graph.buildings, i)
-            layout.block.append(int(b))
-            layout.height.append(float(graph.heights[i]))
-            layout.source.append("prior")
-            layout.confidence.append(0.0)
-            layout.step.append(0)
+            append_existing(layout, graph, i, int(b), "prior")
+    if keep_existing:                        # completion keeps every building, also those in no block
+        for i in np.flatnonzero(graph.building_block < 0):
+            append_existing(layout, graph, i, -1, "unassigned")
     clock.lap("prior buildings")
     # whole decoding batches dealt in turn, so each block is decoded with the same neighbours in its batch
     # as in one process (the same bits), and the processes get a similar mix of blocks
@@ -175,13 +210,27 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
     parts = [(todo[turn == k], z[turn == k]) for k in range(workers) if k == 0 or (turn == k).any()]
     processes = len(parts) if can_fork() else 1
     decoded = forked_map(lambda part: decode_generated(graph, bvae, part[0], part[1], tidy,
-                                                       timings if processes == 1 else None), parts)
+                                                       timings if processes == 1 else None,
+                                                       report.part("decoding") if processes == 1 else None), parts)
     if processes > 1:                        # (one process: its stages are timed inside decode_generated)
         clock.lap(f"block frames, BVAE decoding, {footprint_stage(tidy)} ({processes} processes)")
+    report("decoding", 1.0, "decoded")
     clock = Stopwatch(timings)
     append_generated(layout, decoded, graph.n_blocks)
     clock.lap("collecting footprints")
     return layout
+
+
+def append_existing(layout: Layout, graph: CityGraph, i: int, block: int, source: str) -> None:
+    """Append the city's building ``i`` as it is (block -1: in no block)."""
+    layout.footprints.append_from(graph.buildings, i)
+    layout.block.append(block)
+    layout.height.append(float(graph.heights[i]))
+    layout.source.append(source)
+    layout.confidence.append(1.0)
+    layout.step.append(0)
+    layout.origin.append(int(i))
+    layout.height_source.append(HEIGHT_SOURCES.get(graph.height_sources[i], "missing"))
 
 
 def append_generated(layout: Layout, decoded: List[Dict[str, np.ndarray]], n_blocks: int) -> None:
@@ -200,33 +249,65 @@ def append_generated(layout: Layout, decoded: List[Dict[str, np.ndarray]], n_blo
         layout.block.append(b)
         layout.height.append(float(height[i]))
         layout.source.append("generated")
-        layout.confidence.append(float(layout.block_confidence[b]))
+        layout.confidence.append(float(np.exp(layout.block_confidence[b])))
         layout.step.append(int(layout.block_step[b]))
+        layout.origin.append(-1)
+        layout.height_source.append("generated")
 
 
 def decode_generated(graph: CityGraph, bvae: LoadedBVAE, blocks: np.ndarray, z: np.ndarray, tidy: bool,
-                     timings: Optional[Dict[str, float]] = None) -> Dict[str, np.ndarray]:
+                     timings: Optional[Dict[str, float]] = None,
+                     progress: Optional[ProgressCallback] = None) -> Dict[str, np.ndarray]:
     """The footprints of generated ``blocks`` decoded from their latents ``z``, as arrays (what a worker
     process sends back): ``block`` and ``height`` per footprint, ``wkb`` every footprint's WKB one after
-    the other (uint8) and ``wkb_end`` where each ends."""
+    the other (uint8) and ``wkb_end`` where each ends. ``progress``, if given, is called after each
+    decoding batch and each block's footprints; a chunk is then decoded one batch of ``DECODE_BATCH`` at a
+    time, the same batches as at once, so the same bits."""
     clock = Stopwatch(timings)
     block: List[int] = []
     height: List[float] = []
     wkb: List[bytes] = []
     for start in range(0, len(blocks), DECODE_CHUNK):
-        part = slice(start, start + DECODE_CHUNK)
-        frames, slots = decode_codes(graph, bvae, blocks[part], z[part])
-        clock.lap("block frames and BVAE decoding")
-        for b, frame, grid in zip(blocks[part], frames, slots):
-            rings = decode_block_rings(frame, grid, bvae.codec.cols)
-            footprints, kept = block_footprints(graph, b, rings, tidy)
-            wkb.extend(footprints.wkb(k) for k in range(len(kept)))
-            height.extend(rings.heights[kept].tolist())
-            block.extend([int(b)] * len(kept))
-        clock.lap(footprint_stage(tidy))
+        chunk = np.arange(start, min(start + DECODE_CHUNK, len(blocks)))
+        piece = DECODE_BATCH if progress is not None else len(chunk)
+        for first in range(0, len(chunk), piece):
+            part = chunk[first:first + piece]
+            frames, slots = decode_codes(graph, bvae, blocks[part], z[part])
+            clock.lap("block frames and BVAE decoding")
+            if progress is not None:
+                progress(part[0] / len(blocks), "decoding blocks")
+            for index, b, frame, grid in zip(part, blocks[part], frames, slots):
+                rings = decode_block_rings(frame, grid, bvae.codec.cols)
+                footprints, kept = block_footprints(graph, b, rings, tidy)
+                wkb.extend(footprints.wkb(k) for k in range(len(kept)))
+                height.extend(rings.heights[kept].tolist())
+                block.extend([int(b)] * len(kept))
+                if progress is not None:
+                    progress((index + 1) / len(blocks), "decoding blocks")
+            clock.lap(footprint_stage(tidy))
     ends = np.cumsum([len(w) for w in wkb], dtype=np.int64)
     return {"block": np.array(block, dtype=np.int64), "height": np.array(height, dtype=np.float64),
             "wkb": np.frombuffer(b"".join(wkb), dtype=np.uint8), "wkb_end": ends}
+
+
+#: the share of ``complete_city``'s progress each stage takes: (start, end) in [0, 1]
+PROGRESS_SHARES = {"priors": (0.0, 0.1), "generation": (0.1, 0.4), "decoding": (0.4, 1.0)}
+
+
+class StageProgress:
+    """``complete_city``'s progress by stage: ``report(stage, share, message)`` and ``report.part(stage)``,
+    a callback of the stage's own [0, 1]; with no callback, nothing at all (``part`` gives None)."""
+
+    def __init__(self, progress: Optional[ProgressCallback]) -> None:
+        self.progress = progress
+
+    def __call__(self, stage: str, share: float, message: str) -> None:
+        if self.progress is not None:
+            start, end = PROGRESS_SHARES[stage]
+            self.progress(start + (end - start) * share, message)
+
+    def part(self, stage: str) -> Optional[ProgressCallback]:
+        return None if self.progress is None else substep(self.progress, *PROGRESS_SHARES[stage])
 
 
 def footprint_stage(tidy: bool) -> str:
@@ -304,22 +385,126 @@ def copy_rows(s: np.ndarray, pool_s: np.ndarray, k: int, rng: np.random.Generato
 
 
 @collector_paused()
-def write_layout(path: str, graph: CityGraph, layout: Layout) -> None:
-    """``buildings`` (building_id, block_id, height, source, confidence, step) and ``blocks``."""
+def fill_kept_heights(graph: CityGraph, layout: Layout, options: HeightOptions = HeightOptions()) -> int:
+    """Give every kept building without a height one (``heights.fit_predict`` from the city's known
+    heights), its ``height_source`` saying how; the number filled."""
+    rows = [k for k, i in enumerate(layout.origin) if i >= 0 and not np.isfinite(layout.height[k])]
+    if not rows:
+        return 0
+    known = np.asarray(graph.heights, dtype=float)
+    targets = np.array([layout.origin[k] for k in rows])
+    predicted, how = fit_predict(graph, known, levels_of(graph), targets, options)
+    for k, value in zip(rows, predicted):
+        layout.height[k] = float(value)
+        layout.height_source[k] = how
+    return len(rows)
+
+
+def attribute_fields(graph: CityGraph) -> List[Tuple[str, str, str]]:
+    """(field name in the layout, kind "int" / "int64" / "real" / "str", the input's own name) of every input attribute
+    the city graph's buildings carry, in the input's order: the fields a layout's buildings layer has after
+    ``schema.BUILDING_FIELDS`` (``schema.attribute_names``: a name colliding with a COHO field, or with
+    an earlier attribute when case is ignored, gets ``schema.ATTRIBUTE_SUFFIX``). Empty for a city graph of
+    format 1, which has no attributes."""
+    names = [name for name, _ in graph.attribute_fields]
+    return [(out, kind, name) for out, (name, kind) in zip(attribute_names(names), graph.attribute_fields)]
+
+
+def building_fields(graph: CityGraph, attributes: bool = True) -> List[Tuple[str, str]]:
+    """The fields of a layout's buildings layer: ``schema.BUILDING_FIELDS``, then (``attributes``) the input
+    attributes' (``attribute_fields``)."""
+    return list(BUILDING_FIELDS) + ([(out, kind) for out, kind, _ in attribute_fields(graph)] if attributes else [])
+
+
+def building_attributes(graph: CityGraph, i: int) -> Dict[str, object]:
+    """The input attributes of the city graph's building ``i`` by the input's own names (``{}`` where it
+    has none: a city graph of format 1, or a building read without them)."""
+    texts = graph.building_attributes
+    if texts is None or texts[i] is None:
+        return {}
+    values = json.loads(texts[i])
+    return values if isinstance(values, dict) else {}
+
+
+def kept_attributes(graph: CityGraph, layout: Layout) -> Iterator[Tuple[int, Dict[str, object]]]:
+    """(row in ``layout``, {input name: value}) of every kept building of ``layout`` (source ``prior`` or
+    ``unassigned``), in the layout's order; values as the input gave them (``building_attributes``)."""
+    for k, origin in enumerate(layout.origin):
+        if origin >= 0:
+            yield k, building_attributes(graph, origin)
+
+
+#: the bounds of the integer fields ("int": OGR's 32-bit integers; "int64")
+_INT32, _INT64 = 2 ** 31, 2 ** 63
+
+
+def field_value(value, kind: str):
+    """An input attribute's value for a layout field of ``kind``: a whole number for "int" / "int64", a
+    number for "real", text for "str" (numbers as their text, lists as JSON); None (NULL) where it does not
+    fit."""
+    if value is None:
+        return None
+    if kind in ("int", "int64"):
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
+        limit = _INT64 if kind == "int64" else _INT32
+        return value if isinstance(value, int) and -limit <= value < limit else None
+    if kind == "real":
+        return float(value) if isinstance(value, (int, float)) else None
+    if isinstance(value, str):
+        try:
+            value.encode("utf-8")
+            return value
+        except UnicodeEncodeError:                 # bytes that were not UTF-8 (kept by surrogateescape)
+            return value.encode("utf-8", "surrogateescape").decode("utf-8", "replace")
+    return json.dumps(value) if isinstance(value, list) else str(value)
+
+
+def attribute_rows(graph: CityGraph, layout: Layout) -> Iterator[List]:
+    """Per building of ``layout``, the values of ``attribute_fields`` (all None for generated buildings)."""
+    fields = attribute_fields(graph)
+    position = {name: (k, kind) for k, (_, kind, name) in enumerate(fields)}
+    for origin in layout.origin:
+        row = [None] * len(fields)
+        if origin >= 0:
+            for name, value in building_attributes(graph, origin).items():
+                where = position.get(name)
+                if where is not None:
+                    row[where[0]] = field_value(value, where[1])
+        yield row
+
+
+def building_rows(graph: CityGraph, layout: Layout, attributes: bool = True):
+    """(WKB, values in ``building_fields(graph, attributes)`` order) of every building of ``layout``: the
+    ``schema.BUILDING_FIELDS``, then (``attributes``) the kept buildings' input attributes (NULL for
+    generated ones and where a building has no value)."""
+    extra = attribute_rows(graph, layout) if attributes and graph.attribute_fields else None
+    for i in range(len(layout.footprints)):
+        origin = layout.origin[i]
+        row = [i, layout.block[i], layout.height[i], layout.height_source[i], layout.source[i],
+               graph.building_source_ids[origin] if origin >= 0 else "", layout.confidence[i], layout.step[i]]
+        if extra is not None:
+            row.extend(next(extra))
+        yield layout.footprints.wkb(i), row
+
+
+def block_rows(graph: CityGraph, layout: Layout):
+    """(WKB, values in ``schema.BLOCK_FIELDS`` order) of every block of the city."""
     generated = np.zeros(graph.n_blocks, dtype=bool)
     generated[layout.generated_blocks] = True
+    for b in range(graph.n_blocks):
+        confidence = 1.0 if not generated[b] else float(np.exp(layout.block_confidence[b]))
+        yield wkb_at(graph.blocks, b), [b, int(generated[b]), int(layout.block_step[b]), confidence]
+
+
+def write_layout(path: str, graph: CityGraph, layout: Layout) -> None:
+    """The layers ``buildings`` (``schema.BUILDING_FIELDS``, then the input attributes of kept buildings:
+    ``building_fields``) and ``blocks`` (``schema.BLOCK_FIELDS``)."""
 
     def fill(dataset: GeoPackageDraft) -> None:
         srs = srs_from_user(graph.crs)
-        buildings = add_layer(dataset, "buildings", srs, ogr.wkbPolygon, [
-            ("building_id", "int"), ("block_id", "int"), ("height", "real"), ("source", "str"),
-            ("confidence", "real"), ("step", "int")])
-        write_records(buildings, ((layout.footprints.wkb(i), [i, layout.block[i], layout.height[i], layout.source[i],
-                                                              layout.confidence[i], layout.step[i]])
-                                  for i in range(len(layout.footprints))))
-        blocks = add_layer(dataset, "blocks", srs, ogr.wkbPolygon, [
-            ("block_id", "int"), ("generated", "int"), ("step", "int"), ("confidence", "real")])
-        write_records(blocks, ((wkb_at(graph.blocks, b), [b, int(generated[b]), int(layout.block_step[b]),
-                                                  float(layout.block_confidence[b])]) for b in range(graph.n_blocks)))
+        write_records(add_layer(dataset, "buildings", srs, ogr.wkbPolygon, building_fields(graph)),
+                      building_rows(graph, layout))
+        write_records(add_layer(dataset, "blocks", srs, ogr.wkbPolygon, BLOCK_FIELDS), block_rows(graph, layout))
 
     write_geopackage(path, fill)

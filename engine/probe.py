@@ -10,6 +10,7 @@ features F, the shape features s_i alone, and per-block building statistics (cou
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from typing import Dict
 
@@ -29,12 +30,17 @@ CLASSIFIERS = ("svm", "xgboost")
 
 
 def read_labels(path: str, field: str, crs: str):
-    """Polygons and numeric values of ``field`` from a polygon source, in the city graph's CRS."""
+    """Polygons and numeric values of ``field`` from a polygon source, in the city graph's CRS. A layer
+    without a CRS (or with GeoPackage's undefined one), without polygons, or with a polygon that has a
+    coordinate that is not a finite number or cannot be transformed is an InputError."""
+    from .sources import wkb_is_finite
+    if not os.path.exists(path):
+        raise InputError(f"{path}: no such file")
     try:
         data = ogr.Open(path)
     except RuntimeError as err:
         raise InputError(f"{path}: not a vector data source GDAL can read ({err})") from err
-    if data is None:
+    if data is None or data.GetLayerCount() == 0:
         raise InputError(f"{path}: not a vector data source GDAL can read")
     layer = data.GetLayer(0)
     index = layer.GetLayerDefn().GetFieldIndex(field)
@@ -45,21 +51,39 @@ def read_labels(path: str, field: str, crs: str):
     if kind not in (ogr.OFTInteger, ogr.OFTInteger64, ogr.OFTReal):
         raise InputError(f"{path}: field {field!r} is not numeric")
     source = layer.GetSpatialRef()
-    if source is None:
-        raise InputError(f"{path}: the label layer has no CRS")
+    undefined = source is not None and (source.GetName() or "").lower().startswith("undefined")
+    if source is None or undefined or not source.ExportToWkt() or source.IsLocal():
+        raise InputError(f"{path}: the label layer has no CRS; give it one (e.g. in QGIS: Assign projection)")
+    source = source.Clone()
     source.SetAxisMappingStrategy(osr.OAMS_TRADITIONAL_GIS_ORDER)
-    transform = osr.CoordinateTransformation(source, srs_from_user(crs))
+    try:
+        transform = osr.CoordinateTransformation(source, srs_from_user(crs))
+    except RuntimeError as err:
+        raise InputError(f"{path}: no transformation from the label layer's CRS to the city's ({err})") from err
     polygons, values = [], []
     for feature in layer:
         geometry = feature.GetGeometryRef()
-        if geometry is None:
+        if geometry is None or geometry.IsEmpty():
             continue
+        if ogr.GT_Flatten(geometry.GetGeometryType()) not in (ogr.wkbPolygon, ogr.wkbMultiPolygon):
+            continue
+        if not wkb_is_finite(bytes(geometry.ExportToWkb(ogr.wkbNDR))):
+            raise InputError(f"{path}: label polygon {feature.GetFID()} has a coordinate that is not a finite number")
         geometry = geometry.Clone()
-        geometry.Transform(transform)
-        shape = wkb.loads(bytes(geometry.ExportToWkb()))
+        try:
+            failed = geometry.Transform(transform) != 0
+        except RuntimeError:
+            failed = True
+        shape_wkb = bytes(geometry.ExportToWkb(ogr.wkbNDR))
+        if failed or not wkb_is_finite(shape_wkb):
+            raise InputError(f"{path}: label polygon {feature.GetFID()} cannot be transformed to the city's CRS: "
+                             f"is the layer's CRS right?")
+        shape = wkb.loads(shape_wkb)
         polygons.append(shape if shape.is_valid else shape.buffer(0))
         value = feature.GetField(index)
         values.append(np.nan if value is None else float(value))
+    if not polygons:
+        raise InputError(f"{path}: the label layer {layer.GetName()!r} has no polygon")
     return polygons, np.array(values)
 
 
@@ -79,6 +103,10 @@ def label_blocks(graph: CityGraph, polygons, values: np.ndarray, low: float = 1 
         raise InputError("the label polygons overlap no block of the city")
     value = np.where(group >= 0, values[np.maximum(group, 0)], np.nan)
     known = np.isfinite(value)
+    if not known.any():
+        raise InputError("the label polygons that hold blocks have no value (NULL, NaN or infinite) in the "
+                         "field: no block can be labelled")
+    value = np.where(known, value, np.nan)
     lo, hi = np.quantile(value[known], [low, high])
     label = np.full(graph.n_blocks, -1)
     below, above = known & (value <= lo), known & (value >= hi)

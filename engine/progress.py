@@ -21,6 +21,9 @@ def silent(fraction: float, message: str) -> None:
 class TerminalBar:
     """A one-line progress bar on stderr, drawn at most ten times a second."""
 
+    #: bars whose line is drawn but not yet ended (``end_open_lines`` ends them before an error line)
+    open_bars: "set" = set()
+
     def __init__(self, stream=None, width: int = 30) -> None:
         self._stream = stream or sys.stderr
         self._width = width
@@ -37,7 +40,18 @@ class TerminalBar:
         self._stream.write(f"\r[{bar}] {100 * fraction:5.1f}% {now - self._start:6.1f}s {message[:40]:<40}")
         if fraction >= 1.0:
             self._stream.write("\n")
+            TerminalBar.open_bars.discard(self)
+        else:
+            TerminalBar.open_bars.add(self)
         self._stream.flush()
+
+    @classmethod
+    def end_open_lines(cls) -> None:
+        """End the line of every bar drawn but not finished, so that what is printed next has its own."""
+        for bar in list(cls.open_bars):
+            bar._stream.write("\n")
+            bar._stream.flush()
+        cls.open_bars.clear()
 
 
 def substep(callback: Optional[ProgressCallback], start: float, end: float) -> ProgressCallback:

@@ -10,21 +10,23 @@ from __future__ import annotations
 import json
 import os
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, field, replace
 from typing import Dict, Optional, TextIO
 
 import numpy as np
 import torch
 
 from .bvae import BVAE, BVAEConfig, losses, reconstruction_loss
-from .bvae_data import TRAIN, VAL, BlockArrays, Normaliser, drop_buildings, flip, model_inputs
+from .bvae_data import (CONTINUOUS_INDEX, TRAIN, VAL, BlockArrays, Normaliser, drop_buildings, flip,
+                        model_inputs)
 from .codec import CodecConfig
 from .dimq import DimQ
 from .errors import InputError
 from .runtime import deterministic_ops
 from .distributed import Ranks, combine_gradients, total
-from .model_file import (load_checkpoint, load_payload, load_state, restore_training, save_checkpoint, save_payload,
-                         training_state)
+from .model_file import (build_model, config_from, content_sha256, json_text, load_checkpoint, load_payload,
+                         load_state, require, restore_training, run_identity, check_run, save_checkpoint,
+                         save_payload, training_state)
 from .progress import ProgressCallback, silent
 
 MODEL_FORMAT = "coho-bvae/3"   # 2: packed positions relative to even spacing; 3: slot-wise latent readout
@@ -90,8 +92,9 @@ def evaluate_loss(model: BVAE, arrays: BlockArrays, index: np.ndarray, norm: Nor
 
 
 def encode_all(model: BVAE, arrays: BlockArrays, index: np.ndarray, norm: Normaliser, codec: CodecConfig,
-               batch: int = 256):
-    """mu and sigma of the given blocks, (n, D) each."""
+               batch: int = 256, progress: Optional[ProgressCallback] = None):
+    """mu and sigma of the given blocks, (n, D) each. ``progress``, if given, is called after each batch (a
+    callback that raises stops the work there); the batches, and so the bits, are the same without it."""
     if len(index) == 0:
         return np.zeros((0, model.config.latent), np.float32), np.zeros((0, model.config.latent), np.float32)
     model.train(False)
@@ -103,6 +106,8 @@ def encode_all(model: BVAE, arrays: BlockArrays, index: np.ndarray, norm: Normal
             mu, log_sigma = model.encode(t["features"], cond)
             mus.append(mu.numpy())
             sigmas.append(log_sigma.exp().numpy())
+            if progress is not None:
+                progress(min(start + batch, len(index)) / len(index), "encoding blocks")
     return np.concatenate(mus), np.concatenate(sigmas)
 
 
@@ -172,10 +177,26 @@ class LoadedBVAE:
     dimq: DimQ
     sigma_bank: np.ndarray
     meta: Dict
+    _sha256: Optional[str] = field(default=None, repr=False, compare=False)
 
     @property
     def exists_threshold(self) -> float:
         return float(self.meta.get("exists_threshold", 0.5))
+
+    def sha256(self) -> str:
+        """The block VAE's identity: the sha256 of its configs, weights, normaliser, DIM-Q bins and sigma
+        bank (``model_file.content_sha256``; not of its training record), the same for the model in memory
+        and read back from its file. A GMAE file records the one of the block VAE that made its codes."""
+        if self._sha256 is None:
+            items = {f"state.{k}": v for k, v in self.model.state_dict().items()}
+            items.update({"config": self.model.config.as_dict(), "codec": asdict(self.codec),
+                          "norm_mean": np.asarray(self.norm.mean, np.float64),
+                          "norm_std": np.asarray(self.norm.std, np.float64),
+                          "dimq_edges": np.asarray(self.dimq.edges, np.float64),
+                          "dimq_centres": np.asarray(self.dimq.centres, np.float64),
+                          "sigma_bank": np.asarray(self.sigma_bank, np.float32).astype(np.float64)})
+            self._sha256 = content_sha256(items)
+        return self._sha256
 
 
 def calibrate_threshold(model: BVAE, arrays: BlockArrays, index: np.ndarray, norm: Normaliser,
@@ -203,16 +224,36 @@ def calibrate_threshold(model: BVAE, arrays: BlockArrays, index: np.ndarray, nor
 
 
 def load_model(path: str) -> LoadedBVAE:
-    """Load a BVAE model file; a clear error for a missing, corrupt or foreign file."""
-    payload = load_payload(path, MODEL_FORMAT, "block VAE")
-    config = BVAEConfig(**json.loads(payload["config"]))
-    codec = CodecConfig(**json.loads(payload["codec"]))
+    """Load a BVAE model file; a clear error for a missing, corrupt, foreign or broken file (a missing part,
+    a config that is not JSON or has an unknown key, weights that do not fit or are not finite)."""
+    what = "block VAE"
+    payload = load_payload(path, MODEL_FORMAT, what)
+    require(payload, {"config": str, "codec": str, "state": dict, "norm_mean": torch.Tensor,
+                      "norm_std": torch.Tensor, "dimq_edges": torch.Tensor, "dimq_centres": torch.Tensor,
+                      "sigma_bank": torch.Tensor, "meta": str}, path, what)
+    config = config_from(BVAEConfig, payload, "config", path, what)
+    codec = config_from(CodecConfig, payload, "codec", path, what)
+    meta = json_text(payload, "meta", path, what)
+    mean, std = payload["norm_mean"].double().numpy(), payload["norm_std"].double().numpy()
+    edges, centres = payload["dimq_edges"].numpy(), payload["dimq_centres"].numpy()
+    bank = payload["sigma_bank"].numpy()
+    latent = centres.shape[0] if centres.ndim == 2 else -1
+    if mean.shape != (len(CONTINUOUS_INDEX) + 1,) or std.shape != mean.shape or not (std > 0).all():
+        raise InputError(f"{path}: a broken {what} model file: its normaliser has shapes {tuple(mean.shape)} and "
+                         f"{tuple(std.shape)} or a spread that is not positive")
+    if centres.ndim != 2 or centres.shape[1] < 2 or edges.shape != (latent, centres.shape[1] - 1) or \
+            latent != config.latent or bank.ndim != 2 or bank.shape[1] != latent or len(bank) == 0:
+        raise InputError(f"{path}: a broken {what} model file: its DIM-Q bins {tuple(edges.shape)}, "
+                         f"{tuple(centres.shape)} and sigma bank {tuple(bank.shape)} do not fit its latent "
+                         f"({config.latent} dimensions)")
     norm = Normaliser(payload["norm_mean"].numpy(), payload["norm_std"].numpy(), codec.rows, codec.cols,
                       codec.columns)
-    model = BVAE(config, slot_features=1 + len(norm.mean) + 1 + 6)
+    model = build_model(lambda: BVAE(config, slot_features=1 + len(norm.mean) + 1 + 6), path, what)
     load_state(model, payload["state"], path)
-    return LoadedBVAE(model, codec, norm, DimQ(payload["dimq_edges"].numpy(), payload["dimq_centres"].numpy()),
-                      payload["sigma_bank"].numpy(), json.loads(payload["meta"]))
+    threshold = meta.get("exists_threshold", 0.5)
+    if not isinstance(threshold, (int, float)) or not 0.0 <= threshold <= 1.0:
+        raise InputError(f"{path}: a broken {what} model file: its exists_threshold is {threshold!r}")
+    return LoadedBVAE(model, codec, norm, DimQ(edges, centres), bank, meta)
 
 
 @deterministic_ops()
@@ -248,9 +289,13 @@ def train_bvae(arrays: BlockArrays, output: str, config: BVAEConfig = BVAEConfig
                                                    total_steps=train.epochs * steps_per_epoch)
     checkpoint = (checkpoint or output + ".ckpt") + (f".rank{ranks.rank}" if ranks.distributed else "")
     start_epoch, best, best_state, history = 0, float("inf"), None, []
+    run = run_identity(cities=list(arrays.cities), blocks=len(arrays.split), config=asdict(config),
+                       codec=asdict(codec), train={k: v for k, v in asdict(train).items() if k != "threads"},
+                       world=ranks.world)
     if resume and os.path.exists(checkpoint):
         state = load_checkpoint(checkpoint)
-        restore_training(state, model, optimiser, schedule)
+        check_run(state, run, checkpoint)
+        restore_training(state, model, optimiser, schedule, checkpoint)
         generator.set_state(state["generator"])
         start_epoch, best, best_state = int(state["epoch"]), float(json.loads(state["best"])), state["best_state"]
         history = json.loads(state["history"])
@@ -293,7 +338,8 @@ def train_bvae(arrays: BlockArrays, output: str, config: BVAEConfig = BVAEConfig
         if record.get("val_total", record["train_total"]) < best:
             best = record.get("val_total", record["train_total"])
             best_state = {k: v.clone() for k, v in model.state_dict().items()}
-        save_checkpoint(checkpoint, {**training_state(model, optimiser, schedule), "generator": generator.get_state(),
+        save_checkpoint(checkpoint, {**training_state(model, optimiser, schedule), "run": run,
+                                     "generator": generator.get_state(),
                                      "epoch": epoch + 1, "best": json.dumps(best), "best_state": best_state,
                                      "history": json.dumps(history),
                                      "augment_rng": json.dumps(rng.bit_generator.state)})

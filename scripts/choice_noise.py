@@ -47,7 +47,7 @@ def main() -> int:
             noise, temperature = (float(v) for v in setting.split(":"))
             rows = []
             for seed in range(args.seeds):
-                layout = complete_city(graph, bvae, gmae, keep_existing=False, prior_fraction=0.0, seed=seed,
+                layout = complete_city(graph, bvae, gmae, keep_existing=False, fill_open_space=True, prior_fraction=0.0, seed=seed,
                                        choice_noise=noise, temperature=temperature, tidy=args.tidy,
                                        codes_from=args.codes_from)
                 generated = {int(b): True for b in layout.generated_blocks if scored[b]}

@@ -56,7 +56,9 @@ The city-scale graph masked autoencoder of COHO: {config.layer.upper()} encoder 
 {config.hidden}, {config.heads} heads, attention biased by the centroid distance of each edge, dropout
 {config.dropout}) over the city graph, MLP decoder to {config.dims} x {config.levels} logits (the block VAE's
 DIM-Q codes). Made by `make train-gmae` (part of `make train`); CPU only. The file also holds the training
-blocks' shape features and codes ({len(model.bank.s)} blocks), which the `copy` baseline copies from.
+blocks' shape features and codes ({len(model.bank.s)} blocks), which the `copy` baseline copies from, and the
+identity of the block VAE that made the codes (`bvae_sha256`: {model.bvae_sha256 or 'not recorded'},
+the sha256 of its weights, bins and configs), which `generate` and `probe` check: they refuse another block VAE.
 
 * **Data**: {", ".join(meta["cities"])} (© OpenStreetMap contributors, ODbL 1.0), every block coded by the
   shipped block VAE; training targets are the blocks of the training cells (the same spatial split as the

@@ -72,7 +72,7 @@ def heldout_layout(graph, bvae, gmae, fraction: float, seed: int, method: str, t
     from engine.layout import complete_city
     kind, method_steps, method_schedule = METHODS[method]
     steps, schedule = steps or method_steps, schedule or method_schedule
-    return complete_city(graph, bvae, gmae, keep_existing=False, prior_fraction=fraction, steps=steps,
+    return complete_city(graph, bvae, gmae, keep_existing=False, fill_open_space=True, prior_fraction=fraction, steps=steps,
                          schedule=schedule, method=kind, seed=seed, decode=with_neighbours(graph, test),
                          tidy=method not in RAW, codes_from="pool" if method in POOL else "bins",
                          candidates=candidates if candidates and method in POOL else METHOD_CANDIDATES.get(method))

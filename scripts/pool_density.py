@@ -57,7 +57,7 @@ def main() -> int:
         for fraction in args.fractions:
             for seed in args.seeds:
                 picked_codes.clear()
-                layout = complete_city(graph, bvae, gmae, keep_existing=False, prior_fraction=fraction, seed=seed,
+                layout = complete_city(graph, bvae, gmae, keep_existing=False, fill_open_space=True, prior_fraction=fraction, seed=seed,
                                        decode=cells)
                 blocks = np.array([b for b in layout.generated_blocks if cells[b] and int(b) in picked_codes])
                 codes = np.stack([picked_codes[int(b)][0] for b in blocks])                   # (n, K, D)

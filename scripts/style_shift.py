@@ -61,7 +61,7 @@ def main() -> int:
         print(f"| {name} (real, occupied blocks) | - | {own[0]:.1f} | {own[1]:.1f} | {own[2]:.1f} |")
         curves[name] = {"real": own, "points": []}
         for strength in (int(v) for v in args.strengths.split(",")):
-            layout = complete_city(target, bvae, gmae, keep_existing=False, prior_fraction=0.0, seed=0,
+            layout = complete_city(target, bvae, gmae, keep_existing=False, fill_open_space=True, prior_fraction=0.0, seed=0,
                                    style=source, style_strength=strength, codes_from="bins")
             g = stats(target, layout)
             curves[name]["points"].append((strength, *g))

@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
-from qgis.core import QgsProcessing, QgsProcessingAlgorithm, QgsProcessingParameterFeatureSink, QgsWkbTypes
+from qgis.core import (QgsProcessing, QgsProcessingException, QgsProcessingParameterFeatureSink,
+                       QgsProcessingParameterFileDestination, QgsWkbTypes)
 
 from . import city_inputs
+from .base import CohoAlgorithm
 
 
-class BuildCityGraph(QgsProcessingAlgorithm):
+class BuildCityGraph(CohoAlgorithm):
     OUTPUT_BLOCKS, OUTPUT_BUILDINGS, OUTPUT_EDGES = "OUTPUT_BLOCKS", "OUTPUT_BUILDINGS", "OUTPUT_EDGES"
+    OUTPUT_GRAPH = "OUTPUT_GRAPH"
 
     def name(self) -> str:
         return "buildcitygraph"
@@ -37,7 +40,11 @@ class BuildCityGraph(QgsProcessingAlgorithm):
             "(or across a dropped median), with the centroid distance.\n\n"
             "Heights: height / building:height in metres, else building:levels x 3 m.\n"
             "Any input CRS works (geographic ones are reprojected to their UTM zone); outputs are written in the "
-            "roads' CRS. Input layers are never changed.")
+            "roads' CRS. Input layers are never changed.\n\n"
+            f"{city_inputs.OSM_LAYERS}\n\n"
+            "City graph file (optional): the whole graph in one GeoPackage, in the working (metric) CRS, as "
+            "'python3 -m engine prepare' writes it: a style city for Generate layout and Generate with style, or "
+            "the city of the command line's generate.")
 
     def initAlgorithm(self, config=None) -> None:  # noqa: N802
         city_inputs.add_city_parameters(self)
@@ -46,27 +53,41 @@ class BuildCityGraph(QgsProcessingAlgorithm):
             self.OUTPUT_BUILDINGS, "Buildings with blocks", QgsProcessing.TypeVectorPolygon, optional=True))
         self.addParameter(QgsProcessingParameterFeatureSink(
             self.OUTPUT_EDGES, "Block edges", QgsProcessing.TypeVectorLine, optional=True))
+        self.addParameter(QgsProcessingParameterFileDestination(
+            self.OUTPUT_GRAPH, "City graph file (a style city for Generate with style; the command line's city)",
+            "GeoPackage (*.gpkg)", optional=True, createByDefault=False))
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
         from .. import qgis_io
         from ..engine.citygraph import (BLOCK_FIELDS, BUILDING_FIELDS, EDGE_FIELDS, block_records, building_records,
                                         edge_records)
-        made = city_inputs.city_graph(self, parameters, context, feedback)
-        if made is None:
-            return {}
-        graph, working, output_crs = made
+        graph, working, output_crs = city_inputs.city_graph(self, parameters, context, feedback, progress_end=85.0)
         back = qgis_io.transform(working, output_crs)
         results = {}
-        for key, schema, kind, records in (
-                (self.OUTPUT_BLOCKS, BLOCK_FIELDS, QgsWkbTypes.Polygon, block_records(graph)),
-                (self.OUTPUT_BUILDINGS, BUILDING_FIELDS, QgsWkbTypes.Polygon, building_records(graph)),
-                (self.OUTPUT_EDGES, EDGE_FIELDS, QgsWkbTypes.LineString, edge_records(graph))):
-            fields = qgis_io.qgs_fields(schema)
-            sink, dest = self.parameterAsSink(parameters, key, context, fields, kind, output_crs)
-            if sink is None:
-                continue
-            qgis_io.write_records(sink, fields, records, back, feedback)
-            results[key] = dest
+        counts = (graph.n_blocks, len(graph.buildings), len(graph.edges))
+        with qgis_io.Outputs(self, parameters, context) as outputs:
+            for k, (key, schema, kind, records) in enumerate((
+                    (self.OUTPUT_BLOCKS, BLOCK_FIELDS, QgsWkbTypes.Polygon, block_records(graph)),
+                    (self.OUTPUT_BUILDINGS, BUILDING_FIELDS, QgsWkbTypes.Polygon, building_records(graph)),
+                    (self.OUTPUT_EDGES, EDGE_FIELDS, QgsWkbTypes.LineString, edge_records(graph)))):
+                dest = outputs.write(key, qgis_io.qgs_fields(schema), kind, output_crs, records, back, feedback,
+                                     city_inputs.engine_progress(feedback, 85.0 + 5 * k, 90.0 + 5 * k), counts[k])
+                if dest is not None:
+                    results[key] = dest
+            graph_file = self.parameterAsFileOutput(parameters, self.OUTPUT_GRAPH, context)
+            if graph_file:
+                from ..engine.citygraph import write_city_graph
+                from ..engine.errors import InputError
+                if feedback.isCanceled():
+                    raise city_inputs.cancelled()
+                feedback.setProgressText("writing the city graph file")
+                try:                         # complete or not at all
+                    write_city_graph(graph, graph_file)
+                except InputError as err:
+                    raise QgsProcessingException(str(err)) from err
+                results[self.OUTPUT_GRAPH] = graph_file
+        from ..styles import write_style_beside
+        write_style_beside(results.get(self.OUTPUT_BUILDINGS))
         self._buildings_dest = results.get(self.OUTPUT_BUILDINGS)
         return results
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from . import city_inputs
-from .layout_tool import LayoutTool
+from .layout_tool import OUTPUT_HELP, LayoutTool
 
 
 class CompleteLayout(LayoutTool):
@@ -17,14 +17,18 @@ class CompleteLayout(LayoutTool):
         return CompleteLayout()
 
     def shortHelpString(self) -> str:  # noqa: N802
-        return ("Completes partial building data: every block that holds buildings keeps them (source = prior); "
-                "every other block gets a generated layout with heights (source = generated), the most confident "
-                "blocks first (COHO's priority schedule, T steps), each guided by its neighbours through the graph "
-                "masked autoencoder. Output in the roads' CRS: building_id, block_id, height (m), source, "
-                "confidence, step. Needs python3-torch.")
+        return ("Completes partial building data: every input building is kept (source = prior in its block; "
+                "unassigned where it stands in no block, e.g. in a face larger than the largest block), with its "
+                "id in source_id and its missing height predicted (height_src says how); every other block gets a "
+                "generated layout with heights (source = generated), the most confident blocks first (COHO's "
+                "priority schedule, T steps), each guided by its neighbours through the graph masked autoencoder. "
+                "Blocks the data marks as open space (parks, water, cemeteries, pitches) stay empty unless 'Fill "
+                "open space too'. Blocks come from the roads, or from a blocks layer (e.g. census blocks).\n\n"
+                f"{city_inputs.OSM_LAYERS}\n\n{OUTPUT_HELP}\n\nNeeds python3-torch (and python3-xgboost to "
+                "predict heights).")
 
     def initAlgorithm(self, config=None) -> None:  # noqa: N802
-        city_inputs.add_city_parameters(self, blocks=False, buildings_label="Existing buildings")
+        city_inputs.add_city_parameters(self, blocks=True, buildings_label="Existing buildings")
         self.add_layout_parameters()
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802

@@ -2,14 +2,19 @@
 
 from __future__ import annotations
 
-from qgis.core import QgsProcessingException, QgsProcessingParameterFile, QgsProcessingParameterNumber
+from qgis.core import QgsProcessingParameterNumber
 
-from . import city_inputs
-from .layout_tool import LayoutTool
+from . import city_inputs, style_city
+from .layout_tool import OUTPUT_HELP, LayoutTool
 
 
 class GenerateLayout(LayoutTool):
-    PRIOR_FRACTION, STYLE_CITY, STYLE_STRENGTH = "PRIOR_FRACTION", "STYLE_CITY", "STYLE_STRENGTH"
+    PRIOR_FRACTION, STYLE_STRENGTH = "PRIOR_FRACTION", "STYLE_STRENGTH"
+    STYLE_CITY, STYLE_ROADS, STYLE_BUILDINGS = style_city.STYLE_CITY, style_city.STYLE_ROADS, style_city.STYLE_BUILDINGS
+    #: whether a style city must be given (Generate with style)
+    STYLE_REQUIRED = False
+    #: where the bar stands when a style city is made and coded
+    STYLE_END = 12.0
 
     def name(self) -> str:
         return "generatelayout"
@@ -21,39 +26,42 @@ class GenerateLayout(LayoutTool):
         return GenerateLayout()
 
     def shortHelpString(self) -> str:  # noqa: N802
-        return ("Generates a building layout with heights for every block of the road network. With seed buildings "
-                "and a prior fraction above 0, that share of the blocks with buildings keeps them as priors and "
-                "guides the rest. With a style city (a COHO city graph GeoPackage made by 'python3 -m engine "
-                "prepare'), every block is linked to that many super nodes copying the style city's blocks, which "
-                "steers the layout towards its style (semantic manipulation). Output as Complete layout. Needs "
-                "python3-torch.")
+        return ("Generates a building layout with heights for every block of the road network (or of a blocks "
+                "layer, e.g. census blocks). With seed buildings and a prior fraction above 0, that share of the "
+                "blocks with buildings keeps them as priors and guides the rest. With a style city (a file made by "
+                "Build city graph, or the style city's roads and buildings layers), every block is linked to that "
+                "many super nodes copying the style city's blocks, which steers the layout towards its style "
+                f"(semantic manipulation).\n\n{city_inputs.OSM_LAYERS}\n\n{OUTPUT_HELP}\n\nNeeds python3-torch.")
 
     def initAlgorithm(self, config=None) -> None:  # noqa: N802
-        city_inputs.add_city_parameters(self, blocks=False, buildings_label="Seed buildings")
+        city_inputs.add_city_parameters(self, blocks=True, buildings_label="Seed buildings")
         self.addParameter(QgsProcessingParameterNumber(
             self.PRIOR_FRACTION, "Share of the blocks with seed buildings kept", QgsProcessingParameterNumber.Double,
             0.0, minValue=0.0, maxValue=1.0))
-        self.addParameter(QgsProcessingParameterFile(
-            self.STYLE_CITY, "Style city (COHO city graph .gpkg, optional)", extension="gpkg", optional=True))
+        style_city.add_style_parameters(self)
         self.addParameter(QgsProcessingParameterNumber(self.STYLE_STRENGTH, "Style strength (super nodes per block)",
                                                        defaultValue=4, minValue=0, maxValue=32))
         self.add_layout_parameters()
 
+    def checkParameterValues(self, parameters, context):  # noqa: N802
+        problem = style_city.style_problem(self, parameters, context, self.STYLE_REQUIRED)
+        if problem:
+            return False, problem
+        return super().checkParameterValues(parameters, context)
+
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
+        from qgis.core import QgsProcessingException
+        self.load_native_modules()           # before the engine's imports (``threads``)
+        problem = style_city.style_problem(self, parameters, context, self.STYLE_REQUIRED)
+        if problem:
+            raise QgsProcessingException(problem)
         fraction = self.parameterAsDouble(parameters, self.PRIOR_FRACTION, context)
-        style_city = self.parameterAsFile(parameters, self.STYLE_CITY, context)
-        style, models = None, None
-        if style_city:
-            from ..engine.citygraph import read_city_graph
-            from ..engine.errors import InputError
-            from ..engine.style import StyleSource
-            from ..engine.train_gmae import city_codes
-            models = self.models(parameters, context)
-            try:
-                other = read_city_graph(style_city)
-                style = StyleSource.from_codes(city_codes(other, models[0]), occupied=other.n_buildings_per_block > 0)
-            except InputError as err:
-                raise QgsProcessingException(str(err)) from err
+        style, models, start = None, None, 0.0
+        if style_city.wanted(self, parameters, context):
+            models = self.models(parameters, context, gmae_needed=self.method(parameters, context) != "random")
+            style = style_city.style_source(self, parameters, context, feedback, models[0],
+                                            self.parameterAsInt(parameters, self.SEED, context), self.STYLE_END)
+            start = self.STYLE_END
         return self.run_layout(parameters, context, feedback, keep_existing=False, prior_fraction=fraction,
                                style=style, style_strength=self.parameterAsInt(parameters, self.STYLE_STRENGTH, context),
-                               models=models)
+                               models=models, progress_start=start)

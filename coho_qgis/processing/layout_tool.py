@@ -1,25 +1,47 @@
-"""What *Complete layout* and *Generate layout* share: models, schedule, the buildings output."""
+"""What *Complete layout* and *Generate layout* share: models, schedule, block options, the buildings output.
+
+The buildings output is the command line's: the fields of ``engine.layout.building_fields`` (those of
+``engine.schema.BUILDING_FIELDS``, their text fields ``engine.schema.STRING_WIDTH`` wide, so a Shapefile keeps
+them; then any input attributes the city graph's buildings carry, at the format's default width, so that no
+kept building's long value is refused), written row by row from
+``engine.layout.building_rows``, with the kept buildings' missing heights predicted by
+``engine.layout.fill_kept_heights`` (docs/outputs.md).
+"""
 
 from __future__ import annotations
 
-from qgis.core import (QgsProcessing, QgsProcessingAlgorithm, QgsProcessingException, QgsProcessingParameterBoolean,
+from collections import Counter
+
+from qgis.core import (QgsProcessing, QgsProcessingException, QgsProcessingParameterBoolean,
                        QgsProcessingParameterDefinition, QgsProcessingParameterEnum, QgsProcessingParameterFeatureSink,
                        QgsProcessingParameterFile, QgsProcessingParameterNumber, QgsWkbTypes)
 
 from . import city_inputs
+from .base import CohoAlgorithm
+from ..threads import HEIGHT_MODULES, LAYOUT_MODULES
 
-BUILDING_FIELDS = [("building_id", "int"), ("block_id", "int"), ("height", "real"), ("source", "str"),
-                   ("confidence", "real"), ("step", "int")]
+#: what the help texts say about the output's fields (docs/outputs.md has the whole table)
+OUTPUT_HELP = ("Output (in the CRS of the roads or blocks layer): bldg_id, block_id, height (m), height_src (tagged, "
+               "levels, predicted, city median, default or generated), source (prior: an input building kept in its "
+               "block; unassigned: an input building in no block, kept; generated), source_id (a kept building's id "
+               "in the input), confidence and step. confidence is a probability from 0 to 1: the GMAE's probability "
+               "of the layout code its block received (the geometric mean over the code's dimensions; guessing "
+               "gives 0.05); 1 for kept buildings; empty for the copy and random baselines. step: the generation "
+               "step that accepted the block (0: kept).")
 
 
-class LayoutTool(QgsProcessingAlgorithm):
+class LayoutTool(CohoAlgorithm):
     BVAE_MODEL, GMAE_MODEL, STEPS, SCHEDULE, SEED, OUTPUT = "BVAE_MODEL", "GMAE_MODEL", "STEPS", "SCHEDULE", "SEED", \
         "OUTPUT"
     METHOD, TIDY, CODES = "METHOD", "TIDY", "CODES"
+    FILL_HEIGHTS, FILL_OPEN_SPACE = "FILL_HEIGHTS", "FILL_OPEN_SPACE"
     SCHEDULES = ("cosine", "linear", "log")
     METHODS = ("gmae", "random", "copy", "independent")     # engine.layout.METHODS, without importing torch
     CODE_SOURCES = ("pool", "bins")                         # engine.layout.CODE_SOURCES
     CODE_CHOICES = ("automatic",) + CODE_SOURCES             # automatic: pool, or bins with a style city
+    NATIVE_MODULES = LAYOUT_MODULES
+    #: the share of the progress bar reading and the city graph take, then generation (to 90), then writing
+    GRAPH_END, GENERATION_END = 30.0, 90.0
 
     def group(self) -> str:
         return "Layouts"
@@ -31,7 +53,8 @@ class LayoutTool(QgsProcessingAlgorithm):
         self.addParameter(QgsProcessingParameterFile(
             self.BVAE_MODEL, "Block VAE model (empty: the shipped one)", extension="pt", optional=True))
         self.addParameter(QgsProcessingParameterFile(
-            self.GMAE_MODEL, "GMAE model (empty: the shipped one)", extension="pt", optional=True))
+            self.GMAE_MODEL, "GMAE model, trained on that block VAE's codes (empty: the shipped one)", extension="pt",
+            optional=True))
 
     def add_layout_parameters(self) -> None:
         self.add_model_parameters()
@@ -39,6 +62,11 @@ class LayoutTool(QgsProcessingAlgorithm):
                                                        maxValue=100))
         self.addParameter(QgsProcessingParameterEnum(self.SCHEDULE, "Schedule", list(self.SCHEDULES), defaultValue=0))
         self.addParameter(QgsProcessingParameterNumber(self.SEED, "Random seed", defaultValue=0, minValue=0))
+        self.addParameter(QgsProcessingParameterBoolean(
+            self.FILL_OPEN_SPACE, "Fill open space too (blocks the data marks as parks, water, cemeteries, pitches)",
+            defaultValue=False))
+        self.addParameter(QgsProcessingParameterBoolean(
+            self.FILL_HEIGHTS, "Predict missing heights of kept buildings", defaultValue=True))
         method = QgsProcessingParameterEnum(self.METHOD, "Method (gmae: COHO; the others are baselines)",
                                             list(self.METHODS), defaultValue=0)
         method.setFlags(method.flags() | QgsProcessingParameterDefinition.FlagAdvanced)
@@ -61,57 +89,128 @@ class LayoutTool(QgsProcessingAlgorithm):
         choice = self.CODE_CHOICES[self.parameterAsEnum(parameters, self.CODES, context)]
         return None if choice == "automatic" else choice
 
-    def models(self, parameters, context):
-        from ..deps import MissingDependency, require
-        try:
-            require(["torch", "sklearn", "scipy"])
-        except MissingDependency as err:
-            raise QgsProcessingException(str(err)) from err
+    def method(self, parameters, context) -> str:
+        return self.METHODS[self.parameterAsEnum(parameters, self.METHOD, context)] \
+            if self.parameterDefinition(self.METHOD) is not None else "gmae"
+
+    def fills_heights(self, parameters, context) -> bool:
+        return self.parameterDefinition(self.FILL_HEIGHTS) is not None and \
+            self.parameterAsBool(parameters, self.FILL_HEIGHTS, context)
+
+    def prepareAlgorithm(self, parameters, context, feedback):  # noqa: N802
+        ok = super().prepareAlgorithm(parameters, context, feedback)
+        if ok and self.fills_heights(parameters, context):
+            self.load_native_modules(HEIGHT_MODULES)
+        return ok
+
+    def extra_inputs(self, parameters, context):
+        """The shipped models are inputs too where no model file is given."""
+        from ..engine.resources import shipped_model
+        return tuple((f"{label} (shipped)", shipped_model(name)) for key, name, label in (
+            (self.BVAE_MODEL, "bvae.pt", "Block VAE model"), (self.GMAE_MODEL, "gmae.pt", "GMAE model"))
+            if self.parameterDefinition(key) is not None and not self.parameterAsFile(parameters, key, context))
+
+    def models(self, parameters, context, gmae_needed: bool = True):
+        """(block VAE, GMAE) of the model parameters, the shipped ones by default; the GMAE only with the block
+        VAE whose codes it was trained on (``engine.train_gmae.check_pair``, as the command line), None where
+        not needed (the random baseline)."""
+        self.load_native_modules()           # before the engine's imports (``threads``)
         from ..engine.errors import InputError
         from ..engine.train_bvae import load_model
         from ..engine.train_gmae import load_gmae
         from ..engine.resources import shipped_model
-        bvae = self.parameterAsFile(parameters, self.BVAE_MODEL, context) or shipped_model("bvae.pt")
-        gmae = self.parameterAsFile(parameters, self.GMAE_MODEL, context) or shipped_model("gmae.pt")
+        bvae_path = self.parameterAsFile(parameters, self.BVAE_MODEL, context) or shipped_model("bvae.pt")
+        gmae_path = self.parameterAsFile(parameters, self.GMAE_MODEL, context) or shipped_model("gmae.pt")
         try:
-            return load_model(bvae), load_gmae(gmae)
+            bvae = load_model(bvae_path)
+            return bvae, (load_gmae(gmae_path, bvae=bvae, bvae_path=bvae_path) if gmae_needed else None)
         except InputError as err:
             raise QgsProcessingException(str(err)) from err
 
     def run_layout(self, parameters, context, feedback, keep_existing: bool, prior_fraction, style=None,
-                   style_strength: int = 0, models=None):
-        """``models``: the (bvae, gmae) pair where the caller loaded it already."""
+                   style_strength: int = 0, models=None, progress_start: float = 0.0):
+        """``models``: the (bvae, gmae) pair where the caller loaded it already; ``progress_start``: where the
+        bar stands when the city graph is begun (after a style city)."""
+        self.load_native_modules()           # before the engine's imports (``threads``)
         from .. import qgis_io
+        from ..engine import schema
         from ..engine.errors import InputError
-        from ..engine.layout import complete_city
-        bvae, gmae = models or self.models(parameters, context)
-        made = city_inputs.city_graph(self, parameters, context, feedback, progress_end=40.0)
-        if made is None:
-            return {}
-        graph, working, output_crs = made
+        from ..engine.layout import building_fields, building_rows, complete_city, fill_kept_heights
+        from ..engine.progress import Cancelled
+        from ..styles import write_style_beside
+        method = self.method(parameters, context)
+        bvae, gmae = models or self.models(parameters, context, gmae_needed=method != "random")
+        graph, working, output_crs = city_inputs.city_graph(self, parameters, context, feedback,
+                                                            progress_start=progress_start,
+                                                            progress_end=self.GRAPH_END)
         feedback.setProgressText("generating")
+        fill_open_space = self.parameterAsBool(parameters, self.FILL_OPEN_SPACE, context)
         try:
             layout = complete_city(graph, bvae, gmae, keep_existing=keep_existing, prior_fraction=prior_fraction,
                                    steps=self.parameterAsInt(parameters, self.STEPS, context),
                                    schedule=self.SCHEDULES[self.parameterAsEnum(parameters, self.SCHEDULE, context)],
                                    seed=self.parameterAsInt(parameters, self.SEED, context), style=style,
-                                   style_strength=style_strength if style is not None else 0,
-                                   method=self.METHODS[self.parameterAsEnum(parameters, self.METHOD, context)],
+                                   style_strength=style_strength if style is not None else 0, method=method,
                                    tidy=self.parameterAsBool(parameters, self.TIDY, context),
-                                   codes_from=self.code_source(parameters, context))
+                                   codes_from=self.code_source(parameters, context), fill_open_space=fill_open_space,
+                                   progress=city_inputs.engine_progress(feedback, self.GRAPH_END,
+                                                                        self.GENERATION_END))
+        except Cancelled:
+            raise city_inputs.cancelled() from None
         except InputError as err:
             raise QgsProcessingException(str(err)) from err
         if feedback.isCanceled():
-            return {}
-        feedback.setProgress(90.0)
-        fields = qgis_io.qgs_fields(BUILDING_FIELDS)
-        sink, dest = self.parameterAsSink(parameters, self.OUTPUT, context, fields, QgsWkbTypes.Polygon, output_crs)
-        records = ((layout.footprints.wkb(i), [i, layout.block[i], layout.height[i], layout.source[i],
-                                               layout.confidence[i], layout.step[i]]) for i in range(len(layout.footprints)))
-        qgis_io.write_records(sink, fields, records, qgis_io.transform(working, output_crs), feedback)
-        feedback.pushInfo(f"{len(layout.generated_blocks)} blocks generated, {len(layout.footprints)} buildings")
+            raise city_inputs.cancelled()
+        filled = None                        # None: not asked for
+        if self.fills_heights(parameters, context):
+            feedback.setProgressText("predicting missing heights of kept buildings")
+            try:
+                filled = fill_kept_heights(graph, layout)
+            except InputError as err:
+                raise QgsProcessingException(str(err)) from err
+            if feedback.isCanceled():
+                raise city_inputs.cancelled()
+        # schema.BUILDING_FIELDS (text STRING_WIDTH wide), then the input attributes the city graph's buildings
+        # carry (engine.layout) at the format's default width: an input value is any length (a name, a
+        # website), and a sink rejects a feature whose text exceeds its field's width
+        fields = qgis_io.qgs_fields(schema.BUILDING_FIELDS, schema.STRING_WIDTH)
+        for field in qgis_io.qgs_fields(building_fields(graph)[len(schema.BUILDING_FIELDS):]):
+            fields.append(field)
+        with qgis_io.Outputs(self, parameters, context) as outputs:
+            dest = outputs.write(self.OUTPUT, fields, QgsWkbTypes.Polygon, output_crs, building_rows(graph, layout),
+                                 qgis_io.transform(working, output_crs), feedback,
+                                 city_inputs.engine_progress(feedback, self.GENERATION_END, 100.0),
+                                 len(layout.footprints))
+        style_file = write_style_beside(dest)
+        for line in self.summary(graph, layout, filled, fill_open_space):
+            feedback.pushInfo(line)
+        if style_file:
+            feedback.pushInfo(f"Style: {style_file} (the file opens coloured by height)")
         self._buildings_dest = dest
         return {self.OUTPUT: dest}
+
+    @staticmethod
+    def summary(graph, layout, filled, fill_open_space: bool):
+        """The log's account of a layout: buildings kept (prior, unassigned), generated, heights predicted
+        (``filled``: how many; None where the prediction was not asked for)."""
+        import numpy as np
+        from ..engine.layout import open_space_blocks
+        sources = Counter(layout.source)
+        kept = sources["prior"] + sources["unassigned"]
+        yield (f"Kept {kept} input buildings ({sources['prior']} prior, in their blocks; {sources['unassigned']} "
+               f"unassigned, in no block); {len(layout.generated_blocks)} blocks generated, with "
+               f"{sources['generated']} generated buildings; {len(layout.footprints)} buildings in all")
+        how = Counter(h for h, o in zip(layout.height_source, layout.origin) if o >= 0)
+        words = ", ".join(f"{word} {n}" for word, n in sorted(how.items()))
+        if kept and filled is not None:
+            yield f"Heights predicted for {filled} kept buildings that had none; kept buildings' heights: {words}"
+        elif kept:
+            yield (f"Missing heights of kept buildings not predicted ({how['missing']} without a height: height "
+                   f"NULL, height_src missing); kept buildings' heights: {words}")
+        if not fill_open_space:
+            empty = int(np.count_nonzero(open_space_blocks(graph)))
+            if empty:
+                yield f"{empty} open-space blocks (parks, water, ...) left empty: 'Fill open space too' fills them"
 
     def postProcessAlgorithm(self, context, feedback):  # noqa: N802
         from ..styles import attach_building_style

@@ -10,17 +10,19 @@ from qgis.PyQt.QtGui import QIcon
 from .build_city_graph import BuildCityGraph
 from .complete_layout import CompleteLayout
 from .evaluate_layout import EvaluateLayout
+from .fill_heights import FillMissingHeights
 from .generate_layout import GenerateLayout
 from .generate_with_style import GenerateWithStyle
 from .socio_probe import SocioProbe
 
-ICON = os.path.join(os.path.dirname(os.path.dirname(__file__)), "icon.svg")
+#: the plugin's icon (also metadata.txt's ``icon``, the dock's and its toolbar button's)
+ICON = os.path.join(os.path.dirname(os.path.dirname(__file__)), "resources", "icon.svg")
 
 
 class CohoProvider(QgsProcessingProvider):
     def loadAlgorithms(self) -> None:  # noqa: N802
-        for algorithm in (BuildCityGraph(), CompleteLayout(), GenerateLayout(), GenerateWithStyle(), EvaluateLayout(),
-                          SocioProbe()):
+        for algorithm in (BuildCityGraph(), FillMissingHeights(), CompleteLayout(), GenerateLayout(),
+                          GenerateWithStyle(), EvaluateLayout(), SocioProbe()):
             self.addAlgorithm(algorithm)
 
     def id(self) -> str:

@@ -59,15 +59,13 @@ class SocioProbe(LayoutTool):
         self.addParameter(QgsProcessingParameterFeatureSink(self.OUTPUT, "Probe", QgsProcessing.TypeVectorPolygon))
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
+        self.load_native_modules()           # before the engine's imports (``threads``)
         import numpy as np
         from .. import qgis_io
         from ..engine.errors import InputError
         from ..engine.probe import label_blocks, probe_city
         bvae, gmae = self.models(parameters, context)
-        made = city_inputs.city_graph(self, parameters, context, feedback, progress_end=40.0)
-        if made is None:
-            return {}
-        graph, working, output_crs = made
+        graph, working, output_crs = city_inputs.city_graph(self, parameters, context, feedback, progress_end=40.0)
         source = city_inputs.unchecked_source(self, parameters, self.LABELS, context)
         qgis_io.require_crs(source, "The label layer")
         field = self.parameterAsString(parameters, self.FIELD, context)
@@ -81,18 +79,22 @@ class SocioProbe(LayoutTool):
                                 if self.SEED in parameters else 0)
         except InputError as err:
             raise QgsProcessingException(str(err)) from err
+        if feedback.isCanceled():
+            raise city_inputs.cancelled()
         for name, scores in result["scores"].items():
             feedback.pushInfo(f"{name}: balanced accuracy {scores['balanced_accuracy']:.3f}, AUC {scores['auc']:.3f}, "
                               f"{scores['n_blocks']} blocks in {scores['n_groups']} polygons")
         probability, fold = result["gmae"]["probability"], result["gmae"]["fold"]
         fields = qgis_io.qgs_fields(FIELDS)
-        sink, dest = self.parameterAsSink(parameters, self.OUTPUT, context, fields, QgsWkbTypes.Polygon, output_crs)
         records = ((graph.blocks[b], [b, float(probability[b]) if np.isfinite(probability[b]) else None,
                                       int(probability[b] >= 0.5) if np.isfinite(probability[b]) else None,
                                       int(labels.label[b]) if labels.label[b] >= 0 else None,
                                       int(fold[b]) if fold[b] >= 0 else None, float(labels.value[b])])
                    for b in range(graph.n_blocks))
-        qgis_io.write_records(sink, fields, records, qgis_io.transform(working, output_crs), feedback)
+        with qgis_io.Outputs(self, parameters, context) as outputs:
+            dest = outputs.write(self.OUTPUT, fields, QgsWkbTypes.Polygon, output_crs, records,
+                                 qgis_io.transform(working, output_crs), feedback,
+                                 city_inputs.engine_progress(feedback, 90.0, 100.0), graph.n_blocks)
         self._probe_dest = dest
         return {self.OUTPUT: dest, **{f"{k.upper()}_BALANCED_ACCURACY": v["balanced_accuracy"]
                                       for k, v in result["scores"].items()}}

@@ -72,7 +72,7 @@ def test_city_graph_file_round_trip_and_input_untouched(tmp_path, helsinki_pbf, 
     assert np.array_equal(back.known, helsinki_graph.known)
     assert np.array_equal(back.building_block, helsinki_graph.building_block)
     assert np.allclose(back.heights, helsinki_graph.heights, equal_nan=True)
-    assert back.metadata["format_version"] == "1"
+    assert back.metadata["format_version"] == "2"
     assert json.loads(back.metadata["report"])["faces_block"] == helsinki_graph.n_blocks
 
 

@@ -153,22 +153,26 @@ def test_drawn_bins_are_the_counts_of_cumulative_sums_below_the_draw():
 
 def test_gmae_trains_and_completes_a_city(tmp_path, tiny_models, queens_window_graph):
     from osgeo import ogr
-    from engine.layout import complete_city, write_layout
+    from engine.layout import complete_city, open_space_blocks, write_layout
+    from engine.schema import BUILDING_FIELDS
     bvae, gmae, codes, meta, _ = tiny_models
+    open_space = open_space_blocks(queens_window_graph)              # parks, water: left empty
     assert meta["history"] and meta["history"][-1]["step"] == 30
     layout = complete_city(queens_window_graph, bvae, gmae, keep_existing=True, seed=0)
     sources = np.array(layout.source)
     occupied = queens_window_graph.n_buildings_per_block > 0         # completion keeps every existing building
     assert int((sources == "prior").sum()) == int(queens_window_graph.n_buildings_per_block[occupied].sum())
-    assert set(layout.generated_blocks.tolist()) == set(np.flatnonzero(~occupied).tolist())
+    assert set(layout.generated_blocks.tolist()) == set(np.flatnonzero(~occupied & ~open_space).tolist())
     path = str(tmp_path / "out.gpkg")
     write_layout(path, queens_window_graph, layout)
     data = ogr.Open(path)
     layer = data.GetLayerByName("buildings")
-    names = {layer.GetLayerDefn().GetFieldDefn(i).GetName() for i in range(layer.GetLayerDefn().GetFieldCount())}
-    assert {"building_id", "block_id", "height", "source", "confidence", "step"} <= names
+    names = [layer.GetLayerDefn().GetFieldDefn(i).GetName() for i in range(layer.GetLayerDefn().GetFieldCount())]
+    coho = names[:len(BUILDING_FIELDS)]                              # then the kept buildings' OSM tags
+    assert coho == [name for name, _ in BUILDING_FIELDS] and max(len(n) for n in coho) <= 10   # Shapefile-ready
     generation = complete_city(queens_window_graph, bvae, gmae, keep_existing=False, prior_fraction=0.0, seed=0)
-    assert set(generation.source) <= {"generated"} and len(generation.generated_blocks) == queens_window_graph.n_blocks
+    assert set(generation.source) <= {"generated"}
+    assert len(generation.generated_blocks) == queens_window_graph.n_blocks - open_space.sum()
 
 
 def test_super_nodes_steer_but_never_appear(tiny_models, queens_window_graph):

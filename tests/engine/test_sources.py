@@ -75,3 +75,29 @@ def test_osm_file_not_sorted_by_id_is_read():
     data = read_sources([path])
     assert len(data.road_wkb) > 100 and len(data.buildings) > 500
     assert data.working_crs == "EPSG:32637"
+
+
+def test_osm_file_without_a_bounding_box_in_its_header():
+    """GDAL gives such a file's layers no extent (GetExtent() returns numbers near 0): the working CRS comes
+    from the features, not from UTM zone 31 at 0 degrees east."""
+    from tests.conftest import raw_file
+    data = read_sources([raw_file("valhalla/bus.osm.pbf")])           # Heidelberg, 8.7 degrees east
+    assert data.working_crs == "EPSG:32632"
+
+
+def test_osm_file_not_sorted_whose_error_only_the_handler_sees():
+    """GDAL raises on Reisterstown's unsorted nodes without its message (or ends the layer early): the error
+    handler notes it and the file is read again with the general index, whole."""
+    from tests.conftest import raw_file
+    data = read_sources([raw_file("conveyal-r5-history/reisterstown-via-restriction.pbf")])
+    assert data.working_crs == "EPSG:32618"
+    assert len(data.road_wkb) > 2000 and len(data.buildings) == 27567
+
+
+def test_mapbox_streets_tunnels_are_dropped():
+    """Mapbox Streets vector tiles mark tunnels as structure = tunnel (no tunnel field)."""
+    from tests.conftest import raw_file
+    data = read_sources([raw_file("openlayers/vienna-streets-v6.gpkg")])
+    assert data.report["roads_tunnel_skipped"] == 59
+    kept = read_sources([raw_file("openlayers/vienna-streets-v6.gpkg")], options=ReadOptions(drop_tunnels=False))
+    assert "roads_tunnel_skipped" not in kept.report and len(kept.road_wkb) > len(data.road_wkb)

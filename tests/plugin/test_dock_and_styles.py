@@ -66,6 +66,6 @@ def test_a_cancelled_task_adds_nothing(coho_provider, qgis_iface, helsinki_pbf):
                 break
         assert dock.run_button.isEnabled() and not dock.cancel_button.isEnabled()
         assert set(QgsProject.instance().mapLayers()) == before          # no partial result layer
-        assert "Cancelled or failed; nothing was added." in dock.log.toPlainText()
+        assert "Generate layout cancelled; nothing was added." in dock.log.toPlainText()
     finally:
         QgsProject.instance().removeAllMapLayers()

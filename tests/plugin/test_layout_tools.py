@@ -19,7 +19,8 @@ def test_complete_layout_keeps_existing_and_generates_the_rest(coho_provider, he
         "GMAE_MODEL": str(folder / "gmae.pt"), "STEPS": 4, "OUTPUT": "memory:"})
     layer = result["OUTPUT"]
     assert layer.crs().authid() == "EPSG:4326"
-    assert {"building_id", "block_id", "height", "source", "confidence", "step"} <= set(layer.fields().names())
+    from engine.schema import BUILDING_FIELDS
+    assert layer.fields().names()[:len(BUILDING_FIELDS)] == [name for name, _ in BUILDING_FIELDS]
     sources = [f["source"] for f in layer.getFeatures()]
     assert sources.count("prior") > 300                         # Helsinki's mapped buildings are kept
     steps = [f["step"] for f in layer.getFeatures() if f["source"] == "generated"]

@@ -25,6 +25,13 @@ def test_zip_layout(plugin_zip):
                      "coho_qgis/engine/__init__.py", "coho_qgis/processing/provider.py"):
         assert required in names
     assert not any("__pycache__" in n or n.endswith((".pyc", ".so")) for n in names)
+    # the icon metadata.txt names is in the zip (the plugin manager, the toolbar and the provider show it)
+    import configparser
+    meta = configparser.ConfigParser()
+    meta.read_string(zipfile.ZipFile(plugin_zip).read("coho_qgis/metadata.txt").decode("utf-8"))
+    icon = meta["general"]["icon"]
+    assert f"coho_qgis/{icon}" in names and icon.endswith(".png")
+    assert "coho_qgis/resources/icon.svg" in names and "coho_qgis/resources/styles/buildings_height.qml" in names
     assert plugin_zip.stat().st_size < 25e6
 
 

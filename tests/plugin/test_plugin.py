@@ -13,6 +13,7 @@ def test_class_factory_and_lifecycle(qgis_iface):
     plugin = coho_qgis.classFactory(qgis_iface)
     plugin.initGui()
     assert QgsApplication.processingRegistry().providerById("coho") is not None
+    assert not plugin.action.icon().isNull()                 # the toolbar button has the plugin's icon
     plugin.unload()
     assert QgsApplication.processingRegistry().providerById("coho") is None
 
@@ -26,8 +27,9 @@ def test_qgis_process_mode_without_iface():
         assert algorithm is not None and "city blocks" in algorithm.shortHelpString()
         provider = QgsApplication.processingRegistry().providerById("coho")
         assert {a.id() for a in provider.algorithms()} == {
-            "coho:buildcitygraph", "coho:completelayout", "coho:generatelayout", "coho:generatewithstyle",
-            "coho:evaluatelayout", "coho:socioprobe"}
+            "coho:buildcitygraph", "coho:fillmissingheights", "coho:completelayout", "coho:generatelayout",
+            "coho:generatewithstyle", "coho:evaluatelayout", "coho:socioprobe"}
+        assert not provider.icon().isNull()
         assert all(len(a.shortHelpString()) > 100 for a in provider.algorithms())
     finally:
         plugin.unload()

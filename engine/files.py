@@ -1,0 +1,269 @@
+"""The files a command writes: checked against what it reads before any work, written complete or not at all.
+
+Three promises live here, for the command line and the QGIS tools alike:
+
+* **Inputs are never overwritten.** ``check_destinations`` compares every path a command will write (its
+  outputs and the siblings it makes, such as a checkpoint) with every path it reads, by file identity
+  (device and inode, so a symlink or a hard link to an input is caught too), before any work starts.
+* **Destinations are usable.** The same check refuses a destination that is a directory, that lies in a
+  folder that cannot be made or written (probed by creating a file there), or under ``/proc``, ``/sys`` or
+  ``/dev``; it never leaves anything behind.
+* **Complete or nothing.** ``atomic_path`` hands out a temporary name in the destination's folder that says
+  what it is (``.NAME.coho-tmp-PID-TOKEN.EXT``) and renames it onto the destination only when the writer
+  finished; on any error or interruption it is removed. A temporary file that a killed process (SIGKILL)
+  left is removed by the next writer of the same destination, once the process named in it is gone, so
+  concurrent writers each still end with a valid file.
+
+``interruptible`` turns SIGTERM into ``Interrupted`` (a ``KeyboardInterrupt``, as Ctrl-C's SIGINT), so
+that every ``finally`` runs and temporary files go; the command line ends with exit 130 or 143.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import secrets
+import signal
+import threading
+from contextlib import contextmanager
+from typing import Dict, Iterable, Iterator, List, Optional, Sequence, Set, Tuple
+
+from .errors import InputError
+
+#: what every temporary file's name carries, between the destination's name and the writer's process id
+TEMP_MARK = ".coho-tmp-"
+#: the files SQLite may keep beside a database while it is written
+SQLITE_SIBLINGS = ("-journal", "-wal", "-shm")
+#: folders whose entries are not files a user's output can be
+SYSTEM_FOLDERS = ("/proc", "/sys", "/dev")
+
+_live_temporaries: Set[str] = set()
+_live_lock = threading.Lock()
+
+
+class Interrupted(KeyboardInterrupt):
+    """The process was asked to stop (SIGINT or SIGTERM); ``signum`` says which."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(f"signal {signum}")
+        self.signum = signum
+
+    @property
+    def exit_status(self) -> int:
+        return 128 + self.signum
+
+
+def identity(path: str) -> Optional[Tuple[int, int]]:
+    """(device, inode) of the file ``path`` names, links followed; None if there is none."""
+    try:
+        status = os.stat(path)
+    except (OSError, ValueError):
+        return None
+    return status.st_dev, status.st_ino
+
+
+def same_file(a: str, b: str) -> bool:
+    """Whether ``a`` and ``b`` name the same file: by identity when both exist, else by resolved path."""
+    first, second = identity(a), identity(b)
+    if first is not None and second is not None:
+        return first == second
+    return os.path.realpath(a) == os.path.realpath(b)
+
+
+def _existing_ancestor(folder: str) -> str:
+    while not os.path.exists(folder):
+        parent = os.path.dirname(folder)
+        if parent == folder:
+            break
+        folder = parent
+    return folder
+
+
+def _can_create_in(folder: str) -> bool:
+    """Whether a file can be made in ``folder`` (tried: a permission check alone misses read-only mounts
+    and says yes to root)."""
+    probe = os.path.join(folder, f"{TEMP_MARK}probe-{os.getpid()}-{secrets.token_hex(4)}")
+    try:
+        descriptor = os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    except OSError:
+        return False
+    os.close(descriptor)
+    os.unlink(probe)
+    return True
+
+
+def check_destination(option: str, path: str) -> None:
+    """Refuse (``InputError``) a destination that cannot take a file."""
+    if not path or path.endswith(os.sep):
+        raise InputError(f"{option} {path!r}: give a file name, not a folder")
+    absolute = os.path.abspath(path)
+    resolved = os.path.realpath(absolute)
+    if any(resolved == top or resolved.startswith(top + os.sep) for top in SYSTEM_FOLDERS):
+        raise InputError(f"{option} {path}: not a place for an output file")
+    if os.path.isdir(absolute):
+        raise InputError(f"{option} {path} is a folder; give a file name")
+    if os.path.lexists(absolute) and not os.path.isfile(absolute):
+        raise InputError(f"{option} {path} exists and is not a regular file")
+    folder = os.path.dirname(absolute)
+    existing = _existing_ancestor(folder)
+    longest = len(os.path.basename(temporary_name(absolute)))          # the temporary name is the longer
+    try:
+        limit = os.pathconf(existing, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        limit = 255
+    if longest > limit:
+        raise InputError(f"{option} {path}: the file name is too long ({len(os.path.basename(absolute))} characters; "
+                         f"at most {limit - (longest - len(os.path.basename(absolute)))} here)")
+    if not os.path.isdir(existing):
+        raise InputError(f"{option} {path}: {existing} is a file, so the folder {folder} cannot be made")
+    if not _can_create_in(existing):
+        raise InputError(f"{option} {path}: cannot write in {existing} (read-only or no permission)")
+    if os.path.exists(absolute) and not os.access(absolute, os.W_OK):
+        raise InputError(f"{option} {path} is read-only; it is not replaced")
+
+
+def check_destinations(writes: Iterable[Tuple[str, Optional[str]]], reads: Iterable[Optional[str]]) -> None:
+    """Before any work: every (option, path) in ``writes`` (None: not written) is a usable destination, no
+    two name the same file and none is a file in ``reads`` (None entries skipped)."""
+    inputs = [r for r in reads if r]
+    chosen: List[Tuple[str, str]] = []
+    for option, path in writes:
+        if path is None:
+            continue
+        check_destination(option, path)
+        for read in inputs:
+            if same_file(path, read):
+                raise InputError(f"{option} {path} is the input {read}; inputs are never overwritten")
+        for other_option, other in chosen:
+            if same_file(path, other):
+                raise InputError(f"{option} and {other_option} name the same file {path}")
+        chosen.append((option, path))
+
+
+def temporary_name(path: str) -> str:
+    """A new temporary name beside ``path`` that names it, this process and its own extension."""
+    folder, name = os.path.split(os.path.abspath(path))
+    extension = os.path.splitext(name)[1]
+    return os.path.join(folder, f".{name}{TEMP_MARK}{os.getpid()}-{secrets.token_hex(4)}{extension}")
+
+
+def _temporary_pattern(path: str) -> "re.Pattern[str]":
+    name = os.path.basename(path)
+    return re.compile(re.escape(f".{name}{TEMP_MARK}") + r"(\d+)-[0-9a-f]+")
+
+
+def _process_alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:           # someone else's process
+        return True
+    return True
+
+
+def remove_stale_temporaries(path: str) -> List[str]:
+    """Remove the temporary files of ``path`` whose writer is gone (a SIGKILL leaves them); the removed."""
+    folder = os.path.dirname(os.path.abspath(path))
+    pattern = _temporary_pattern(path)
+    removed = []
+    try:
+        names = os.listdir(folder)
+    except OSError:
+        return removed
+    for name in names:
+        match = pattern.match(name)
+        if match and not _process_alive(int(match.group(1))):
+            try:
+                os.unlink(os.path.join(folder, name))
+                removed.append(name)
+            except OSError:
+                pass
+    return removed
+
+
+def _remove(temporary: str) -> None:
+    for leftover in (temporary,) + tuple(temporary + s for s in SQLITE_SIBLINGS):
+        try:
+            os.unlink(leftover)
+        except FileNotFoundError:
+            pass
+        except OSError:
+            pass
+
+
+def remove_live_temporaries() -> None:
+    """Remove every temporary file this process is writing now (for a signal handler's last act)."""
+    with _live_lock:
+        pending = list(_live_temporaries)
+        _live_temporaries.clear()
+    for temporary in pending:
+        _remove(temporary)
+
+
+@contextmanager
+def atomic_path(path: str) -> Iterator[str]:
+    """A temporary path to write ``path``'s whole content to; renamed onto ``path`` when the block ends
+    without an exception, removed otherwise. Missing folders are made; an ``OSError`` becomes an
+    ``InputError`` that names the destination."""
+    folder = os.path.dirname(os.path.abspath(path))
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError as err:
+        raise InputError(f"{path}: cannot make its folder ({err.strerror or err})") from err
+    remove_stale_temporaries(path)
+    temporary = temporary_name(path)
+    with _live_lock:
+        _live_temporaries.add(temporary)
+    try:
+        yield temporary
+        os.replace(temporary, path)
+    except OSError as err:
+        raise InputError(f"{path}: could not be written ({err.strerror or err})") from err
+    finally:
+        with _live_lock:
+            _live_temporaries.discard(temporary)
+        _remove(temporary)
+
+
+def write_text(path: str, text: str) -> None:
+    """``text`` to ``path``, complete or not at all."""
+    with atomic_path(path) as temporary:
+        with open(temporary, "w", encoding="utf-8") as handle:
+            handle.write(text)
+
+
+def write_json(path: str, data: Dict) -> None:
+    """``data`` as indented JSON with sorted keys to ``path``, complete or not at all."""
+    write_text(path, json.dumps(data, indent=2, sort_keys=True, default=_json_value))
+
+
+def _json_value(value):
+    import numpy as np
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"{type(value).__name__} is not JSON")
+
+
+def raise_interrupted(signum, frame) -> None:
+    """A signal handler: SIGINT and SIGTERM become ``Interrupted``."""
+    raise Interrupted(signum)
+
+
+@contextmanager
+def interruptible(signals: Sequence[int] = (signal.SIGINT, signal.SIGTERM)) -> Iterator[None]:
+    """Inside the block SIGINT and SIGTERM raise ``Interrupted`` (main thread only); handlers restored after."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {s: signal.signal(s, raise_interrupted) for s in signals}
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)

@@ -1,0 +1,56 @@
+"""The fields of the layout files COHO writes for users, in one place for the command line and QGIS.
+
+Every name has at most 10 characters, so that a Shapefile export keeps it as it is (docs/outputs.md has
+the table of field, meaning and unit). Strings are short words; ``STRING_WIDTH`` is their width in a
+Shapefile. After these fields a layout's buildings carry the kept buildings' input attributes under the
+input's own names (``attribute_names``: a colliding name gets ``ATTRIBUTE_SUFFIX``; those names are the
+input's, of any length).
+"""
+
+from __future__ import annotations
+
+from typing import List, Sequence, Tuple
+
+Field = Tuple[str, str]     # (name, "int" | "real" | "str")
+
+#: the buildings layer of a layout: one row a building, kept or generated
+BUILDING_FIELDS: List[Field] = [
+    ("bldg_id", "int"),      # the building's number in this layout, 0 ..
+    ("block_id", "int"),     # its block in the city graph (-1: it stands in no block)
+    ("height", "real"),      # metres
+    ("height_src", "str"),   # tagged, levels, predicted, city median, default, generated
+    ("source", "str"),       # prior (kept, in a block), unassigned (kept, in no block), generated
+    ("source_id", "str"),    # a kept building's id in the input (OSM id, or its feature id); empty if generated
+    ("confidence", "real"),  # 0-1: the GMAE's probability of the block's code (geometric mean over the code's
+                             # dimensions); 1 for kept buildings
+    ("step", "int"),         # the generation step that accepted its block (0: kept)
+]
+#: the blocks layer of a layout
+BLOCK_FIELDS: List[Field] = [("block_id", "int"), ("generated", "int"), ("step", "int"), ("confidence", "real")]
+#: width of the string fields in a Shapefile
+STRING_WIDTH = 24
+#: where an output building's height came from (``height_src``), by the city graph's ``height_source``
+HEIGHT_SOURCES = {"height": "tagged", "building:height": "tagged", "levels": "levels", "missing": "missing"}
+
+#: names an input attribute cannot keep in a layout's buildings layer (compared without regard to case, as
+#: SQLite and Shapefiles compare them): COHO's fields, and the GeoPackage's feature id and geometry columns
+RESERVED_NAMES: Tuple[str, ...] = tuple(name for name, _ in BUILDING_FIELDS) + ("fid", "geom")
+#: appended to an input attribute's name that collides with a reserved name or with an earlier attribute
+#: (``height`` -> ``height_input``; a second collision ``_input2``, then ``_input3``, ...)
+ATTRIBUTE_SUFFIX = "_input"
+
+
+def attribute_names(names: Sequence[str]) -> List[str]:
+    """The field name each input attribute gets in a layout, after ``BUILDING_FIELDS``: its own name, or with
+    ``ATTRIBUTE_SUFFIX`` where that collides (ignoring case) with ``RESERVED_NAMES`` or with an attribute
+    before it; an empty name is ``ATTRIBUTE_SUFFIX`` alone."""
+    taken = {name.lower() for name in RESERVED_NAMES}
+    out = []
+    for name in names:
+        candidate, k = name, 1
+        while not candidate or candidate.lower() in taken:
+            candidate = f"{name}{ATTRIBUTE_SUFFIX}{k if k > 1 else ''}"
+            k += 1
+        taken.add(candidate.lower())
+        out.append(candidate)
+    return out

@@ -1,0 +1,154 @@
+"""How well missing heights are predicted (docs/heights.md): every building with a tagged height (not
+derived from levels), its whole 1 km cell hidden in turn (cross-validation over cells).
+
+Usage: /usr/bin/python3 scripts/height_study.py CITY.gpkg [CITY.gpkg ...] [--folds 5] [--resamples 2000]
+       [--base city|nearest] [--json OUT]
+
+The cells are dealt into folds; for each fold the heights and levels of every building in its cells are
+hidden and predicted from the rest of the city. Setting (a): heights and levels hidden; the regressor
+(``engine.heights``) against the city median and the median of the adjacent blocks' known heights (the
+city median where they have none). Setting (b): heights hidden, levels kept: the regressor (levels a
+feature) against levels x 3 m, on the buildings that have both. MAE and median absolute error in metres;
+the 95 % interval of the MAE difference against the better baseline from a bootstrap over the cells.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Dict
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from engine.bvae_data import split_cells  # noqa: E402
+from engine.citygraph import read_city_graph  # noqa: E402
+from engine.heights import HeightContext, HeightOptions, adjacent_medians, fit_predict, levels_of  # noqa: E402
+from engine.sources import STOREY_HEIGHT_M  # noqa: E402
+
+TAGGED = ("height", "building:height")
+ADJACENT = "adjacent blocks' median"
+#: fewer buildings with a tagged height than this in a city: no row for it
+MIN_TARGETS = 20
+
+
+def bootstrap_interval(errors_a: np.ndarray, errors_b: np.ndarray, cells: np.ndarray, resamples: int,
+                       seed: int = 0):
+    """95 % interval of mean(errors_a) - mean(errors_b), resampling whole cells."""
+    rng = np.random.default_rng(seed)
+    unique = np.unique(cells)
+    groups = [np.flatnonzero(cells == c) for c in unique]
+    differences = []
+    for _ in range(resamples):
+        chosen = np.concatenate([groups[k] for k in rng.integers(0, len(groups), len(groups))])
+        differences.append(errors_a[chosen].mean() - errors_b[chosen].mean())
+    return tuple(float(v) for v in np.percentile(differences, [2.5, 97.5]))
+
+
+def fold_of_cells(cells: np.ndarray, folds: int, seed: int = 0) -> np.ndarray:
+    """Each building's fold: its 1 km cell's, the cells dealt at random into ``folds`` folds."""
+    unique = np.unique(cells)
+    order = np.random.default_rng(seed).permutation(len(unique))
+    fold_of = np.empty(len(unique), dtype=np.int64)
+    fold_of[order] = np.arange(len(unique)) % folds
+    return fold_of[np.searchsorted(unique, cells)]
+
+
+def study_city(path: str, resamples: int, folds: int, options: HeightOptions) -> Dict:
+    """Cross-validation over whole 1 km cells: each fold's cells hidden in turn, predicted from the rest."""
+    graph = read_city_graph(path)
+    block = graph.building_block
+    inside = block >= 0
+    cells = np.full(len(graph.buildings), -1)
+    cells[inside] = split_cells(graph.centroids)[block[inside]]
+    tagged = np.array([s in TAGGED for s in graph.height_sources]) & np.isfinite(graph.heights) & inside
+    result: Dict = {"city": graph.name, "buildings": len(graph.buildings), "tagged": int(tagged.sum())}
+    fold = fold_of_cells(cells, folds)
+    levels = levels_of(graph)
+    context = HeightContext.of(graph)
+    rows_a = {"city median": [], ADJACENT: [], "regressor": []}
+    rows_b = {"levels x 3 m": [], "regressor": []}
+    real_a, cells_a, real_b, cells_b = [], [], [], []
+    for k in range(folds):
+        hidden_here = (fold == k) & inside
+        targets = np.flatnonzero(hidden_here & tagged)
+        if len(targets) == 0:
+            continue
+        hidden = graph.heights.copy()
+        hidden[hidden_here] = np.nan
+        if not np.isfinite(hidden).any():
+            continue
+        median = float(np.nanmedian(hidden))
+        adjacent = adjacent_medians(graph, hidden)[block[targets]]
+        levels_a = levels.copy()
+        levels_a[hidden_here] = np.nan
+        rows_a["city median"].append(np.full(len(targets), median))
+        rows_a[ADJACENT].append(np.where(np.isfinite(adjacent), adjacent, median))
+        rows_a["regressor"].append(fit_predict(graph, hidden, levels_a, targets, options, context)[0])
+        real_a.append(graph.heights[targets])
+        cells_a.append(cells[targets])
+        with_levels = targets[np.isfinite(levels[targets])]
+        if len(with_levels):
+            rows_b["levels x 3 m"].append(levels[with_levels] * STOREY_HEIGHT_M)
+            rows_b["regressor"].append(fit_predict(graph, hidden, levels, with_levels, options, context)[0])
+            real_b.append(graph.heights[with_levels])
+            cells_b.append(cells[with_levels])
+    result["targets"] = int(sum(len(r) for r in real_a))
+    if result["targets"] < MIN_TARGETS:
+        return result
+    real, target_cells = np.concatenate(real_a), np.concatenate(cells_a)
+    errors = {name: np.abs(np.concatenate(values) - real) for name, values in rows_a.items()}
+    result["a"] = {name: {"mae": float(e.mean()), "median_ae": float(np.median(e))} for name, e in errors.items()}
+    best = min(("city median", ADJACENT), key=lambda n: errors[n].mean())
+    low, high = bootstrap_interval(errors["regressor"], errors[best], target_cells, resamples)
+    result["a"]["vs_best_baseline"] = {"baseline": best, "mae_gain_pct": 100 * (1 - errors["regressor"].mean()
+                                                                                 / errors[best].mean()),
+                                       "difference_ci95_m": [low, high],
+                                       "cells": int(len(np.unique(target_cells)))}
+    result["b_targets"] = int(sum(len(r) for r in real_b))
+    if result["b_targets"] >= MIN_TARGETS:
+        real, target_cells = np.concatenate(real_b), np.concatenate(cells_b)
+        errors = {name: np.abs(np.concatenate(values) - real) for name, values in rows_b.items()}
+        low, high = bootstrap_interval(errors["regressor"], errors["levels x 3 m"], target_cells, resamples)
+        result["b"] = {name: {"mae": float(e.mean()), "median_ae": float(np.median(e))} for name, e in errors.items()}
+        result["b"]["difference_ci95_m"] = [low, high]
+    return result
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("cities", nargs="+")
+    parser.add_argument("--resamples", type=int, default=2000)
+    parser.add_argument("--folds", type=int, default=5, help="folds of whole 1 km cells (default 5)")
+    parser.add_argument("--base", choices=("city", "nearest"), default=HeightOptions.base)
+    parser.add_argument("--no-context", action="store_true", help="the regressor without the known heights around")
+    parser.add_argument("--json")
+    args = parser.parse_args()
+    options = HeightOptions(base=args.base, context=not args.no_context)
+    results = [study_city(c, args.resamples, args.folds, options) for c in args.cities]
+    print("| city | setting | targets | city median MAE / MdAE | adjacent blocks MAE / MdAE | regressor MAE / MdAE "
+          "| gain vs better baseline | 95 % CI of MAE difference (m) |")
+    print("|---|---|---|---|---|---|---|---|")
+    for r in results:
+        if "a" not in r:
+            print(f"| {r['city']} | a | {r['targets']} | too few tagged heights in the test cells | | | | |")
+            continue
+        a, v = r["a"], r["a"]["vs_best_baseline"]
+        cell = lambda row: f"{row['mae']:.2f} / {row['median_ae']:.2f}"  # noqa: E731
+        print(f"| {r['city']} | a | {r['targets']} ({v['cells']} cells) | {cell(a['city median'])} | "
+              f"{cell(a[ADJACENT])} | {cell(a['regressor'])} | "
+              f"{v['mae_gain_pct']:.1f} % | {v['difference_ci95_m'][0]:.2f} to {v['difference_ci95_m'][1]:.2f} |")
+        if "b" in r:
+            b = r["b"]
+            print(f"| {r['city']} | b | {r['b_targets']} | levels x 3 m: {cell(b['levels x 3 m'])} | | "
+                  f"{cell(b['regressor'])} | | {b['difference_ci95_m'][0]:.2f} to {b['difference_ci95_m'][1]:.2f} |")
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

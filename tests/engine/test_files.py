@@ -1,0 +1,66 @@
+"""engine.files: destinations checked by identity, files written complete or not at all."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import pytest
+
+from engine.errors import InputError
+from engine.files import (Interrupted, atomic_path, check_destinations, remove_stale_temporaries, same_file,
+                          temporary_name, write_json)
+
+
+def test_a_failed_writer_leaves_neither_file_nor_temporary(tmp_path):
+    target = tmp_path / "out.json"
+    target.write_text("the previous complete version")
+    with pytest.raises(RuntimeError):
+        with atomic_path(str(target)) as temporary:
+            with open(temporary, "w") as handle:
+                handle.write("half")
+            raise RuntimeError("the writer failed")
+    assert target.read_text() == "the previous complete version"
+    assert os.listdir(tmp_path) == ["out.json"]
+
+
+def test_an_interruption_while_writing_leaves_the_old_file(tmp_path):
+    target = tmp_path / "map.png"
+    with pytest.raises(KeyboardInterrupt):
+        with atomic_path(str(target)) as temporary:
+            open(temporary, "wb").write(b"\x89PNG half")
+            raise Interrupted(15)
+    assert os.listdir(tmp_path) == []
+
+
+def test_write_json_is_complete_and_names_its_temporary(tmp_path):
+    target = tmp_path / "sub" / "scores.json"
+    write_json(str(target), {"b": 1, "a": [1.5]})
+    assert json.loads(target.read_text()) == {"a": [1.5], "b": 1}
+    name = os.path.basename(temporary_name(str(target)))
+    assert name.startswith(".scores.json.coho-tmp-") and f"-{os.getpid()}-" in name and name.endswith(".json")
+
+
+def test_identity_catches_links_and_new_paths(tmp_path):
+    real = tmp_path / "city.gpkg"
+    real.write_bytes(b"x")
+    (tmp_path / "soft.gpkg").symlink_to(real)
+    os.link(real, tmp_path / "hard.gpkg")
+    assert same_file(str(tmp_path / "soft.gpkg"), str(real)) and same_file(str(tmp_path / "hard.gpkg"), str(real))
+    assert same_file(str(tmp_path / "a" / ".." / "new.gpkg"), str(tmp_path / "new.gpkg"))
+    assert not same_file(str(tmp_path / "new.gpkg"), str(real))
+    with pytest.raises(InputError, match="never overwritten"):
+        check_destinations([("--png", str(tmp_path / "hard.gpkg"))], [str(real)])
+    check_destinations([("-o", str(tmp_path / "new" / "out.gpkg")), ("--json", None)], [str(real)])
+    assert sorted(os.listdir(tmp_path)) == ["city.gpkg", "hard.gpkg", "soft.gpkg"]     # the check made nothing
+
+
+def test_only_a_gone_writers_temporary_is_removed(tmp_path):
+    target = tmp_path / "out.gpkg"
+    dead = tmp_path / ".out.gpkg.coho-tmp-999999999-00000000.gpkg"
+    alive = tmp_path / f".out.gpkg.coho-tmp-{os.getppid()}-00000000.gpkg"
+    other = tmp_path / ".other.gpkg.coho-tmp-999999999-00000000.gpkg"
+    for path in (dead, alive, other):
+        path.write_bytes(b"")
+    assert remove_stale_temporaries(str(target)) == [dead.name]
+    assert sorted(os.listdir(tmp_path)) == sorted([alive.name, other.name])
