@@ -490,6 +490,21 @@ def read_city_graph(path: str) -> CityGraph:
         attribute_fields=_attribute_fields(metadata, path) if version != "1" else [])
 
 
+def city_graph_names(paths: Sequence[str]) -> List[str]:
+    """The city name each city graph file records (its metadata only; an InputError for a file that is none)."""
+    names = []
+    for path in paths:
+        try:
+            dataset = ogr.Open(path) if os.path.isfile(path) else None
+        except RuntimeError:
+            dataset = None
+        layer = dataset.GetLayerByName("metadata") if dataset is not None else None
+        if layer is None:
+            raise InputError(f"{path}: not a COHO city graph file (no 'metadata' table); make one with 'prepare'")
+        names.append(next((f.GetField("value") for f in layer if f.GetField("key") == "name"), ""))
+    return names
+
+
 def _attribute_fields(metadata: Dict[str, str], path: str) -> List[Tuple[str, str]]:
     """The (name, kind) list of ``metadata.building_attribute_fields``; an InputError where it is damaged."""
     try:

@@ -16,7 +16,7 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 from .adjacency import AdjacencyOptions
 from .assign import KNOWN_POLICIES, KnownOptions
 from .blocks import BlockOptions
-from .citygraph import PrepareOptions, prepare, read_city_graph, write_city_graph
+from .citygraph import PrepareOptions, city_graph_names, prepare, read_city_graph, write_city_graph
 from .codec import CodecConfig
 from .crs import label as crs_label
 from .errors import InputError
@@ -291,6 +291,9 @@ def run_train_bvae(args) -> int:
             arrays = BlockArrays.load(args.dataset)
         except (KeyError, ValueError, OSError, EOFError, zipfile.BadZipFile):  # older layout or broken: encode again
             arrays = None
+    if arrays is not None and list(arrays.cities) != city_graph_names(args.cities):
+        raise InputError(f"--dataset {args.dataset} holds the blocks of {', '.join(map(str, arrays.cities))}, not of "
+                         f"the cities given ({', '.join(city_graph_names(args.cities))}); name another --dataset")
     if arrays is None:
         arrays = encode_graphs([read_city_graph(c) for c in args.cities], seed=args.seed, progress=progress)
         if args.dataset:

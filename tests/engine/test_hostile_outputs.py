@@ -342,3 +342,15 @@ def test_a_layout_with_an_impossible_height_is_not_scored(files, tmp_path):
     layout = _edited_copy(files["layout"], tmp_path / "layout.gpkg", "UPDATE buildings SET height = 1e308")
     assert_refused(["evaluate", "--real", files["city"], "--generated", layout], [layout, files["city"]],
                    match="height")
+
+
+def test_a_block_cache_of_other_cities_is_not_used(files, tmp_path):
+    other = tmp_path / "other.gpkg"
+    result = run_cli("prepare", files["roads"], "--name", "elsewhere", "-o", other, "--quiet")
+    assert result.returncode == 0, result.stderr
+    cache = tmp_path / "blocks.npz"
+    from engine.bvae_data import encode_graphs
+    from engine.citygraph import read_city_graph
+    encode_graphs([read_city_graph(str(other))]).save(str(cache))
+    assert_refused(["train-bvae", files["city"], "-o", tmp_path / "m.pt", "--dataset", cache, "--quiet"],
+                   [cache] + _inputs(files), [tmp_path / "m.pt"], match="holds the blocks of elsewhere")
