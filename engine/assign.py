@@ -118,3 +118,15 @@ def known_blocks(n_buildings: np.ndarray, green_share: np.ndarray, edges: np.nda
             known[i], why = False, "unmapped"
         reason.append(why)
     return known, reason
+
+
+#: why a block may be known to be empty that makes it open space: land use (parks, water, cemeteries,
+#: pitches: ``known_blocks``); such blocks receive no generated building unless asked for
+OPEN_SPACE_REASONS = ("landuse",)
+
+
+def open_space_blocks(graph) -> np.ndarray:
+    """Blocks of a ``CityGraph`` without buildings that the data marks as open space (bool per block); here,
+    free of torch, so that the layout stage and QGIS's Evaluate layout share the one rule."""
+    reason = np.asarray(graph.known_reason, dtype=object)
+    return (graph.n_buildings_per_block == 0) & np.asarray(graph.known, dtype=bool) & np.isin(reason, OPEN_SPACE_REASONS)

@@ -26,6 +26,7 @@ import numpy as np
 from osgeo import ogr
 from scipy.spatial import cKDTree
 
+from .assign import open_space_blocks
 from .bvae_data import BlockArrays, axis_frame_mask, frame_vector, trainable_blocks
 from .bvae_eval import DECODE_BATCH, decode_latents
 from .citygraph import CityGraph
@@ -74,17 +75,6 @@ class Layout:
     generated_blocks: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     block_step: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     block_confidence: np.ndarray = field(default_factory=lambda: np.zeros(0))
-
-
-#: why a block may be known to be empty that makes it open space: land use (parks, water, cemeteries,
-#: pitches: ``assign.known_blocks``); such blocks receive no generated building unless asked for
-OPEN_SPACE_REASONS = ("landuse",)
-
-
-def open_space_blocks(graph: CityGraph) -> np.ndarray:
-    """Blocks without buildings that the data marks as open space (bool per block)."""
-    reason = np.asarray(graph.known_reason, dtype=object)
-    return (graph.n_buildings_per_block == 0) & np.asarray(graph.known, dtype=bool) & np.isin(reason, OPEN_SPACE_REASONS)
 
 
 def choose_priors(graph: CityGraph, has_code: np.ndarray, keep_existing: bool, prior_fraction: Optional[float],

@@ -16,18 +16,13 @@ KEYS = ("cts", "ct_real", "ct_gen", "wd_5d", "wd_co", "overlap_pct", "out_block_
 EXTRA_KEYS = ("n_blocks_kept", "n_blocks_open_space")
 #: a COHO layout's ``source`` values of kept (not generated) buildings (docs/outputs.md)
 KEPT_SOURCES = ("prior", "unassigned")
-#: ``engine.layout.OPEN_SPACE_REASONS`` (engine.layout imports torch: see ``open_space_blocks``)
-OPEN_SPACE_REASONS = ("landuse",)
 
 
 def open_space_blocks(graph) -> list:
-    """The blocks ``engine.layout.open_space_blocks`` marks (empty, known, open-space land use), computed here:
-    engine.layout imports torch, which Evaluate layout does not load (``threads``); a test holds the two
-    equal."""
+    """The open-space blocks (``engine.assign.open_space_blocks``, the engine's one rule) as block ids."""
     import numpy as np
-    reasons = np.asarray(graph.known_reason, dtype=object)
-    empty = (graph.n_buildings_per_block == 0) & np.asarray(graph.known, dtype=bool)
-    return [int(b) for b in np.flatnonzero(empty & np.isin(reasons, OPEN_SPACE_REASONS))]
+    from ..engine.assign import open_space_blocks as open_space_mask
+    return [int(b) for b in np.flatnonzero(open_space_mask(graph))]
 
 
 class EvaluateLayout(CohoAlgorithm):
