@@ -12,7 +12,7 @@ DEMO_PBF := $(DEMO_DIR)/Helsinki.osm.pbf
 OUT     := out
 export QT_QPA_PLATFORM ?= offscreen
 
-.PHONY: setup system-packages venv demo-data demo test package cities train train-gmae bench styles screenshots ablate ablate-bvae heldout scaling clean
+.PHONY: setup system-packages venv demo-data demo test package cities train train-bvae bvae-card train-gmae gmae-card bench styles screenshots ablate ablate-bvae heldout scaling clean
 
 setup: system-packages venv demo-data  ## install everything on a fresh Debian 12 (idempotent)
 
@@ -70,47 +70,56 @@ scaling:  ## generate on 1 k to 50 k blocks of real (tiled) road networks, and p
 cities:  ## prepare every shared real city into out/cities and print the table
 	$(PY) scripts/prepare_cities.py
 
-TRAIN_CITIES := queens vancouver liechtenstein monaco bayreuth kotka krems helsinki
-TRAIN_EPOCHS ?= 100
+# every shared set with buildings but the held-out cities (scripts/prepare_cities.py: TRAINING_CITIES, HELDOUT_CITIES)
+TRAIN_CITIES := $(shell $(PY) scripts/prepare_cities.py --names training)
+HELDOUT_CITIES := $(shell $(PY) scripts/prepare_cities.py --names heldout)
+TRAIN_EPOCHS ?= 40
 MODELS := resources/models
-# OPENBLAS_CORETYPE=SkylakeX: Debian's OpenBLAS misdetects this Xeon; for this long run only (never in tests)
-train:  ## train the shipped block VAE on the shared cities (25-40 minutes on one core; then the GMAE and its benchmark), evaluate it, write its card
+# OPENBLAS_CORETYPE=SkylakeX: Debian's OpenBLAS misdetects the AVX-512 Xeons of some of these machines; set only where
+# the CPU has AVX-512 (elsewhere, e.g. AMD EPYC, that kernel is an illegal instruction), for these long runs only
+OPENBLAS_ENV := $(shell grep -q avx512f /proc/cpuinfo 2>/dev/null && echo OPENBLAS_CORETYPE=SkylakeX)
+train: train-bvae bvae-card train-gmae heldout gmae-card  ## both shipped models, their evaluations and cards (resumable; about 2-3 hours on these 2 cores)
+
+train-bvae:  ## prepare the training cities, train the block VAE (resumes from its checkpoint)
 	mkdir -p $(MODELS) out/train
-	$(PY) scripts/prepare_cities.py $(TRAIN_CITIES)
-	OPENBLAS_CORETYPE=SkylakeX $(PY) -m engine train-bvae $(TRAIN_CITIES:%=out/cities/%.gpkg) \
+	$(PY) scripts/prepare_cities.py $(TRAIN_CITIES) $(HELDOUT_CITIES)
+	$(OPENBLAS_ENV) $(PY) -m engine train-bvae $(TRAIN_CITIES:%=out/cities/%.gpkg) \
 	    -o $(MODELS)/bvae.pt --epochs $(TRAIN_EPOCHS) --seed 0 --threads 1 \
 	    --dataset out/train/blocks.npz --log out/train/bvae_log.jsonl --checkpoint out/train/bvae.ckpt \
 	    --resume --quiet
-	$(PY) -m engine bvae-eval out/cities/queens.gpkg --model $(MODELS)/bvae.pt --json out/train/bvae_eval_queens.json
-	$(PY) -m engine bvae-eval $(TRAIN_CITIES:%=out/cities/%.gpkg) --model $(MODELS)/bvae.pt \
-	    --json out/train/bvae_eval_all.json
-	$(PY) scripts/model_card.py $(MODELS)/bvae.pt out/train/bvae_eval_queens.json out/train/bvae_eval_all.json \
-	    > $(MODELS)/bvae.md
-	$(MAKE) train-gmae
 
-GMAE_STEPS ?= 1500
-train-gmae:  ## train the shipped GMAE on the block VAE's codes, then the held-out benchmark and the model card
-	rm -f out/train/gmae_log.jsonl
-	OPENBLAS_CORETYPE=SkylakeX $(PY) -m engine train-gmae $(TRAIN_CITIES:%=out/cities/%.gpkg) \
+bvae-card:  ## the block VAE on the test cells of the training cities and on each held-out city; its model card
+	$(PY) -m engine bvae-eval $(TRAIN_CITIES:%=out/cities/%.gpkg) --model $(MODELS)/bvae.pt \
+	    --json out/train/bvae_eval_test.json
+	$(PY) -m engine bvae-eval $(HELDOUT_CITIES:%=out/cities/%.gpkg) --model $(MODELS)/bvae.pt --split all \
+	    --train-blocks out/train/blocks.npz --json out/train/bvae_eval_heldout.json
+	$(PY) scripts/model_card.py $(MODELS)/bvae.pt out/train/bvae_eval_test.json out/train/bvae_eval_heldout.json \
+	    out/train/blocks.npz > $(MODELS)/bvae.md
+
+GMAE_STEPS ?= 3000
+train-gmae:  ## train the shipped GMAE on the block VAE's codes (resumes from its checkpoint)
+	$(OPENBLAS_ENV) $(PY) -m engine train-gmae $(TRAIN_CITIES:%=out/cities/%.gpkg) \
 	    --bvae $(MODELS)/bvae.pt -o $(MODELS)/gmae.pt --steps $(GMAE_STEPS) --seed 0 --threads 2 \
 	    --weight-decay 0.01 --isolate 0.1 --eval-every 100 \
-	    --log out/train/gmae_log.jsonl --checkpoint out/train/gmae.ckpt --quiet
-	mkdir -p out/eval
-	$(PY) scripts/heldout_eval.py --json out/eval/heldout.json > out/eval/heldout.md
+	    --log out/train/gmae_log.jsonl --checkpoint out/train/gmae.ckpt --resume --quiet
+
+gmae-card:  ## the GMAE's model card from its file and make heldout's JSON
 	$(PY) scripts/gmae_card.py $(MODELS)/gmae.pt out/eval/heldout.json > $(MODELS)/gmae.md
 
 ablate-bvae:  ## the block VAE ablation (backbone, slot-wise or pooled readout), Queens, 25 epochs each: a table
 	mkdir -p out/eval
-	OPENBLAS_CORETYPE=SkylakeX $(PY) scripts/bvae_ablation.py > out/eval/bvae_ablation.md
+	$(OPENBLAS_ENV) $(PY) scripts/bvae_ablation.py > out/eval/bvae_ablation.md
 
 ablate:  ## the GMAE ablation (backbone, depth, mask range, schedule, T) on held-out cells: a table (about 30 min)
 	mkdir -p out/eval
-	OPENBLAS_CORETYPE=SkylakeX $(PY) scripts/gmae_ablation.py --json out/eval/ablation.json > out/eval/ablation.md
+	$(OPENBLAS_ENV) $(PY) scripts/gmae_ablation.py --json out/eval/ablation.json > out/eval/ablation.md
 	cat out/eval/ablation.md
 
-heldout:  ## the generation benchmark (every method, F = 0 / 0.1 / 0.5, 5 seeds) on held-out cells (about 11 min)
+HELDOUT_ARGS ?= --cities $(HELDOUT_CITIES) --fractions 0 0.5 --seeds 1 --resamples 200
+heldout:  ## the generation benchmark (5 methods, paired cell bootstrap) on the held-out cities (about 30 min; HELDOUT_ARGS= for every test cell too, F = 0.1 and 3 seeds: hours)
 	mkdir -p out/eval
-	$(PY) scripts/heldout_eval.py --json out/eval/heldout.json > out/eval/heldout.md
+	$(PY) scripts/heldout_eval.py $(HELDOUT_ARGS) --bvae $(MODELS)/bvae.pt --model $(MODELS)/gmae.pt \
+	    --json out/eval/heldout.json > out/eval/heldout.md
 	cat out/eval/heldout.md
 
 clean:

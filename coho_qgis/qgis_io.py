@@ -11,7 +11,7 @@ from qgis.core import (QgsCoordinateReferenceSystem, QgsCoordinateTransform, Qgs
 from qgis.PyQt.QtCore import QVariant
 
 from .engine import crs as engine_crs
-from .engine.sources import (POLYGON_FIELDS, SourceData, add_building, attributes_json, building_tags, add_landuse, add_road,
+from .engine.sources import (POLYGON_FIELDS, SourceData, add_building, attributes_json, building_source_id, building_tags, add_landuse, add_road,
                              is_tunnel, note_attribute_fields, parse_other_tags, polygon_role, polygons_of,
                              quiet_geometry_messages)
 
@@ -202,7 +202,8 @@ def _read_features(data: SourceData, source: QgsFeatureSource, role: str, to_wor
             if kind == "building":
                 first = len(data.buildings)
                 attributes, held = _attributes(feature, declared, osm, other_tags)
-                if add_building(data, shape, building_tags(values), str(feature.id()), attributes) and osm:
+                tags = building_tags(values)
+                if add_building(data, shape, tags, building_source_id(tags, feature.id()), attributes) and osm:
                     known = data.attribute_fields
                     for name in held:                     # the names of the buildings kept, as they come
                         if name not in known:

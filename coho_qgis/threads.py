@@ -41,6 +41,9 @@ import sys
 import threading
 from typing import Iterable
 
+#: what building a city graph imports: scipy.spatial (the stray rule's cKDTree, a pybind11 module); without it
+#: Build city graph imported it on its task thread, and a later Complete layout from the dock crashed QGIS
+GRAPH_MODULES = ("scipy.spatial",)
 #: what the layout tools (complete, generate, style, probe) import: torch and scipy's pybind11 modules
 LAYOUT_MODULES = ("torch", "scipy.spatial", "sklearn")
 #: what the prediction of missing heights imports (xgboost: a ctypes library, imported here with the rest)

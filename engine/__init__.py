@@ -25,4 +25,4 @@ Shared pieces: ``geometry`` (numpy kernels), ``graph_layers`` (GAT / GCN / SAGE)
 ``plots``, ``cli``.
 """
 
-__version__ = "0.9.5"
+__version__ = "0.10.0"

@@ -50,6 +50,10 @@ if not SHAPELY_2:
 BLOCK, SMALL, HUGE, SLIVER, WATER = "block", "small", "huge", "sliver", "water"
 
 
+#: the largest road-end snapping distance the tools and the command line accept (m)
+MAX_SNAP_M = 10.0
+
+
 @dataclass(frozen=True)
 class BlockOptions:
     min_area_m2: float = 500.0
@@ -58,7 +62,7 @@ class BlockOptions:
     sliver_aspect: float = 10.0
     water_share: float = 0.5
     close_boundary: bool = True
-    snap_m: float = 1e-3      # road ends this close to another road are joined to it (0: off)
+    snap_m: float = 1e-3      # road ends this close to another road are joined to it (0: off; at most MAX_SNAP_M)
 
 
 @dataclass

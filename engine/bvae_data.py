@@ -9,8 +9,14 @@ occupied, or known to be empty, and not cut by the data extent:
 * ``split`` (n,) 0 train, 1 validation, 2 test; ``city`` (n,) index into ``cities``; ``block`` (n,) block id;
 * ``building`` (n, S) the city's building index each slot encodes (-1 for an empty slot).
 
-**Spatial split**: whole 1 km x 1 km cells of each city go to train (70 %), validation (15 %) or test (15 %),
+**Spatial split**: whole 1 km x 1 km cells of each city go to train (80 %), validation (10 %) or test (10 %),
 drawn from the seed and the cell, so neighbouring blocks never straddle train and test.
+
+**Well-mapped cells only**: where a city is mapped incompletely, an empty or half-empty block says nothing
+about the real one. A split cell is *well mapped* when at least half of its blocks that are not open land
+(``known_reason`` other than ``landuse``) hold buildings and the median ground coverage (footprint area over
+block area) of its occupied blocks is at least 5 %. Only blocks of well-mapped cells get a split (are
+targets or scored); the others keep split -1 and stay context (``docs/city-graph.md``, section 8).
 """
 
 from __future__ import annotations
@@ -30,8 +36,12 @@ from .progress import ProgressCallback, silent
 MASK_SIDE = 16
 AXIS_SAMPLES = 9
 SPLIT_CELL_M = 1000.0
-SPLIT_SHARES = (0.70, 0.15, 0.15)
+SPLIT_SHARES = (0.80, 0.10, 0.10)
 TRAIN, VAL, TEST = 0, 1, 2
+#: a well-mapped cell: at least this share of its blocks other than open land hold buildings ...
+WELL_MAPPED_OCCUPIED_SHARE = 0.5
+#: ... and the median ground coverage of its occupied blocks is at least this
+WELL_MAPPED_MEDIAN_COVERAGE = 0.05
 
 
 def split_cells(centroids: np.ndarray) -> np.ndarray:
@@ -113,10 +123,36 @@ def trainable_blocks(graph: CityGraph) -> np.ndarray:
     return np.flatnonzero(graph.known & ~graph.at_edge)
 
 
+def ground_coverage(graph: CityGraph) -> np.ndarray:
+    """(n_blocks,) the footprint area of each block's buildings over the block's area."""
+    owner = graph.building_block
+    built = np.bincount(owner[owner >= 0], weights=[graph.buildings[i].area for i in np.flatnonzero(owner >= 0)],
+                        minlength=graph.n_blocks)
+    return built / np.maximum([b.area for b in graph.blocks], 1e-9)
+
+
+def well_mapped(graph: CityGraph) -> np.ndarray:
+    """(n_blocks,) bool: the block lies in a well-mapped split cell (the module docstring's rule)."""
+    if graph.n_blocks == 0:
+        return np.zeros(0, dtype=bool)
+    cell = split_cells(graph.centroids)
+    occupied = graph.n_buildings_per_block > 0
+    land = np.array([r != "landuse" for r in graph.known_reason], dtype=bool)
+    coverage = ground_coverage(graph)
+    good = np.zeros(int(cell.max()) + 1, dtype=bool)
+    for c in np.unique(cell[occupied]):
+        inside = cell == c
+        share = occupied[inside & land].sum() / max((inside & land).sum(), 1)
+        good[c] = (share >= WELL_MAPPED_OCCUPIED_SHARE
+                   and np.median(coverage[inside & occupied]) >= WELL_MAPPED_MEDIAN_COVERAGE)
+    return good[cell]
+
+
 def block_split(graph: CityGraph, seed: int = 0) -> np.ndarray:
-    """The split of every block of ``graph``: dealt over its trainable blocks, -1 for the others."""
+    """The split of every block of ``graph``: dealt over its trainable blocks in well-mapped cells, -1 for
+    the others (context only)."""
     split = np.full(graph.n_blocks, -1, dtype=np.int64)
-    chosen = trainable_blocks(graph)
+    chosen = np.intersect1d(trainable_blocks(graph), np.flatnonzero(well_mapped(graph)))
     split[chosen] = split_of(graph.name, graph.centroids[chosen], seed)
     return split
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import os
+import struct
 from dataclasses import asdict, dataclass, field
 from typing import Dict, Iterator, List, Optional, Sequence, Tuple
 
@@ -36,7 +37,7 @@ from .gpkg import GeoPackageDraft, add_layer, segment_wkb, write_geopackage, wri
 from .errors import InputError
 from .features import FEATURE_NAMES, block_centroids, shape_features
 from .geometry import hull_rings, min_area_rects
-from .ogr_columns import read_columns
+from .ogr_columns import read_columns, refuse_text_in_numbers
 from .polygon_store import PolygonStore, wkb_at
 from .progress import ProgressCallback, silent
 from .runtime import collector_paused
@@ -364,11 +365,12 @@ REQUIRED_COLUMNS_1 = {**REQUIRED_COLUMNS,
 def _read_layer(dataset, name: str, path: str, required: Optional[Dict[str, List[str]]] = None
                 ) -> Tuple[Dict[str, np.ndarray], List[Optional[bytes]]]:
     """The columns and the WKB geometries of a layer of the file (``ogr_columns.read_columns``); a missing
-    layer or column is an InputError naming it."""
+    layer or column, or text in a number column, is an InputError naming it."""
     layer = dataset.GetLayerByName(name)
     if layer is None:
         raise InputError(f"{path}: not a COHO city graph file (no {name!r} layer); make one with 'prepare'")
     try:
+        refuse_text_in_numbers(dataset, layer, path, "prepare the city again")
         columns, geometries = read_columns(layer)
     except RuntimeError as err:
         raise InputError(f"{path}: layer {name!r} cannot be read ({err})") from err
@@ -379,13 +381,43 @@ def _read_layer(dataset, name: str, path: str, required: Optional[Dict[str, List
     return columns, geometries
 
 
+def _not_a_polygon(data: bytes) -> Optional[str]:
+    """Why the WKB ``data`` is not a non-empty polygon (what 'prepare' writes), or None when it is one."""
+    try:
+        order = "<" if data[0] == 1 else ">"
+        code = struct.unpack(order + "I", data[1:5])[0]
+        start = 9 if code & 0x20000000 else 5                  # EWKB with an SRID
+        rings = struct.unpack(order + "I", data[start:start + 4])[0]
+    except (IndexError, struct.error):
+        return "a geometry that cannot be read"
+    if (code & 0xFFFF) % 1000 != 3:
+        return "a geometry that is not a polygon"
+    return "an empty polygon" if rings == 0 else None
+
+
 def _polygons(geometries: List[Optional[bytes]], ids: np.ndarray, layer: str, path: str) -> None:
-    """Refuse a NULL geometry or one with a coordinate that is not a finite number."""
+    """Refuse a NULL geometry, one that is not a polygon or is empty, or one with a coordinate that is not a
+    finite number."""
     from .sources import wkb_is_finite
     for i, data in enumerate(geometries):
-        if data is None or not wkb_is_finite(data):
-            what = "no geometry" if data is None else "a coordinate that is not a finite number"
+        what = "no geometry" if data is None else _not_a_polygon(data)
+        if what is None and not wkb_is_finite(data):
+            what = "a coordinate that is not a finite number"
+        if what is not None:
             raise InputError(f"{path}: feature {ids[i]} of layer {layer!r} has {what}; prepare the city again")
+
+
+def _attribute_texts(column: np.ndarray, ids: np.ndarray, path: str) -> List[Optional[str]]:
+    """The buildings' ``attributes`` (JSON text, None: none); text that is not JSON is an InputError."""
+    texts = [None if v is None else str(v) for v in column]
+    for i, text in enumerate(texts):
+        if text is not None:
+            try:
+                json.loads(text)
+            except ValueError:
+                raise InputError(f"{path}: the attributes of building {ids[i]} are not JSON text; prepare the "
+                                 f"city again") from None
+    return texts
 
 
 def _whole(column: np.ndarray, name: str, layer: str, path: str, allow_null: bool = False) -> np.ndarray:
@@ -419,6 +451,8 @@ def read_city_graph(path: str) -> CityGraph:
     block, blocks = _read_layer(dataset, "blocks", path)
     block_ids = _whole(block["block_id"], "block_id", "blocks", path)
     _polygons(blocks, block_ids, "blocks", path)
+    if not len(block_ids):
+        raise InputError(f"{path}: layer 'blocks' holds no block; prepare the city again")
     order = np.argsort(block_ids, kind="stable")
     if not np.array_equal(block_ids[order], np.arange(len(order))):
         raise InputError(f"{path}: the block ids of layer 'blocks' are not 0 to {len(order) - 1}, each once; "
@@ -485,7 +519,7 @@ def read_city_graph(path: str) -> CityGraph:
         edges=edges, edge_kind=np.array(texts(edge["kind"], ""), dtype=str).reshape(-1), metadata=metadata,
         levels=within(numbers(building["levels"], np.nan, float), 0.0, 1000.0, "a building's levels")
         if version != "1" else None,
-        building_attributes=[None if v is None else str(v) for v in building["attributes"]]
+        building_attributes=_attribute_texts(building["attributes"], building["building_id"], path)
         if version != "1" else None,
         attribute_fields=_attribute_fields(metadata, path) if version != "1" else [])
 

@@ -9,19 +9,21 @@ import signal
 import sys
 import time
 import zipfile
+import zlib
 
 import numpy as np
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 from .adjacency import AdjacencyOptions
 from .assign import KNOWN_POLICIES, KnownOptions
-from .blocks import BlockOptions
+from .blocks import MAX_SNAP_M, BlockOptions
 from .citygraph import PrepareOptions, city_graph_names, prepare, read_city_graph, write_city_graph
-from .codec import CodecConfig
+from .codec import LIMITS as CODEC_LIMITS, CodecConfig
 from .crs import label as crs_label
 from .errors import InputError
-from .files import (Interrupted, atomic_path, check_destinations, interruptible, remove_live_temporaries,
-                    same_file, write_json)
+from .files import (Interrupted, atomic_path, check_destinations, clear_interrupt, end_run, interruptible,
+                    outputs_complete, pending_interrupt, raise_if_interrupted, remove_live_temporaries, same_file,
+                    start_run, write_json)
 from .forked import WorkerError
 from .progress import TerminalBar, silent
 from .resources import shipped_model
@@ -109,6 +111,9 @@ def _ids(text: str) -> List[int]:
         raise argparse.ArgumentTypeError(f"expected comma-separated block ids, got {text!r}") from None
     if not ids:
         raise argparse.ArgumentTypeError("expected at least one block id")
+    wrong = [i for i in ids if not 0 <= i < 2 ** 63]
+    if wrong:
+        raise argparse.ArgumentTypeError(f"block ids are whole numbers from 0, got {wrong[0]}")
     return ids
 
 
@@ -151,7 +156,7 @@ def add_prepare(p: argparse.ArgumentParser) -> None:
     p.add_argument("--stray-km", type=_number(0.0, 1000.0), default=ReadOptions.stray_km,
                    help="km; features away from the main data by more than about this are left out and reported "
                         "(docs/city-graph.md; 0: keep every feature; default %(default)s)")
-    p.add_argument("--snap", type=_number(0.0, 10.0), default=BlockOptions.snap_m,
+    p.add_argument("--snap", type=_number(0.0, MAX_SNAP_M), default=BlockOptions.snap_m,
                    help="m; a road end this close to another road is joined to it (0: off; default %(default)s; "
                         "about 1-2 m for roads cut at vector-tile edges)")
     p.add_argument("--bridge", type=_positive, default=AdjacencyOptions.bridge_m,
@@ -205,8 +210,10 @@ def add_codec_eval(p: argparse.ArgumentParser) -> None:
                      "back and print the reconstruction metrics (docs/metrics.md).")
     p.add_argument("city", metavar="CITY.gpkg", help="city graph file made by 'prepare'")
     p.add_argument("--json", metavar="OUT.json", help="also write the metrics as JSON")
-    p.add_argument("--rows", type=_count(1, 64), default=CodecConfig.rows, help="grid rows (default %(default)s)")
-    p.add_argument("--cols", type=_count(1, 256), default=CodecConfig.cols, help="grid columns (default %(default)s)")
+    p.add_argument("--rows", type=_count(*CODEC_LIMITS["rows"]), default=CodecConfig.rows,
+                   help="grid rows (default %(default)s)")
+    p.add_argument("--cols", type=_count(*CODEC_LIMITS["cols"]), default=CodecConfig.cols,
+                   help="grid columns (default %(default)s)")
     p.add_argument("--decoded", metavar="OUT.gpkg", help="also write the decoded and real buildings")
     p.add_argument("--png", metavar="OUT.png", help="also draw real against decoded buildings")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -289,7 +296,7 @@ def run_train_bvae(args) -> int:
     if args.dataset and os.path.exists(args.dataset):
         try:
             arrays = BlockArrays.load(args.dataset)
-        except (KeyError, ValueError, OSError, EOFError, zipfile.BadZipFile):  # older layout or broken: encode again
+        except (KeyError, ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error):  # older or broken: encode again
             arrays = None
     if arrays is not None and list(arrays.cities) != city_graph_names(args.cities):
         raise InputError(f"--dataset {args.dataset} holds the blocks of {', '.join(map(str, arrays.cities))}, not of "
@@ -330,7 +337,12 @@ def add_bvae_eval(p: argparse.ArgumentParser) -> None:
                      "20, 30 and k-means, and print the six reconstruction metrics of each.")
     p.add_argument("cities", nargs="+", metavar="CITY.gpkg")
     p.add_argument("--model", required=True, metavar="MODEL.pt")
-    p.add_argument("--split", choices=("test", "val"), default="test", help="held-out blocks to score")
+    p.add_argument("--split", choices=("test", "val", "all"), default="test",
+                   help="blocks to score: the test or validation cells, or all: every well-mapped block (for a "
+                        "city never trained on)")
+    p.add_argument("--train-blocks", metavar="BLOCKS.npz",
+                   help="the training blocks (train-bvae --dataset) the DIM-Q rows at other L, k-means and VQ learn "
+                        "from (default: the training cells of the cities given)")
     p.add_argument("--seed", type=_seed, default=0, help="split and sigma sampling seed (as in training)")
     p.add_argument("--refine-steps", type=_count(0, 10000), default=None,
                    help="also the rows of mu refined by this many steps through the decoder (default: the "
@@ -340,19 +352,36 @@ def add_bvae_eval(p: argparse.ArgumentParser) -> None:
 
 
 def run_bvae_eval(args) -> int:
-    from .bvae_data import TEST, VAL
-    from .bvae_eval import evaluate_bvae
+    from .bvae_data import TEST, VAL, BlockArrays
+    from .bvae_eval import ALL, evaluate_bvae
+    from .metrics import METRIC_KEYS
     from .train_bvae import REFINE_STEPS, load_model
-    check_destinations([("--json", args.json)], list(args.cities) + [args.model])
+    check_destinations([("--json", args.json)], list(args.cities) + [args.model] + [args.train_blocks or ""])
     loaded = load_model(args.model)
     graphs = [read_city_graph(c) for c in args.cities]
-    results = evaluate_bvae(loaded, graphs, seed=args.seed, split=TEST if args.split == "test" else VAL,
+    train_arrays = None
+    if args.train_blocks:
+        try:
+            train_arrays = BlockArrays.load(args.train_blocks)
+        except (KeyError, ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error) as error:
+            raise InputError(f"--train-blocks {args.train_blocks}: not a block cache of train-bvae --dataset "
+                             f"({error})") from None
+    results = evaluate_bvae(loaded, graphs, train_arrays=train_arrays, seed=args.seed,
+                            split={"test": TEST, "val": VAL, "all": ALL}[args.split],
                             refine_steps=REFINE_STEPS if args.refine_steps is None else args.refine_steps)
-    keys = ("overlap_pct", "out_block_pct", "pos_err_pct", "geom_err_pct", "count_err_pct", "coverage_err_pct")
-    print("| row | " + " | ".join(keys) + " | blocks |")
-    print("|---" * (len(keys) + 2) + "|")
+    print("| row | " + " | ".join(METRIC_KEYS) + " | blocks | cells |")
+    print("|---" * (len(METRIC_KEYS) + 3) + "|")
     for name, row in results.items():
-        print(f"| {name} | " + " | ".join(f"{row[k]:.2f}" for k in keys) + f" | {row['n_test_blocks']} |")
+        print(f"| {name} | " + " | ".join(f"{row[k]:.2f}" for k in METRIC_KEYS)
+              + f" | {row['n_test_blocks']} | {row['n_cells']} |")
+    resamples = next(iter(results.values()))["bootstrap_resamples"]
+    print(f"\nadded to the codec's round trip, [95 % interval, paired bootstrap of {resamples} resamples of the cells]")
+    print("| row | " + " | ".join(METRIC_KEYS) + " |")
+    print("|---" * (len(METRIC_KEYS) + 1) + "|")
+    for name, row in results.items():
+        if name != "codec":
+            print(f"| {name} | " + " | ".join("{:.2f} [{:.2f}, {:.2f}]".format(*row["added"][k]) for k in METRIC_KEYS)
+                  + " |")
     if args.json:
         write_json(args.json, results)
     return 0
@@ -529,7 +558,7 @@ def run_generate(args) -> int:
         with atomic_path(args.png) as temporary:
             plot_layout(graph, layout.footprints, layout.height, layout.source, temporary,
                         f"{graph.name}: {args.method} layout, {args.steps} steps")
-    sources = np.array(layout.source)
+    sources = np.array(layout.source, dtype=str)
     _print_table(f"{args.output}: {args.method} layout of {graph.name}",
                  {"blocks_generated": len(layout.generated_blocks), "buildings_prior": int((sources == "prior").sum()),
                   "buildings_in_no_block_kept": int((sources == "unassigned").sum()),
@@ -654,37 +683,64 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     """Run one command: 0 when it succeeded; 2 and one line ``error: ...`` on stderr for bad input or an
     output that cannot be written; 130 / 143 when interrupted by SIGINT / SIGTERM (nothing half-written is
     left); 1 for a failure of the engine itself (its traceback only with COHO_DEBUG=1)."""
-    argv = list(sys.argv[1:] if argv is None else argv)
+    start_run()
     try:
+        argv = list(sys.argv[1:] if argv is None else argv)
         with interruptible():
             args = parser(next((a for a in argv if not a.startswith("-")), "")).parse_args(argv)
             if args.command in INFERENCE_COMMANDS:
                 from .runtime import use_threads
                 use_threads()
-            return args.run(args)
-    except InputError as err:
+            status = args.run(args)
+            end_run()                             # the result is in: a signal from now on is only kept
+            if not outputs_complete():
+                raise_if_interrupted()            # a signal whose Interrupted was swallowed (in a finaliser)
+            return status
+    except (Exception, KeyboardInterrupt) as err:
+        end_run()
+        return _status_of(err)
+    finally:
+        end_run()
+        clear_interrupt()
+
+
+def _interrupt_behind(err: BaseException) -> Optional[int]:
+    """The signal that ended the run: ``err`` itself, an interrupt it was raised while handling (a second
+    exception while an output was being removed) or one whose ``Interrupted`` was swallowed; None if none."""
+    seen: set = set()
+    while err is not None and id(err) not in seen:
+        if isinstance(err, KeyboardInterrupt):
+            return err.signum if isinstance(err, Interrupted) else signal.SIGINT
+        seen.add(id(err))
+        err = err.__context__
+    return pending_interrupt()
+
+
+def _status_of(err: BaseException) -> int:
+    """The exit status of a run that ended with ``err``, after its one ``error:`` line (none when a signal
+    came once every output was complete: the run's work is done)."""
+    signum = _interrupt_behind(err)
+    if signum is not None:
+        return 0 if isinstance(err, KeyboardInterrupt) and outputs_complete() else _interrupted(signum)
+    if isinstance(err, InputError):
         return _fail(str(err), 2)
-    except KeyboardInterrupt as err:
-        signum = err.signum if isinstance(err, Interrupted) else signal.SIGINT
-        return _interrupted(signum)
-    except WorkerError as err:
+    if isinstance(err, WorkerError):
         return _fail(str(err), 1)
-    except MemoryError:
+    if isinstance(err, MemoryError):
         return _fail("out of memory (try fewer --workers or a smaller area)", 1)
-    except BrokenPipeError:                   # the summary's reader left (``| head``): the work is done
+    if isinstance(err, BrokenPipeError):      # the summary's reader left (``| head``): the work is done
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 0
-    except OSError as err:
+    if isinstance(err, OSError):
         where = f"{err.filename}: " if err.filename else ""
         return _fail(f"{where}{err.strerror or err}", 2)
-    except Exception as err:  # an engine failure: one line unless asked for the traceback
-        interrupted = INTERRUPTED_BY.match(str(err))  # torch turns a signal during its import into this
-        if isinstance(err, RuntimeError) and interrupted:
-            return _interrupted(int(interrupted.group(1)))
-        if os.environ.get("COHO_DEBUG"):
-            raise
-        return _fail(f"unexpected {type(err).__name__}: {err} (COHO_DEBUG=1 shows where; please report it)", 1)
+    interrupted = INTERRUPTED_BY.match(str(err))  # torch turns a signal during its import into this
+    if isinstance(err, RuntimeError) and interrupted:
+        return _interrupted(int(interrupted.group(1)))
+    if os.environ.get("COHO_DEBUG"):          # an engine failure: one line unless asked for the traceback
+        raise err
+    return _fail(f"unexpected {type(err).__name__}: {err} (COHO_DEBUG=1 shows where; please report it)", 1)
 
 
 #: how torch reports a signal that came while it was busy

@@ -39,9 +39,13 @@ F = {name: i for i, name in enumerate(SLOT_FEATURES)}
 QUARTER = np.pi / 4.0
 
 
+#: the ranges a grid may take (the command line's --rows / --cols, and a model file's codec on loading)
+LIMITS = {"rows": (1, 64), "cols": (1, 256), "axis_samples": (2, 1024)}
+
+
 @dataclass(frozen=True)
 class CodecConfig:
-    """Grid and axis choices; the defaults are measured in docs/codec.md."""
+    """Grid and axis choices; the defaults are measured in docs/codec.md (``LIMITS``: the accepted ranges)."""
 
     rows: int = 6
     cols: int = 40

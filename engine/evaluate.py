@@ -34,6 +34,7 @@ from .crs import describe
 from .errors import InputError
 from .geometry import exterior_rings, hull_rect, min_area_rects
 from .metrics import ReconstructionMetrics
+from .ogr_columns import refuse_text_in_numbers
 from .polygon_store import wkb_at
 from .sources import wkb_is_finite
 
@@ -116,6 +117,7 @@ def read_layout_file(path: str, city: Optional[CityGraph] = None):
     if data is None or data.GetLayerByName("buildings") is None or data.GetLayerByName("blocks") is None:
         raise InputError(f"{path}: not a layout written by 'generate' (needs layers buildings and blocks)")
     for name, fields in LAYOUT_FIELDS.items():
+        refuse_text_in_numbers(data, data.GetLayerByName(name), path, "give a layout written by 'generate'")
         definition = data.GetLayerByName(name).GetLayerDefn()
         missing = [f for f in fields if definition.GetFieldIndex(f) < 0]
         if missing:

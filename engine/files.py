@@ -15,7 +15,11 @@ Three promises live here, for the command line and the QGIS tools alike:
   concurrent writers each still end with a valid file.
 
 ``interruptible`` turns SIGTERM into ``Interrupted`` (a ``KeyboardInterrupt``, as Ctrl-C's SIGINT), so
-that every ``finally`` runs and temporary files go; the command line ends with exit 130 or 143.
+that every ``finally`` runs and temporary files go; the command line ends with exit 130 or 143. The signal is
+also kept as pending: Python swallows an exception raised while it runs a finaliser (``__del__``, e.g. a
+shapely geometry's), so ``atomic_path`` renames nothing while a signal is pending and the command line checks
+it once the command returns (``raise_if_interrupted``); a run whose every output was already complete when
+the signal came ends as a success (``outputs_complete``).
 """
 
 from __future__ import annotations
@@ -25,8 +29,11 @@ import os
 import re
 import secrets
 import signal
+import stat
+import sys
 import threading
 from contextlib import contextmanager
+from dataclasses import dataclass, field
 from typing import Dict, Iterable, Iterator, List, Optional, Sequence, Set, Tuple
 
 from .errors import InputError
@@ -40,6 +47,19 @@ SYSTEM_FOLDERS = ("/proc", "/sys", "/dev")
 
 _live_temporaries: Set[str] = set()
 _live_lock = threading.Lock()
+
+
+@dataclass
+class _RunState:
+    """This run's signal state: the first SIGINT / SIGTERM (None: none yet); whether the run is ending (its
+    result being reported: a signal is then only kept); the destinations it checked and those it completed."""
+    pending: Optional[int] = None
+    ending: bool = False
+    planned: Set[str] = field(default_factory=set)
+    written: Set[str] = field(default_factory=set)
+
+
+_run = _RunState()
 
 
 class Interrupted(KeyboardInterrupt):
@@ -119,19 +139,34 @@ def check_destination(option: str, path: str) -> None:
         raise InputError(f"{option} {path}: {existing} is a file, so the folder {folder} cannot be made")
     if not _can_create_in(existing):
         raise InputError(f"{option} {path}: cannot write in {existing} (read-only or no permission)")
-    if os.path.exists(absolute) and not os.access(absolute, os.W_OK):
-        raise InputError(f"{option} {path} is read-only; it is not replaced")
+    if os.path.exists(absolute) and (not os.access(absolute, os.W_OK) or not os.stat(absolute).st_mode & 0o222):
+        raise InputError(f"{option} {path} is read-only; it is not replaced")   # no write bit: also for root
+
+
+def check_source(path: str) -> None:
+    """Refuse (``InputError``) an input that is a FIFO, a device or a socket: reading one may wait for ever
+    (a missing path is left to its reader, which names it)."""
+    try:
+        mode = os.stat(path).st_mode
+    except (OSError, ValueError):
+        return
+    if not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):
+        raise InputError(f"{path} is not a regular file (a FIFO, a device or a socket); give a file")
 
 
 def check_destinations(writes: Iterable[Tuple[str, Optional[str]]], reads: Iterable[Optional[str]]) -> None:
-    """Before any work: every (option, path) in ``writes`` (None: not written) is a usable destination, no
-    two name the same file and none is a file in ``reads`` (None entries skipped)."""
+    """Before any work: every file in ``reads`` (None entries skipped) can be read without waiting
+    (``check_source``), every (option, path) in ``writes`` (None: not written) is a usable destination, no
+    two name the same file and none is a file in ``reads``."""
     inputs = [r for r in reads if r]
+    for read in inputs:
+        check_source(read)
     chosen: List[Tuple[str, str]] = []
     for option, path in writes:
         if path is None:
             continue
         check_destination(option, path)
+        _run.planned.add(os.path.abspath(path))
         for read in inputs:
             if same_file(path, read):
                 raise InputError(f"{option} {path} is the input {read}; inputs are never overwritten")
@@ -220,7 +255,10 @@ def atomic_path(path: str) -> Iterator[str]:
         _live_temporaries.add(temporary)
     try:
         yield temporary
+        raise_if_interrupted()               # a signal whose Interrupted was swallowed: nothing is renamed
         os.replace(temporary, path)
+        if os.path.abspath(path) in _run.planned:
+            _run.written.add(os.path.abspath(path))
     except OSError as err:
         raise InputError(f"{path}: could not be written ({err.strerror or err})") from err
     finally:
@@ -251,8 +289,53 @@ def _json_value(value):
 
 
 def raise_interrupted(signum, frame) -> None:
-    """A signal handler: SIGINT and SIGTERM become ``Interrupted``."""
-    raise Interrupted(signum)
+    """A signal handler: SIGINT and SIGTERM become ``Interrupted``, and the first is kept as pending (for
+    ``raise_if_interrupted``); once the run is ending (``end_run``) a signal is only kept."""
+    if _run.pending is None:
+        _run.pending = signum
+    if not _run.ending:
+        raise Interrupted(signum)
+
+
+def pending_interrupt() -> Optional[int]:
+    """The signal that asked this run to stop, or None."""
+    return _run.pending
+
+
+def raise_if_interrupted() -> None:
+    """Raise ``Interrupted`` when a signal came, even if its first ``Interrupted`` was swallowed."""
+    if _run.pending is not None:
+        raise Interrupted(_run.pending)
+
+
+def start_run() -> None:
+    """A new command starts: signals raise again, no destination is planned or written yet (a signal kept
+    before, during the start-up, still counts)."""
+    _run.ending, _run.planned, _run.written = False, set(), set()
+
+
+def end_run() -> None:
+    """The command's result is being reported: from now on a signal is only kept, never raised."""
+    _run.ending = True
+
+
+def clear_interrupt() -> None:
+    """Forget the pending signal (the run it stopped has been reported)."""
+    _run.pending = None
+
+
+def outputs_complete() -> bool:
+    """Whether this run checked destinations (``check_destinations``) and renamed every one of them into
+    place: a signal after that interrupted no output."""
+    return bool(_run.planned) and _run.planned <= _run.written
+
+
+def quiet_swallowed_interrupts(unraisable) -> None:
+    """A ``sys.unraisablehook``: an ``Interrupted`` swallowed in a finaliser says nothing (it stays pending,
+    see ``raise_interrupted``); anything else is reported as Python does."""
+    if isinstance(unraisable.exc_value, KeyboardInterrupt):
+        return
+    sys.__unraisablehook__(unraisable)
 
 
 @contextmanager

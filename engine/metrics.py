@@ -90,6 +90,13 @@ class ReconstructionMetrics:
         mean = np.where(known, (dl + dw + np.where(known, dh, 0.0)) / 3.0, (dl + dw) / 2.0)
         self.geom_err.extend((100.0 * mean / max(rect.length, 1e-9)).tolist())
 
+    def sums(self) -> np.ndarray:
+        """The sums the six metrics are ratios of, in ``metric_values``' order (sums of several blocks add)."""
+        return np.array([self.overlap_area, self.area_sum, self.outside_area, self.union_area,
+                         float(np.sum(self.pos_err)), len(self.pos_err), float(np.sum(self.geom_err)),
+                         len(self.geom_err), self.count_abs_err, self.count_real, self.cover_abs_err,
+                         self.cover_real], dtype=float)
+
     def result(self) -> Dict[str, float]:
         def ratio(a: float, b: float) -> float:
             return max(0.0, 100.0 * a / b) if b > 0 else 0.0   # sums of areas can round below zero
@@ -104,3 +111,11 @@ class ReconstructionMetrics:
             "real_overlap_pct": ratio(self.real_overlap_area, self.real_area_sum),
             "real_out_block_pct": ratio(self.real_outside_area, self.real_union_area),
         }
+
+
+def metric_values(sums: np.ndarray) -> np.ndarray:
+    """(..., 6) the metrics of ``METRIC_KEYS`` from (..., 12) ``ReconstructionMetrics.sums`` (e.g. of bootstrap
+    resamples of split cells), with the same conventions as ``result``."""
+    numerators, denominators = sums[..., 0::2], sums[..., 1::2]
+    values = np.divide(numerators, denominators, out=np.zeros_like(numerators), where=denominators > 0)
+    return np.maximum(values * 100.0 / np.array([1, 1, 100, 100, 1, 1]), 0.0)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import io
 import json
 import math
 import os
@@ -24,9 +25,14 @@ CHECKPOINT_FORMAT = "coho-checkpoint/1"
 
 
 def save_payload(path: str, payload: Dict) -> None:
-    """``payload`` to ``path``, complete or not at all (``files.atomic_path``)."""
+    """``payload`` to ``path``, complete or not at all (``files.atomic_path``). Serialised in memory first:
+    torch's own file writer aborts the process (a C++ ``terminate``) when the disk fills, where Python's
+    raises an ``OSError`` that ends as one ``error:`` line."""
+    buffer = io.BytesIO()
+    torch.save(payload, buffer)
     with atomic_path(path) as temporary:
-        torch.save(payload, temporary)
+        with open(temporary, "wb") as handle:
+            handle.write(buffer.getbuffer())
 
 
 def load_payload(path: str, model_format: str, what: str) -> Dict:

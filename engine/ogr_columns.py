@@ -9,6 +9,9 @@ nothing, GeoPackage and FlatGeobuf test a spatial filter on bounding boxes only,
 double values, list and date fields change type, and text is not recoded; so ``feature_rows`` reads any
 other layer one feature at a time.
 
+A GeoPackage is SQLite, whose columns take a value of any kind: OGR reads text or bytes in a number column as
+0, without a word, so ``text_in_number_column`` finds such a value first.
+
 Columns: text as ``str`` (``None`` where NULL), numbers as a numpy array of their type (floats with NaN
 where any value is NULL), or with ``as_objects`` what ``ogr.Feature.GetField`` gives for text and number
 fields (Python ``str``, ``int``, ``float`` or ``None``); geometries as WKB ``bytes`` (``None`` where NULL).
@@ -22,11 +25,15 @@ from typing import Dict, Iterator, List, Optional, Sequence, Tuple
 import numpy as np
 from osgeo import ogr
 
+from .errors import InputError
+
 #: features a batch: bounds the memory of a batch's geometries (Queens' 49,928 polygons read in batches of
 #: 8,192 peaked at 235 MB against 278 MB in GDAL's default 65,536, and read no slower: a one-off measurement)
 BATCH = 8192
+#: OGR's field types of numbers
+NUMBER_TYPES = (ogr.OFTInteger, ogr.OFTInteger64, ogr.OFTReal)
 #: field types the Arrow stream gives as per-feature reading does
-PLAIN_TYPES = (ogr.OFTString, ogr.OFTInteger, ogr.OFTInteger64, ogr.OFTReal)
+PLAIN_TYPES = (ogr.OFTString,) + NUMBER_TYPES
 #: names OGR's ``SetIgnoredFields`` takes for the geometry and the style, never to pass as field names
 _RESERVED = ("OGR_GEOMETRY", "OGR_STYLE")
 
@@ -128,3 +135,49 @@ def read_columns(layer: ogr.Layer) -> Tuple[Dict[str, np.ndarray], List[Optional
         else:
             columns[name] = np.concatenate(chunks) if chunks else np.zeros(0)
     return columns, geometries
+
+
+def _quoted(name: str) -> str:
+    """An SQL identifier."""
+    return '"' + name.replace('"', '""') + '"'
+
+
+def text_in_number_column(dataset: ogr.DataSource, layer: ogr.Layer) -> Optional[Tuple[str, int, str]]:
+    """The first (column, feature id, value as text) of a GeoPackage layer whose number column holds text or
+    bytes (SQLite allows it; OGR would read 0); None when every number column holds numbers and NULLs only,
+    and for a file of another driver. One pass over the table, in SQLite."""
+    if dataset.GetDriver().GetName() != "GPKG":
+        return None
+    definition = layer.GetLayerDefn()
+    numbers = [definition.GetFieldDefn(i).GetName() for i in range(definition.GetFieldCount())
+               if definition.GetFieldDefn(i).GetType() in NUMBER_TYPES]
+    if not numbers:
+        return None
+    kinds = ", ".join(f"typeof({_quoted(n)})" for n in numbers)
+    values = ", ".join(f"CAST({_quoted(n)} AS TEXT)" for n in numbers)
+    wrong = " OR ".join(f"typeof({_quoted(n)}) NOT IN ('integer', 'real', 'null')" for n in numbers)
+    fid = _quoted(layer.GetFIDColumn() or "fid")
+    result = dataset.ExecuteSQL(f"SELECT '' || {fid}, {kinds}, {values} FROM {_quoted(layer.GetName())} "
+                                f"WHERE {wrong} LIMIT 1")
+    if result is None:
+        return None
+    try:
+        feature = result.GetNextFeature()
+        if feature is None:
+            return None
+        for k, name in enumerate(numbers):
+            if feature.GetField(1 + k) not in ("integer", "real", "null"):
+                return name, int(feature.GetField(0)), str(feature.GetField(1 + len(numbers) + k))
+        return None
+    finally:
+        dataset.ReleaseResultSet(result)
+
+
+def refuse_text_in_numbers(dataset: ogr.DataSource, layer: ogr.Layer, path: str, remedy: str) -> None:
+    """An InputError naming the file, layer, column and feature where a number column holds text
+    (``text_in_number_column``); ``remedy`` ends the message (what to do)."""
+    text = text_in_number_column(dataset, layer)
+    if text is not None:
+        column, fid, value = text
+        raise InputError(f"{path}: column {column!r} of layer {layer.GetName()!r} holds the text {value[:40]!r} "
+                         f"(feature {fid}), not a number; {remedy}")

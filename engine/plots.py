@@ -51,7 +51,7 @@ def plot_round_trip(graph: CityGraph, decoded: List[DecodedBuilding], path: str,
     ax.set_axis_off()
     ax.set_title(f"{graph.name}: real buildings (grey) and their codec round trip (red)\n"
                  f"© OpenStreetMap contributors", fontsize=10)
-    fig.savefig(path, bbox_inches="tight")
+    fig.savefig(path, format="png", bbox_inches="tight")
     plt.close(fig)
 
 

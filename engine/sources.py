@@ -298,8 +298,13 @@ def split_uri(uri: str) -> Tuple[str, Optional[str]]:
     layer = None
     for part in rest.split("|"):
         key, _, value = part.partition("=")
-        if key.strip().lower() == "layername" and value:
-            layer = value.strip()
+        if not part.strip():
+            continue
+        if key.strip().lower() != "layername":     # e.g. QGIS's |layerid=N: not read, so not ignored either
+            raise InputError(f"{uri}: {part!r} is not understood; name a layer as PATH|layername=NAME")
+        if not value.strip():
+            raise InputError(f"{uri}: |layername= names no layer")
+        layer = value.strip()
     return path, layer
 
 
@@ -439,6 +444,12 @@ def polygon_role(values: Dict[str, Optional[str]], has_building_field: bool) -> 
     if _matches(values, WATER_TAGS):
         return "water"
     return "green" if _matches(values, GREEN_TAGS) else None
+
+
+def building_source_id(tags: Dict[str, str], feature_id) -> str:
+    """A building's id in its input: the OSM id (``osm_id``, or ``w`` and ``osm_way_id`` for a closed way),
+    else the feature id."""
+    return tags.get("osm_id") or (f"w{tags['osm_way_id']}" if "osm_way_id" in tags else str(feature_id))
 
 
 def building_tags(values: Dict[str, Optional[str]]) -> Dict[str, str]:
@@ -910,9 +921,8 @@ class _Reader:
             geometry = to_shapely(data, transform, self.data, "buildings")
             if geometry is None:
                 continue
-            source_id = tags.get("osm_id") or (f"w{tags['osm_way_id']}" if "osm_way_id" in tags else str(fid))
             attributes, names = self.building_attributes(row, declared, osm)
-            if add_building(self.data, geometry, tags, source_id, attributes) and osm:
+            if add_building(self.data, geometry, tags, building_source_id(tags, fid), attributes) and osm:
                 known = self.data.attribute_fields
                 for name in names:                        # the names of the buildings kept, as they come
                     if name not in known:

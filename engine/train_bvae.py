@@ -19,7 +19,7 @@ import torch
 from .bvae import BVAE, BVAEConfig, losses, reconstruction_loss
 from .bvae_data import (CONTINUOUS_INDEX, TRAIN, VAL, BlockArrays, Normaliser, drop_buildings, flip,
                         model_inputs)
-from .codec import CodecConfig
+from .codec import LIMITS as CODEC_LIMITS, CodecConfig
 from .dimq import DimQ
 from .errors import InputError
 from .runtime import deterministic_ops
@@ -233,6 +233,10 @@ def load_model(path: str) -> LoadedBVAE:
                       "sigma_bank": torch.Tensor, "meta": str}, path, what)
     config = config_from(BVAEConfig, payload, "config", path, what)
     codec = config_from(CodecConfig, payload, "codec", path, what)
+    for key, (low, high) in CODEC_LIMITS.items():
+        if not low <= getattr(codec, key) <= high:
+            raise InputError(f"{path}: the {what}'s codec has {key} = {getattr(codec, key)}, outside {low} to {high}: "
+                             "not a model this engine made")
     meta = json_text(payload, "meta", path, what)
     mean, std = payload["norm_mean"].double().numpy(), payload["norm_std"].double().numpy()
     edges, centres = payload["dimq_edges"].numpy(), payload["dimq_centres"].numpy()

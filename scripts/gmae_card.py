@@ -20,12 +20,17 @@ KEYS = ("cts", "ct_real", "ct_gen", "wd_5d", "wd_co", "overlap_pct", "out_block_
 SPREAD = ("abs_cts", "wd_5d", "wd_co")
 
 
+#: (key, digits) of the metrics the benchmark's paired bootstrap compares (heldout_eval.COMPARED)
+COMPARED = (("cts", 3), ("wd_5d", 4), ("wd_co", 2))
+
+
 def held_out_rows(results: dict) -> str:
-    """One markdown row per (city, prior fraction, method) of ``heldout_eval.py``'s JSON: means over the
-    seeds, and for ``SPREAD`` their standard deviation in brackets."""
+    """One markdown row per (group, prior fraction, method) of ``heldout_eval.py``'s JSON: means over the
+    seeds, for ``SPREAD`` their standard deviation in brackets, and the bootstrap interval of the first
+    method minus this one."""
     rows = []
     for key, entry in results.items():
-        city, fraction, method = key.split("/")
+        group, fraction, method = key.split("/")
         mean, runs = entry["summary"], entry["runs"]
 
         def cell(name: str) -> str:
@@ -36,8 +41,46 @@ def held_out_rows(results: dict) -> str:
                 return f"{mean[name]:.{digits}f}"
             values = [abs(r["cts"]) if name == "abs_cts" else r[name] for r in runs]
             return f"{mean[name]:.{digits}f} ({statistics.pstdev(values):.{digits}f})"
-        rows.append(f"| {city} | {fraction} | {method} | " + " | ".join(cell(k) for k in ("abs_cts",) + KEYS) + " |")
+        intervals = [verdict(mean.get("interval", {}).get(name), digits) for name, digits in COMPARED]
+        rows.append(f"| {group} | {fraction} | {method} | " + " | ".join(cell(k) for k in ("abs_cts", "wd_5d", "wd_co",
+                                                                                      "overlap_pct", "n_blocks_scored"))
+                    + " | " + " | ".join(intervals) + " |")
     return "\n".join(rows)
+
+
+def verdict(interval, digits: int) -> str:
+    """``[low, high]`` of first minus other and what it says (``-`` for the first method itself)."""
+    if interval is None:
+        return "-"
+    low, high = interval
+    word = "**better**" if high < 0 else "worse" if low > 0 else "undecided"
+    return f"[{low:+.{digits}f}, {high:+.{digits}f}] {word}"
+
+
+def comparisons(results: dict) -> str:
+    """The acceptance count: of every (group, F, metric, baseline), how often the first method is better
+    (interval below 0) and how often worse (above 0)."""
+    better = worse = total = 0
+    for entry in results.values():
+        for interval in entry["summary"].get("interval", {}).values():
+            total += 1
+            better += interval[1] < 0
+            worse += interval[0] > 0
+    return (f"{better} of {total} comparisons better with a 95 % interval excluding 0 "
+            f"({100 * better / max(total, 1):.0f} %; the acceptance asks for two thirds), {worse} worse")
+
+
+def test_cells(cities) -> str:
+    """The benchmark's words for the training cities whose test cells it scored, if any."""
+    tested = [c.split(":")[0] for c in cities if ":" in c]
+    return f" or of the **test cells** of the training cities ({', '.join(tested)}; pooled)" if tested else ""
+
+
+def heights_rows(heights: dict) -> str:
+    return "\n".join(f"| {city} | {h['scored']} | {h['real_n']} | {h['real_mean']:.1f} | {h['generated_mean']:.1f} | "
+                     f"{h['generated_mean'] / h['real_mean']:.2f} | {h['real_p5_p95'][0]:.1f}-{h['real_p5_p95'][1]:.1f} | "
+                     f"{h['generated_p5_p95'][0]:.1f}-{h['generated_p5_p95'][1]:.1f} | {h['spread_covered']:.2f} |"
+                     for city, h in heights.items())
 
 
 def main() -> int:
@@ -68,23 +111,33 @@ the sha256 of its weights, bins and configs), which `generate` and `probe` check
 * **Command**: `make train-gmae` (`python3 -m engine train-gmae ... --steps {meta["train"]["steps"]} --seed {meta["train"]["seed"]}
   --weight-decay {meta["train"]["weight_decay"]:g} --isolate {meta["train"]["isolate"]:g}`), {meta.get("processes", 1)} process(es).
 * **Training**: {meta["train"]["steps"]} steps, {meta["seconds"]} s on 2 CPU cores; cross-entropy on masked codes:
-  last training {last["train_ce"]:.3f}, best validation {meta["best_val_ce"]:.3f} (uniform guessing: {math.log(config.levels):.3f});
+  last training {last["train_ce"]:.3f}, best validation {meta["best_val_ce"]:.3f} (uniform guessing: {math.log(config.levels):.3f},
+  {100 * (1 - meta["best_val_ce"] / math.log(config.levels)):.1f} % below it);
   the weights of the best validation step are kept. Log: `out/train/gmae_log.jsonl`.
 
-## Held-out test cells (`make heldout`: `scripts/heldout_eval.py`, {len(next(iter(heldout["results"].values()))["runs"])} seeds)
+## Held-out cities and test cells (`make heldout`: `scripts/heldout_eval.py`, {heldout["seeds"]} seeds)
 
-Generation of the whole city with a random share F of its occupied blocks kept as priors; only generated
-blocks inside the held-out test cells (never seen in training, by either model) are scored. Means over the
-seeds (for |CTS|, WD-5D and WD-CO their standard deviation over the seeds in brackets); metrics as
-defined in `docs/metrics.md`; every method tidied (`docs/gmae.md`) except `gmae_raw`.
-`gmae`, `gmae_T1` and `gmae_raw` draw every code dimension's bin (COHO); `gmae_pool`, what `generate` does by
-default, gives each accepted block the most likely real code of the {CANDIDATES} known blocks most similar in
-shape (`layout.CANDIDATES`, chosen on the validation cells); `gmae_pool_T1` the same in one step; `copy_K4`
-one of its 4 shape-nearest known blocks at random{same_candidates}.
+Generation of the whole city with a random share F of its occupied blocks kept as priors; scored are the
+generated blocks among every well-mapped block of a **held-out city** (never trained on by either model:
+{", ".join(c for c in heldout["cities"] if ":" not in c)}){test_cells(heldout["cities"])}. Means over the seeds (for |CTS|,
+WD-5D and WD-CO their standard deviation over the seeds in brackets); metrics as defined in
+`docs/metrics.md`; every method tidied (`docs/gmae.md`). `gmae_pool` is what `generate` does by default:
+each accepted block takes the most likely real code of the {CANDIDATES} known blocks most similar in shape;
+`gmae_pool_T1` the same in one step. The intervals: 2.5 / 97.5 % of `gmae_pool` minus the row's method
+over {heldout["resamples"]} paired resamples of the scored 1 km cells per seed; **better** where the
+interval lies below 0.
 
-| city | F | method | abs cts (sd) | {" | ".join(k + " (sd)" if k in SPREAD else k for k in KEYS)} |
-|---|---|---|---|{"---|" * len(KEYS)}
+{comparisons(heldout["results"])}.
+
+| group | F | method | abs cts (sd) | wd_5d (sd) | wd_co (sd) | overlap_pct | blocks scored | abs cts: pool - method | wd_5d | wd_co |
+|---|---|---|---|---|---|---|---|---|---|---|
 {held_out_rows(heldout["results"])}
+
+### Heights from roads (F = 0, `gmae_pool`), where the city has real heights
+
+| city | scored | real buildings | real mean m | generated mean m | ratio | real p5-p95 m | generated p5-p95 m | spread covered |
+|---|---|---|---|---|---|---|---|---|
+{heights_rows(heldout["heights"])}
 """)
     return 0
 

@@ -2,13 +2,11 @@
 layouts the code pool writes.
 
 Usage: /usr/bin/python3 scripts/gmae_learning_curve.py [--shares 0.25 0.5 1] [--seeds 0 1] [--steps 600]
-       [--sparse] [--out out/study/learning_curve]   (shipped block VAE; city graphs from make cities)
+       [--bvae MODEL] [--gmae MODEL] [--out out/study/learning_curve]   (city graphs from make cities)
 
 Each run trains the GMAE as ``make train-gmae`` does (weight decay 0.01, isolation 0.1), but ``--steps``
 steps, on a random share of each training city's 1 km training cells. Dropped training cells stay in the
-graph as context with their codes visible, as priors are, and are never a target. ``--sparse`` adds runs
-on every training cell plus the sparsely mapped extracts (``prepare_cities.SPARSE_CITIES``). Every run is
-scored by its validation cross-entropy on the training cities' validation batches (the same in every run),
+graph as context with their codes visible, as priors are, and are never a target. Every run is scored by its validation cross-entropy on the training cities' validation batches (the same in every run),
 and then, given the full code bank of the training cities (the pool's candidates the same in every run),
 by |CTS| / WD-5D / WD-CO of ``gmae_pool`` on the validation cells of three cities (F = 0 and 0.5, 2 seeds),
 with one torch thread as ``generate`` and ``heldout_eval.py`` score. The last row scores the shipped GMAE
@@ -29,7 +27,7 @@ from typing import List, Sequence
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-SCORED = ("vancouver", "queens", "liechtenstein")
+SCORED = ("florence", "astana", "queens")
 FRACTIONS = (0.0, 0.5)
 SCORING_SEEDS = 2
 
@@ -54,7 +52,7 @@ def main() -> int:
     sys.path.insert(0, str(ROOT))
     sys.path.insert(0, str(ROOT / "scripts"))
     from heldout_eval import city_cells, score_heldout, summarise
-    from prepare_cities import SPARSE_CITIES, TRAINING_CITIES
+    from prepare_cities import TRAINING_CITIES
     from engine.bvae_data import TRAIN
     from engine.citygraph import read_city_graph
     from engine.resources import shipped_model
@@ -66,19 +64,19 @@ def main() -> int:
     parser.add_argument("--shares", nargs="+", type=float, default=[0.25, 0.5, 1.0])
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1])
     parser.add_argument("--steps", type=int, default=600)
-    parser.add_argument("--sparse", action="store_true", help="also train on the sparsely mapped extracts")
+    parser.add_argument("--bvae", default=shipped_model("bvae.pt"))
+    parser.add_argument("--gmae", default=shipped_model("gmae.pt"), help="the GMAE of the last row")
     parser.add_argument("--out", default=str(ROOT / "out" / "study" / "learning_curve"))
     args = parser.parse_args()
     os.makedirs(args.out, exist_ok=True)
-    bvae = load_model(shipped_model("bvae.pt"))
+    bvae = load_model(args.bvae)
     def codes_of(names: Sequence[str]) -> List:
         return [city_codes(read_city_graph(str(ROOT / "out" / "cities" / f"{name}.gpkg")), bvae) for name in names]
 
-    base, sparse = codes_of(TRAINING_CITIES), codes_of(SPARSE_CITIES if args.sparse else ())
+    base = codes_of(TRAINING_CITIES)
     bank = CodeBank.of(base)
     runs = [(f"share {share:g}", share, seed, with_training_share(base, share, seed))
             for share in args.shares for seed in args.seeds]
-    runs += [("all + sparse", 1.0, seed, base + sparse) for seed in args.seeds if sparse]
     runs += [("shipped", 1.0, 0, None)]
     scored = {name: city_cells(name, "val") for name in SCORED}
     columns = [f"{name}, F = {fraction:g}" for name in SCORED for fraction in FRACTIONS]
@@ -88,7 +86,7 @@ def main() -> int:
     results = []
     for label, share, seed, cities in runs:
         if cities is None:
-            path, cities = shipped_model("gmae.pt"), base
+            path, cities = args.gmae, base
             meta = load_gmae(path).meta
         else:
             path = os.path.join(args.out, f"{label.replace(' ', '_').replace('+', 'plus')}_{seed}.pt")

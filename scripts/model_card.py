@@ -1,6 +1,10 @@
 """Write the model card of a trained block VAE (markdown on stdout) from its file and its evaluations.
 
-Usage: /usr/bin/python3 scripts/model_card.py MODEL.pt QUEENS_EVAL.json ALL_EVAL.json > MODEL.md
+Usage: /usr/bin/python3 scripts/model_card.py MODEL.pt TEST_EVAL.json HELDOUT_EVAL.json BLOCKS.npz > MODEL.md
+
+TEST_EVAL: ``bvae-eval`` of the training cities' test cells; HELDOUT_EVAL: ``bvae-eval --split all`` of the
+held-out cities; BLOCKS: the training run's block cache (``train-bvae --dataset``), for the blocks per city
+and split.
 """
 
 from __future__ import annotations
@@ -10,6 +14,8 @@ import os
 import sys
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 KEYS = ("overlap_pct", "out_block_pct", "pos_err_pct", "geom_err_pct", "count_err_pct", "coverage_err_pct")
 PAPER = {  # COHO Tab. 2, all in %
@@ -18,7 +24,7 @@ PAPER = {  # COHO Tab. 2, all in %
     "dimq_l30": (0.17, 0.01, 2.68, 0.78, 0.005, 0.15), "kmeans": (2.90, 0.02, 20.98, 17.85, 50.01, 16.23),
     "vq": (3.02, 0.55, 3.75, 5.78, 0.07, 0.60),
 }
-ORDER = ("bvae", "dimq_l5", "dimq_l10", "dimq_l20", "dimq_l20_tidied", "dimq_l30", "bvae_refined", "dimq_l20_refined",
+ORDER = ("codec", "bvae", "dimq_l5", "dimq_l10", "dimq_l20", "dimq_l20_tidied", "dimq_l30", "bvae_refined", "dimq_l20_refined",
          "kmeans", "vq")
 
 
@@ -31,17 +37,86 @@ def table(results: dict) -> str:
     return "\n".join(lines)
 
 
+#: the block VAE's acceptance on the test cells (dimq_l20): the most error it may add to the codec's own round
+#: trip (Pos-E, Ct-E, Cov-E), and the most raw Overlap and Out-Blk (all %); on the held-out cities no figure
+#: may be more than twice its test-cell value
+ADDED_LIMITS = {"pos_err_pct": 3.5, "count_err_pct": 1.5, "coverage_err_pct": 5.0}
+RAW_LIMITS = {"overlap_pct": 0.5, "out_block_pct": 1.0}
+
+
+def added_table(results: dict) -> str:
+    """Each row's error added to the codec's round trip, with its 95 % cell-bootstrap interval."""
+    lines = ["| row | " + " | ".join(KEYS) + " |", "|---" * (len(KEYS) + 1) + "|"]
+    for name in sorted(results, key=lambda n: ORDER.index(n) if n in ORDER else -1):
+        if name != "codec":
+            lines.append(f"| {name} | " + " | ".join("{:.2f} [{:.2f}, {:.2f}]".format(*results[name]["added"][k])
+                                                     for k in KEYS) + " |")
+    return "\n".join(lines)
+
+
+def city_table(results: dict, row: str) -> str:
+    """``row``'s metrics per city (and the codec's, the floor), e.g. of the held-out cities."""
+    lines = ["| city | " + " | ".join(KEYS) + " | codec round trip (same columns) |", "|---" * (len(KEYS) + 2) + "|"]
+    for city, values in results[row]["by_city"].items():
+        floor = results["codec"]["by_city"][city]
+        lines.append(f"| {city} | " + " | ".join(f"{values[k]:.2f}" for k in KEYS) + " | "
+                     + " / ".join(f"{floor[k]:.2f}" for k in KEYS) + " |")
+    return "\n".join(lines)
+
+
+def acceptance(test: dict, heldout: dict, row: str) -> str:
+    """The acceptance points of the block VAE, each with its measured value and whether it holds."""
+    lines = ["| point | measured | limit | holds |", "|---|---|---|---|"]
+    for key, limit in ADDED_LIMITS.items():
+        value = test[row]["added"][key][0]
+        lines.append(f"| test cells, {key} added | {value:.2f} | {limit} | {'yes' if value <= limit else 'no'} |")
+    for key, limit in RAW_LIMITS.items():
+        value = test[row][key]
+        lines.append(f"| test cells, raw {key} | {value:.2f} | {limit} | {'yes' if value <= limit else 'no'} |")
+    for city, values in heldout[row]["by_city"].items():
+        worst = max(KEYS, key=lambda k: values[k] / max(test[row][k], 1e-9))
+        ratio = values[worst] / max(test[row][worst], 1e-9)
+        lines.append(f"| {city}: largest ratio to the test cells ({worst}) | {ratio:.2f} | 2 | "
+                     f"{'yes' if ratio <= 2 else 'no'} |")
+    return "\n".join(lines)
+
+
+def split_counts(blocks_path: str) -> str:
+    """Blocks that hold buildings per city and split (train / validation / test / not well mapped)."""
+    from engine.bvae_data import BlockArrays
+    arrays = BlockArrays.load(blocks_path)
+    occupied = arrays.slots[..., 0].sum(1) > 0
+    lines = ["| city | training | validation | test | not well mapped (context only) |", "|---|---|---|---|---|"]
+    totals = np.zeros(4, dtype=int)
+    for c, city in enumerate(arrays.cities):
+        counts = np.array([int(((arrays.city == c) & occupied & (arrays.split == s)).sum()) for s in (0, 1, 2, -1)])
+        totals += counts
+        lines.append(f"| {city} | " + " | ".join(map(str, counts)) + " |")
+    lines.append("| **all** | " + " | ".join(f"**{n}**" for n in totals) + " |")
+    cities = int(sum(((arrays.city == c) & occupied & (arrays.split == 0)).any() for c in range(len(arrays.cities))))
+    return (f"Training cells: {totals[0]} blocks with buildings ({totals[0]} blocks) from {cities} cities.\n\n"
+            + "\n".join(lines))
+
+
 def threads(meta: dict) -> str:
     """How many torch threads trained the model, in words (older files do not say: then both cores)."""
     count = meta["train"].get("threads", 2)
     return "one torch thread" if count == 1 else f"{count} torch threads"
 
 
+def loaded_levels(model_path: str) -> int:
+    """The DIM-Q levels of the model's shipped codebook."""
+    from engine.train_bvae import load_model
+    return load_model(model_path).dimq.levels
+
+
 def main() -> int:
     sys.path.insert(0, str(ROOT))
     from engine.train_bvae import REFINE_STEPS, load_model
-    model_path, queens_path, all_path = sys.argv[1:4]
-    refine_steps = json.load(open(queens_path)).get("bvae_refined", {}).get("refine_steps", REFINE_STEPS)
+    model_path, test_path, heldout_path, blocks_path = sys.argv[1:5]
+    test, heldout = json.load(open(test_path)), json.load(open(heldout_path))
+    refine_steps = test.get("bvae_refined", {}).get("refine_steps", REFINE_STEPS)
+    shipped = f"dimq_l{loaded_levels(model_path)}"
     loaded = load_model(model_path)
     meta = loaded.meta
     history = meta["history"]
@@ -53,9 +128,10 @@ The block-level VAE (BVAE) of COHO with its DIM-Q codebook: a block's buildings 
 conditioned on the block's shape. Made by `make train`; CPU only.
 
 * **Data**: real OpenStreetMap extracts from `../shared/data/raw`, prepared by `scripts/prepare_cities.py`:
-  {", ".join(meta["cities"])}. Blocks that hold buildings or are known to be empty, not cut by the data extent.
-  Spatial split by whole 1 km cells per city, seed {meta["train"]["seed"]}: {meta["train_blocks"]} training and
-  {meta["val_blocks"]} validation blocks; the test cells are the rows below.
+  {", ".join(meta["cities"])}. Blocks that hold buildings or are known to be empty, not cut by the data extent,
+  in well-mapped 1 km cells (docs/city-graph.md, section 8). Spatial split by whole 1 km cells per city, seed
+  {meta["train"]["seed"]}: {meta["train_blocks"]} training and {meta["val_blocks"]} validation blocks (with the
+  known-empty ones; those with buildings per city below).
 * **Command**: `make train` (`python3 -m engine train-bvae ... --epochs {meta["train"]["epochs"]} --seed {meta["train"]["seed"]}`).
 * **Model**: {json.dumps(loaded.model.config.as_dict())}; {sum(p.numel() for p in loaded.model.parameters()):,} parameters;
   file {size:.1f} MB (weights, normaliser, DIM-Q bins at L = {loaded.dimq.levels}, {len(loaded.sigma_bank)} training sigmas).
@@ -63,13 +139,36 @@ conditioned on the block's shape. Made by `make train`; CPU only.
   {meta["best_val_total"]:.3f}. Loss log: `out/train/bvae_log.jsonl`.
 * **Licence of the data it learned from**: © OpenStreetMap contributors, ODbL 1.0.
 
-## Held-out Queens blocks (the acceptance set)
+## Blocks per city and split
 
-{table(json.load(open(queens_path)))}
+{split_counts(blocks_path)}
 
-## Held-out blocks of every training city
+Held out as whole cities, never trained on: {", ".join(heldout[shipped]["by_city"])} (docs/city-graph.md, section 8).
 
-{table(json.load(open(all_path)))}
+## Acceptance ({shipped})
+
+{acceptance(test, heldout, shipped)}
+
+## Test cells of the training cities ({test[shipped]["n_test_blocks"]} blocks, {test[shipped]["n_cells"]} cells)
+
+{table(test)}
+
+Added to the codec's own round trip of the same blocks (the `codec` row), with the 95 % interval of a paired
+bootstrap over the cells ({test[shipped]["bootstrap_resamples"]} resamples):
+
+{added_table(test)}
+
+## Held-out cities ({heldout[shipped]["n_test_blocks"]} blocks, {heldout[shipped]["n_cells"]} cells)
+
+{table(heldout)}
+
+{shipped} per city:
+
+{city_table(heldout, shipped)}
+
+Added to the codec's round trip:
+
+{added_table(heldout)}
 
 Metrics as defined in `docs/metrics.md`, against the real buildings of each block (codec losses included).
 `dimq_lL` rows decode the de-quantised mu plus a training sigma times standard normal noise (COHO's sampling);

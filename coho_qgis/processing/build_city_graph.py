@@ -5,6 +5,7 @@ from __future__ import annotations
 from qgis.core import (QgsProcessing, QgsProcessingException, QgsProcessingParameterFeatureSink,
                        QgsProcessingParameterFileDestination, QgsWkbTypes)
 
+from ..threads import GRAPH_MODULES
 from . import city_inputs
 from .base import CohoAlgorithm
 
@@ -12,6 +13,7 @@ from .base import CohoAlgorithm
 class BuildCityGraph(CohoAlgorithm):
     OUTPUT_BLOCKS, OUTPUT_BUILDINGS, OUTPUT_EDGES = "OUTPUT_BLOCKS", "OUTPUT_BUILDINGS", "OUTPUT_EDGES"
     OUTPUT_GRAPH = "OUTPUT_GRAPH"
+    NATIVE_MODULES = GRAPH_MODULES
 
     def name(self) -> str:
         return "buildcitygraph"
@@ -58,6 +60,7 @@ class BuildCityGraph(CohoAlgorithm):
             "GeoPackage (*.gpkg)", optional=True, createByDefault=False))
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
+        self.load_native_modules()           # before the engine's imports (``threads``)
         from .. import qgis_io
         from ..engine.citygraph import (BLOCK_FIELDS, BUILDING_FIELDS, EDGE_FIELDS, block_records, building_records,
                                         edge_records)

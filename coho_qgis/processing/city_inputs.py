@@ -9,13 +9,15 @@ from __future__ import annotations
 import time
 from typing import Tuple
 
-from qgis.core import (QgsFeatureRequest, QgsProcessing, QgsProcessingException, QgsProcessingParameterEnum,
+from qgis.core import (QgsFeatureRequest, QgsProcessing, QgsProcessingException, QgsProcessingParameterDefinition,
+                       QgsProcessingParameterEnum,
                        QgsProcessingParameterFeatureSource, QgsProcessingParameterField,
                        QgsProcessingParameterNumber, QgsProcessingParameterString)
 
 ROADS, BUILDINGS, BLOCKS = "ROADS", "BUILDINGS", "BLOCKS"
 ROAD_FIELD, ROAD_CLASSES, MIN_AREA, MAX_AREA, EMPTY_BLOCKS = ("ROAD_FIELD", "ROAD_CLASSES", "MIN_AREA", "MAX_AREA",
                                                               "EMPTY_BLOCKS")
+SNAP = "SNAP"
 #: how each of ``engine.assign.KNOWN_POLICIES`` reads in the tools (a policy missing here shows its own word)
 POLICY_LABELS = {"auto": "decided from land use and neighbours", "known": "known to be empty",
                  "unknown": "unmapped (unknown)"}
@@ -31,7 +33,7 @@ def empty_policies() -> tuple:
 
 
 def add_city_parameters(algorithm, blocks: bool = True, buildings_label: str = "Buildings") -> None:
-    from ..engine.blocks import BlockOptions
+    from ..engine.blocks import MAX_SNAP_M, BlockOptions
     from ..engine.sources import DEFAULT_ROAD_CLASSES
     defaults = BlockOptions()
     algorithm.addParameter(QgsProcessingParameterFeatureSource(
@@ -54,6 +56,11 @@ def add_city_parameters(algorithm, blocks: bool = True, buildings_label: str = "
         QgsProcessingParameterNumber.Double, defaults.max_area_m2, minValue=0.0))
     algorithm.addParameter(QgsProcessingParameterEnum(
         EMPTY_BLOCKS, "Empty blocks are", [POLICY_LABELS.get(p, p) for p in empty_policies()], defaultValue=0))
+    snap = QgsProcessingParameterNumber(
+        SNAP, "Join a road end to a road closer than (m; about 1 for roads cut from vector tiles)",
+        QgsProcessingParameterNumber.Double, defaults.snap_m, minValue=0.0, maxValue=MAX_SNAP_M)
+    snap.setFlags(snap.flags() | QgsProcessingParameterDefinition.FlagAdvanced)
+    algorithm.addParameter(snap)
 
 
 #: what a cancelled run says (a QgsProcessingException: Processing, qgis_process and the dock report a
@@ -118,7 +125,7 @@ def unchecked_source(algorithm, parameters, name: str, context):
 
 
 def block_options(algorithm, parameters, context):
-    """The engine's ``BlockOptions`` of the MIN_AREA and MAX_AREA parameters (its defaults where absent)."""
+    """The engine's ``BlockOptions`` of the MIN_AREA, MAX_AREA and SNAP parameters (its defaults where absent)."""
     from dataclasses import replace
     from ..engine.blocks import BlockOptions
     options = BlockOptions()
@@ -126,6 +133,8 @@ def block_options(algorithm, parameters, context):
         options = replace(options, min_area_m2=algorithm.parameterAsDouble(parameters, MIN_AREA, context))
     if algorithm.parameterDefinition(MAX_AREA) is not None:
         options = replace(options, max_area_m2=algorithm.parameterAsDouble(parameters, MAX_AREA, context))
+    if algorithm.parameterDefinition(SNAP) is not None:
+        options = replace(options, snap_m=algorithm.parameterAsDouble(parameters, SNAP, context))
     if options.max_area_m2 <= options.min_area_m2:
         raise QgsProcessingException(f"The largest block ({options.max_area_m2:g} m2) must be larger than the "
                                      f"smallest ({options.min_area_m2:g} m2)")

@@ -194,25 +194,37 @@ class LayoutTool(CohoAlgorithm):
         """The log's account of a layout: buildings kept (prior, unassigned), generated, heights predicted
         (``filled``: how many; None where the prediction was not asked for)."""
         import numpy as np
+        from ..engine.heights import DEFAULT_HEIGHT_M
         from ..engine.layout import open_space_blocks
         sources = Counter(layout.source)
         kept = sources["prior"] + sources["unassigned"]
+        generated = set(int(b) for b, src in zip(layout.block, layout.source) if src == "generated")
         yield (f"Kept {kept} input buildings ({sources['prior']} prior, in their blocks; {sources['unassigned']} "
-               f"unassigned, in no block); {len(layout.generated_blocks)} blocks generated, with "
-               f"{sources['generated']} generated buildings; {len(layout.footprints)} buildings in all")
+               f"unassigned, in no block); {sources['generated']} buildings generated in "
+               f"{plural(len(generated), 'block')} ({plural(len(layout.generated_blocks) - len(generated), 'block')} "
+               f"of those to generate left empty by the model); {len(layout.footprints)} buildings in all")
         how = Counter(h for h, o in zip(layout.height_source, layout.origin) if o >= 0)
         words = ", ".join(f"{word} {n}" for word, n in sorted(how.items()))
         if kept and filled is not None:
-            yield f"Heights predicted for {filled} kept buildings that had none; kept buildings' heights: {words}"
+            yield f"{plural(filled, 'kept building')} without a height got one; kept buildings' heights by source: {words}"
+            if filled and how["default"] == filled:
+                yield (f"No height is known in this city to predict from: each of them got the default "
+                       f"{DEFAULT_HEIGHT_M:g} m (the 3D view is flat there)")
         elif kept:
             yield (f"Missing heights of kept buildings not predicted ({how['missing']} without a height: height "
-                   f"NULL, height_src missing); kept buildings' heights: {words}")
+                   f"NULL, height_src missing); kept buildings' heights by source: {words}")
         if not fill_open_space:
             empty = int(np.count_nonzero(open_space_blocks(graph)))
             if empty:
-                yield f"{empty} open-space blocks (parks, water, ...) left empty: 'Fill open space too' fills them"
+                yield (f"{plural(empty, 'open-space block')} (parks, water, ...) left empty: 'Fill open space too' "
+                       "fills them")
 
     def postProcessAlgorithm(self, context, feedback):  # noqa: N802
         from ..styles import attach_building_style
         attach_building_style(self, context, getattr(self, "_buildings_dest", None))
         return {}
+
+
+def plural(count: int, noun: str) -> str:
+    """``1 block``, ``2 blocks``."""
+    return f"{count} {noun}{'' if count == 1 else 's'}"

@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from engine.bvae import BVAEConfig
-from engine.bvae_data import TEST, TRAIN, VAL, BlockArrays, Normaliser, built_share, drop_buildings, encode_graphs, \
+from engine.bvae_data import SPLIT_SHARES, TEST, TRAIN, VAL, BlockArrays, Normaliser, built_share, drop_buildings, encode_graphs, \
     flip, model_inputs, slots_from_outputs, split_of
 from engine.codec import F, CodecConfig, decode_block, encode_block
 from engine.dimq import DimQ, sample_sigma
@@ -28,7 +28,7 @@ def test_spatial_split_keeps_cells_whole(queens_window_graph):
     assert np.array_equal(split, split_of(g.name, g.centroids))          # deterministic
     big = split_of("x", np.random.default_rng(0).uniform(0, 20000, (5000, 2)))
     shares = np.bincount(big, minlength=3) / len(big)
-    assert shares == pytest.approx([0.7, 0.15, 0.15], abs=0.03)
+    assert shares == pytest.approx(SPLIT_SHARES, abs=0.03)
 
 
 def test_encoded_arrays(queens_arrays, queens_window_graph):
@@ -36,7 +36,7 @@ def test_encoded_arrays(queens_arrays, queens_window_graph):
     assert a.slots.shape[1:] == (240, 9) and a.mask.shape[1:] == (16, 16) and a.frame.shape[1] == 13
     assert len(a) == int((queens_window_graph.known & ~queens_window_graph.at_edge).sum())
     assert a.mask.mean() > 0.8                                           # the axis frame mostly lies inside
-    assert set(np.unique(a.split)) <= {TRAIN, VAL, TEST}
+    assert set(np.unique(a.split)) <= {TRAIN, VAL, TEST, -1}     # -1: a cell not well mapped
 
 
 def test_dataset_file_round_trip(tmp_path, queens_arrays):
@@ -182,12 +182,44 @@ def test_evaluation_rows_on_a_tiny_model(tmp_path, queens_arrays, queens_window_
                TrainConfig(epochs=2, batch=16, threads=1))
     results = evaluate_bvae(load_model(path), [queens_window_graph], train_arrays=queens_arrays, levels=(5, 20),
                             kmeans_k=8, vq_epochs=1, split=TRAIN, refine_steps=3)
-    assert set(results) == {"bvae", "dimq_l5", "dimq_l20", "dimq_l20_tidied", "bvae_refined", "dimq_l20_refined",
-                            "kmeans", "vq"}
+    assert set(results) == {"codec", "bvae", "dimq_l5", "dimq_l20", "dimq_l20_tidied", "bvae_refined",
+                            "dimq_l20_refined", "kmeans", "vq"}
     for row in results.values():
         assert {"pos_err_pct", "count_err_pct", "coverage_err_pct"} <= set(row) and row["n_test_blocks"] > 10
+        assert row["by_city"]["queens-window"]["pos_err_pct"] == pytest.approx(row["pos_err_pct"])
     tidied = results["dimq_l20_tidied"]        # as generation writes them: inside the block, no overlaps
     assert tidied["overlap_pct"] < 1e-6 and tidied["out_block_pct"] < 1e-6
+    codec = results["codec"]                   # the codec's round trip: every building in its slot, no model
+    assert codec["count_err_pct"] < results["dimq_l20"]["count_err_pct"] or codec["count_err_pct"] < 1.0
+    for name, row in results.items():          # added error = the row minus the codec, inside its interval
+        for key in ("pos_err_pct", "coverage_err_pct"):
+            added, low, high = row["added"][key]
+            assert added == pytest.approx(row[key] - codec[key], abs=1e-9)
+            assert low <= added + 1e-9 and added - 1e-9 <= high
+    assert all(abs(v) < 1e-9 for v in sum(results["codec"]["added"].values(), []))
+    assert results["bvae"]["added"]["pos_err_pct"][1] > 0     # a 2-epoch model adds position error for sure
+
+
+def test_well_mapped_cells_leave_sparsely_mapped_blocks_as_context(queens_window_graph):
+    """Emptying most blocks of one cell (as an incomplete mapping would) takes the cell out of every split;
+    its blocks stay in the graph (split -1), the other cells keep theirs."""
+    import dataclasses
+    from engine.bvae_data import block_split, split_cells, well_mapped
+    g = queens_window_graph
+    before = well_mapped(g)
+    assert before.mean() > 0.9                                    # Queens is mapped nearly completely
+    cells = split_cells(g.centroids)
+    biggest = np.bincount(cells).argmax()
+    assert before[cells == biggest].all()
+    inside = np.flatnonzero(cells == biggest)
+    emptied = set(inside[: int(0.7 * len(inside))].tolist())      # 70 % of the cell's blocks lose their buildings
+    owner = np.array([-1 if b in emptied else b for b in g.building_block])
+    sparse = dataclasses.replace(g, building_block=owner)
+    mapped = well_mapped(sparse)
+    assert not mapped[inside].any() and np.array_equal(mapped[cells != biggest], before[cells != biggest])
+    split = block_split(sparse)
+    assert (split[inside] == -1).all()
+    assert (split[cells != biggest] >= 0).sum() > 0
 
 
 def test_refining_mu_lowers_the_reconstruction_loss_and_leaves_the_model_as_it_was(tmp_path, queens_arrays):

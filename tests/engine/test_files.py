@@ -4,12 +4,16 @@ from __future__ import annotations
 
 import json
 import os
+import signal
+import sys
+from unittest import mock
 
 import pytest
 
 from engine.errors import InputError
-from engine.files import (Interrupted, atomic_path, check_destinations, remove_stale_temporaries, same_file,
-                          temporary_name, write_json)
+from engine.files import (Interrupted, atomic_path, check_destinations, clear_interrupt, end_run, interruptible,
+                          outputs_complete, pending_interrupt, quiet_swallowed_interrupts, raise_interrupted,
+                          remove_stale_temporaries, same_file, start_run, temporary_name, write_json, write_text)
 
 
 def test_a_failed_writer_leaves_neither_file_nor_temporary(tmp_path):
@@ -64,3 +68,54 @@ def test_only_a_gone_writers_temporary_is_removed(tmp_path):
         path.write_bytes(b"")
     assert remove_stale_temporaries(str(target)) == [dead.name]
     assert sorted(os.listdir(tmp_path)) == sorted([alive.name, other.name])
+
+
+class _SignalledWhileFinalised:
+    """An object whose finaliser is hit by a SIGTERM, as a shapely geometry's may be: Python reports the
+    handler's ``Interrupted`` as "Exception ignored" and goes on."""
+
+    def __del__(self) -> None:
+        os.kill(os.getpid(), signal.SIGTERM)
+
+
+@pytest.fixture
+def fresh_run():
+    """A run's signal state from its start, reset after."""
+    start_run()
+    clear_interrupt()
+    yield
+    end_run()
+    clear_interrupt()
+
+
+def test_an_interrupt_swallowed_in_a_finaliser_renames_nothing(tmp_path, fresh_run):
+    target = tmp_path / "scores.json"
+    with pytest.raises(Interrupted) as raised, mock.patch.object(sys, "unraisablehook", quiet_swallowed_interrupts):
+        with interruptible():
+            with atomic_path(str(target)) as temporary:
+                with open(temporary, "w") as handle:
+                    handle.write("complete, but written after the signal")
+                _SignalledWhileFinalised()           # made and finalised at once: the interrupt is swallowed
+                assert pending_interrupt() == signal.SIGTERM
+    assert raised.value.exit_status == 143
+    assert os.listdir(tmp_path) == []
+
+
+def test_a_signal_once_the_run_is_ending_is_only_kept(fresh_run):
+    end_run()
+    raise_interrupted(signal.SIGINT, None)               # no Interrupted: the result is being reported
+    assert pending_interrupt() == signal.SIGINT
+    start_run()
+    with pytest.raises(Interrupted):
+        raise_interrupted(signal.SIGTERM, None)
+    assert pending_interrupt() == signal.SIGINT          # the first signal is the one reported
+
+
+def test_outputs_are_complete_once_every_checked_destination_is_written(tmp_path, fresh_run):
+    first, second = tmp_path / "a.json", tmp_path / "b.png"
+    assert not outputs_complete()                        # nothing checked: no output to speak of
+    check_destinations([("-o", str(first)), ("--png", str(second)), ("--json", None)], [])
+    write_text(str(first), "a")
+    assert not outputs_complete()
+    write_text(str(second), "b")
+    assert outputs_complete()

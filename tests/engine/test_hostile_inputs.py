@@ -318,6 +318,15 @@ CITY_DAMAGE = {
     "building_in_no_block": ("UPDATE buildings SET block_id = 99 WHERE building_id = 0", "names no block"),
     "edge_to_no_block": ("UPDATE block_edges SET dst = 99 WHERE fid = 1", "names no block"),
     "format_version": ("UPDATE metadata SET value = '99' WHERE key = 'format_version'", "city graph format"),
+    # SQLite keeps text in a REAL or INTEGER column; OGR read it as 0
+    "text_in_a_real_column": ("UPDATE blocks SET s_area = 'abc' WHERE block_id = 2",
+                              "column 's_area' of layer 'blocks' holds the text 'abc'"),
+    "text_as_a_height": ("UPDATE buildings SET height = 'tall' WHERE building_id = 1",
+                         "column 'height' of layer 'buildings' holds the text 'tall'"),
+    "text_in_an_integer_column": ("UPDATE blocks SET known = 'yes' WHERE block_id = 0",
+                                  "column 'known' of layer 'blocks' holds the text 'yes'"),
+    "bytes_in_a_real_column": ("UPDATE buildings SET inside_share = x'00ff' WHERE building_id = 0",
+                               "column 'inside_share' of layer 'buildings'"),
 }
 
 
@@ -479,3 +488,23 @@ def test_probe_labels_all_nan(world, tmp_path, out):
 
 def test_plot_given_a_city_graph_as_layout(world, out):
     refused(["plot", world["city"], world["city"], "-o", out / "plot.png"], [world["city"]], out, "city graph file")
+
+
+def test_text_in_a_number_column_of_a_real_city_graph_is_named(helsinki_graph, tmp_path):
+    """Helsinki's city graph with one building's height and one block's area made text: each named, not 0."""
+    from engine.citygraph import read_city_graph, write_city_graph
+    from engine.errors import InputError
+    city = tmp_path / "helsinki.gpkg"
+    write_city_graph(helsinki_graph, str(city))
+    assert len(read_city_graph(str(city)).heights) == len(helsinki_graph.heights)
+    for statement, match in (
+            ("UPDATE buildings SET height = 'abc' WHERE building_id = 7",
+             "column 'height' of layer 'buildings' holds the text 'abc'"),
+            ("UPDATE blocks SET s_area = 'n/a' WHERE block_id = 11",
+             "column 's_area' of layer 'blocks' holds the text 'n/a'")):
+        damaged = sql(copy(city, tmp_path / "damaged.gpkg"), statement)
+        before = digest(str(damaged))
+        with pytest.raises(InputError, match=match) as refusal:
+            read_city_graph(str(damaged))
+        assert str(damaged) in str(refusal.value)
+        assert digest(str(damaged)) == before

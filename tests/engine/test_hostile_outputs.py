@@ -18,7 +18,7 @@ from shapely.geometry import box
 from engine.resources import shipped_model
 from tests.conftest import ROOT, digest
 from tests.engine.cli_cases import assert_one_error_line, assert_refused, run_cli, temporaries
-from tests.engine.vectors import grid_roads, write_layer
+from tests.engine.vectors import grid_city_sources, grid_roads, write_layer
 
 
 
@@ -26,10 +26,7 @@ from tests.engine.vectors import grid_roads, write_layer
 def files(tmp_path_factory):
     """A small city graph, a layout of it, copies of the shipped models and label polygons, in one folder."""
     folder = tmp_path_factory.mktemp("hostile")
-    roads = write_layer(str(folder / "roads.gpkg"), grid_roads(n=5))
-    houses = [box(600000 + 100 * i + 20, 4500000 + 100 * j + 20, 600000 + 100 * i + 45, 4500000 + 100 * j + 40)
-              for i in range(4) for j in range(4) if (i + j) % 2 == 0]
-    buildings = write_layer(str(folder / "buildings.gpkg"), houses, fields={"height": ["7"] * len(houses)})
+    roads, buildings = grid_city_sources(folder)
     city = folder / "city.gpkg"
     result = run_cli("prepare", roads, buildings, "-o", city, "--quiet")
     assert result.returncode == 0, result.stderr

@@ -43,3 +43,13 @@ def grid_roads(n: int = 4, spacing: float = 100.0, x0: float = 600000.0, y0: flo
     lines = [LineString([(x0 + i * spacing, y0 + lo), (x0 + i * spacing, y0 + hi)]) for i in range(n)]
     lines += [LineString([(x0 + lo, y0 + i * spacing), (x0 + hi, y0 + i * spacing)]) for i in range(n)]
     return lines
+
+
+def grid_city_sources(folder) -> tuple:
+    """(roads, buildings): a 5-street grid (4 x 4 blocks) and a 7 m house in every other block, as two
+    GeoPackages in ``folder``."""
+    from shapely.geometry import box
+    roads = write_layer(str(folder / "roads.gpkg"), grid_roads(n=5))
+    houses = [box(600000 + 100 * i + 20, 4500000 + 100 * j + 20, 600000 + 100 * i + 45, 4500000 + 100 * j + 40)
+              for i in range(4) for j in range(4) if (i + j) % 2 == 0]
+    return roads, write_layer(str(folder / "buildings.gpkg"), houses, fields={"height": ["7"] * len(houses)})

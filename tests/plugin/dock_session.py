@@ -1,8 +1,8 @@
 """Runs inside a real QGIS window (``qgis --code``, started by ``test_dock_session.py``): the COHO dock in one
 QGIS session.
 
-Complete layout, Generate layout (with the Tool box switched to another tool while it runs) and Complete
-layout again on Helsinki, then two Generate layout runs on Queens Village cancelled during the generation
+Build city graph, Complete layout, Generate layout (with the Tool box switched to another tool while it
+runs), Complete layout and Generate layout again on Helsinki (five runs in a row), then two Generate layout runs on Queens Village cancelled during the generation
 steps and during decoding, and a Complete layout of Queens Village cancelled while it encodes the existing
 blocks (the first stage of completion). QGIS's task thread pool is held to one thread, so every run reuses the thread
 of the one before (the case that crashed: ``coho_qgis.threads``). Writes what happened as JSON to
@@ -68,8 +68,11 @@ def start() -> None:
     dock = plugin.dock
     dock.roads.setLayer(roads)
     dock.buildings.setLayer(buildings)
-    state["plan"] = [("coho:completelayout", None), ("coho:generatelayout", "coho:buildcitygraph"),
-                     ("coho:completelayout", None)]
+    # Build city graph first: it imported scipy's pybind11 module on its task thread, and the next
+    # Complete layout crashed QGIS (``threads.GRAPH_MODULES``)
+    state["plan"] = [("coho:buildcitygraph", None), ("coho:completelayout", None),
+                     ("coho:generatelayout", "coho:buildcitygraph"), ("coho:completelayout", None),
+                     ("coho:generatelayout", None)]
     next_run(dock)
 
 

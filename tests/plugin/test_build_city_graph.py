@@ -44,3 +44,24 @@ def test_empty_roads_layer_is_refused(coho_provider):
     layer = QgsVectorLayer("LineString?crs=EPSG:32618", "empty", "memory")
     with pytest.raises(QgsProcessingException, match="empty"):
         run({"ROADS": layer, "OUTPUT_BLOCKS": "memory:"})
+
+
+def test_snap_joins_road_pieces_cut_at_a_tile_edge(coho_provider):
+    """A street cut in two 0.6 m apart (as vector tiles cut roads) merges two blocks into one face; SNAP 1 m
+    joins the pieces again, as the command line's --snap does."""
+    from qgis.core import QgsFeature, QgsGeometry, QgsPointXY
+    x0, y0 = 600000.0, 4500000.0
+    lines = [[(x0 + x, y0 - 10), (x0 + x, y0 + 310)] for x in (0, 200, 300)]
+    lines += [[(x0 - 10, y0 + y), (x0 + 310, y0 + y)] for y in (0, 100, 200, 300)]
+    lines += [[(x0 + 100, y0 - 10), (x0 + 100, y0 + 149.7)], [(x0 + 100, y0 + 150.3), (x0 + 100, y0 + 310)]]
+    layer = QgsVectorLayer("LineString?crs=EPSG:32618&field=highway:string", "tiles", "memory")
+    features = []
+    for points in lines:
+        feature = QgsFeature(layer.fields())
+        feature.setGeometry(QgsGeometry.fromPolylineXY([QgsPointXY(x + 0.0, y + 0.0) for x, y in points]))
+        feature["highway"] = "residential"
+        features.append(feature)
+    assert layer.dataProvider().addFeatures(features)[0]
+    counts = {snap: run({"ROADS": layer, "SNAP": snap, "OUTPUT_BLOCKS": "memory:"})["OUTPUT_BLOCKS"].featureCount()
+              for snap in (0.0, 1.0)}
+    assert counts == {0.0: 8, 1.0: 9}, counts

@@ -1,5 +1,6 @@
 """The dock in a real QGIS window (Xvfb), several runs in one QGIS session: each adds its layer, none
-crashes QGIS (issue 23: the second run died in torch, ``coho_qgis.threads``), a run whose controls change
+crashes QGIS (issue 23: the second run died in torch, and a Complete layout after Build city graph, both at
+pybind11's thread state, ``coho_qgis.threads``), a run whose controls change
 meanwhile still adds its result, and Cancel stops a run within a second, adding nothing: during the
 generation steps, during decoding, and while completion encodes the existing blocks (issue 24).
 
@@ -56,17 +57,19 @@ def added(run):
     return after
 
 
-def test_complete_generate_complete_in_one_session_each_add_their_layer(session):
+def test_five_runs_in_a_row_in_one_session_each_add_their_layers(session):
     runs = session["runs"]
-    assert [r["tool"] for r in runs] == ["coho:completelayout", "coho:generatelayout", "coho:completelayout"]
-    for run in runs:
+    assert [r["tool"] for r in runs] == ["coho:buildcitygraph", "coho:completelayout", "coho:generatelayout",
+                                         "coho:completelayout", "coho:generatelayout"]
+    assert "blocks" in [name for name, _ in added(runs[0])], runs[0]
+    for run in runs[1:]:
         new = added(run)
         assert len(new) == 1 and new[0][0] == "layout" and new[0][1] > 100, run
         assert any(line.startswith("Added layout") for line in run["log"]), run["log"]
-    # the same completion twice in one session: the same buildings
-    assert added(runs[0]) == added(runs[2])
+    # the same completion, and the same generation, twice in one session: the same buildings
+    assert added(runs[1]) == added(runs[3]) and added(runs[2]) == added(runs[4])
     # Generate ran while the Tool box said Build city graph: its own result was added all the same
-    assert "blocks" not in [name for name, _ in added(runs[1])]
+    assert "blocks" not in [name for name, _ in added(runs[2])]
 
 
 def test_cancel_during_encoding_generation_and_decoding_stops_within_a_second_and_adds_nothing(session):

@@ -29,7 +29,7 @@ def test_complete_layout_keeps_every_input_building_with_its_attributes(coho_pro
     from qgis import processing
     from coho_qgis.processing.city_inputs import graph_of_sources
     from engine.citygraph import PrepareOptions
-    from engine.sources import DEFAULT_ROAD_CLASSES
+    from engine.sources import DEFAULT_ROAD_CLASSES, building_source_id
     from engine.schema import BUILDING_FIELDS, attribute_names
     folder = tiny_models[4]
     roads, polygons = osm_layer(helsinki_pbf, "lines"), osm_layer(helsinki_pbf, "multipolygons")
@@ -39,8 +39,14 @@ def test_complete_layout_keeps_every_input_building_with_its_attributes(coho_pro
     assert len(graph.buildings) == len(helsinki_graph.buildings)
     assert [name for name, _ in graph.attribute_fields] == [name for name, _ in helsinki_graph.attribute_fields]
     assert sorted(graph.building_attributes, key=str) == sorted(helsinki_graph.building_attributes, key=str)
-    read = {int(i) for i in graph.building_source_ids}
-    inputs = {f.id(): f for f in polygons.getFeatures() if f.id() in read}
+    # each building's source_id is its OSM id, as the command line gives it ("w" and the way id for a way)
+    assert Counter(graph.building_source_ids) == Counter(helsinki_graph.building_source_ids)
+    read = set(graph.building_source_ids)
+
+    def source_id(feature):
+        tags = {k: str(feature[k]) for k in ("osm_id", "osm_way_id") if _plain(feature[k]) is not None}
+        return building_source_id(tags, feature.id())
+    inputs = {source_id(f): f for f in polygons.getFeatures() if source_id(f) in read}
     layer = processing.run("coho:completelayout", {
         "ROADS": roads, "BUILDINGS": polygons, "BVAE_MODEL": str(folder / "bvae.pt"),
         "GMAE_MODEL": str(folder / "gmae.pt"), "STEPS": 2, "OUTPUT": "memory:"})["OUTPUT"]
@@ -50,7 +56,7 @@ def test_complete_layout_keeps_every_input_building_with_its_attributes(coho_pro
     assert extra[:3] == attribute_names(["osm_id", "osm_way_id", "name"])[:3] or \
         {"osm_id", "osm_way_id", "building", "name"} <= set(extra)
     kept = [f for f in layer.getFeatures() if f["source"] in ("prior", "unassigned")]
-    ids = {int(f["source_id"]) for f in kept}
+    ids = {f["source_id"] for f in kept}
     # every building of the city graph is kept (prior in its block, unassigned in none), each part of a
     # multi-part one, also those whose attributes are long texts (a name, a website), each with its input
     # feature's attributes
@@ -60,7 +66,7 @@ def test_complete_layout_keeps_every_input_building_with_its_attributes(coho_pro
     assert sum(f["source"] == "unassigned" for f in kept) == int((graph.building_block < 0).sum())
     named = 0
     for f in kept:
-        source = inputs[int(f["source_id"])]
+        source = inputs[f["source_id"]]
         for field in ("osm_id", "osm_way_id", "building", "name", "amenity"):
             assert _plain(f[field]) == _plain(source[field]), (field, f["source_id"])
         named += _plain(f["name"]) is not None

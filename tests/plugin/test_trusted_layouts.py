@@ -122,8 +122,8 @@ def test_layout_tools_write_the_engine_schema_to_a_shapefile_that_opens_styled(c
     text = "\n".join(log)
     assert f"Kept {len(kept)} input buildings ({sources.count('prior')} prior" in text
     assert f"{sources.count('unassigned')} unassigned" in text
-    assert f"with {sources.count('generated')} generated buildings" in text
-    assert f"Heights predicted for {predicted} kept buildings" in text
+    assert f"{sources.count('generated')} buildings generated in" in text
+    assert f"{predicted} kept buildings without a height got one" in text
 
 
 def test_the_layout_parameters_are_the_engines():
@@ -156,11 +156,11 @@ def test_block_limits_open_space_and_no_height_fill_reach_the_engine(provider, h
     unassigned = sum(r["source"] == "unassigned" for r in table)
     assert unassigned > sum(r["source"] == "unassigned" for r in default)   # larger faces are no block
     assert any(null(r["height"]) and r["height_src"] == "missing" for r in table)
-    assert not any("Heights predicted" in line for line in log.lines)
+    assert not any("without a height got one" in line for line in log.lines)
     assert any("Missing heights of kept buildings not predicted" in line for line in log.lines)
     # open space: left empty (and said) by default, filled when asked
-    assert any("open-space blocks (parks, water, ...) left empty" in line for line in completed[1])
-    assert not any("open-space blocks" in line for line in log.lines)
+    assert any("open-space block" in line and "left empty" in line for line in completed[1])
+    assert not any("open-space block" in line for line in log.lines)
     with pytest.raises(Exception, match="must be larger than the smallest"):
         run_tool("coho:completelayout", {**helsinki, "MIN_AREA": 5000.0, "MAX_AREA": 4000.0, "OUTPUT": "memory:"})
 
