@@ -115,7 +115,7 @@ the sha256 of its weights, bins and configs), which `generate` and `probe` check
   {100 * (1 - meta["best_val_ce"] / math.log(config.levels)):.1f} % below it);
   the weights of the best validation step are kept. Log: `out/train/gmae_log.jsonl`.
 
-## Held-out cities and test cells (`make heldout`: `scripts/heldout_eval.py`, {heldout["seeds"]} seeds)
+## Held-out cities (`make heldout`: `scripts/heldout_eval.py`, {heldout["seeds"]} seed{"" if heldout["seeds"] == 1 else "s"})
 
 Generation of the whole city with a random share F of its occupied blocks kept as priors; scored are the
 generated blocks among every well-mapped block of a **held-out city** (never trained on by either model:
