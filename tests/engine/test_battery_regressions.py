@@ -13,18 +13,26 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import ROOT, digest
+from tests.conftest import digest, raw_file
 from tests.engine.cli_cases import assert_one_error_line, run_cli, temporaries
 
-CITY = ROOT / "out" / "cities" / "moscowcentre.gpkg"
+#: a small real city (25 blocks): Moscow's centre, as make cities prepares it
+SOURCE = "valhalla-history/moscow.osm.pbf"
+
+
+@pytest.fixture(scope="module")
+def prepared(tmp_path_factory) -> Path:
+    """The city graph of ``SOURCE``, prepared once for the module."""
+    from engine.citygraph import prepare, write_city_graph
+    path = tmp_path_factory.mktemp("battery") / "moscowcentre.gpkg"
+    write_city_graph(prepare([raw_file(SOURCE)], name="moscowcentre"), str(path))
+    return path
 
 
 @pytest.fixture()
-def city(tmp_path) -> Path:
-    if not CITY.exists():
-        pytest.skip(f"prepared city graph not found: {CITY} (make cities)")
+def city(tmp_path, prepared) -> Path:
     copy = tmp_path / "city.gpkg"
-    shutil.copy(CITY, copy)
+    shutil.copy(prepared, copy)
     return copy
 
 
