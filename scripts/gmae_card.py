@@ -20,8 +20,8 @@ KEYS = ("cts", "ct_real", "ct_gen", "wd_5d", "wd_co", "overlap_pct", "out_block_
 SPREAD = ("abs_cts", "wd_5d", "wd_co")
 
 
-#: (key, digits) of the metrics the benchmark's paired bootstrap compares (heldout_eval.COMPARED)
-COMPARED = (("cts", 3), ("wd_5d", 4), ("wd_co", 2))
+sys.path.insert(0, str(ROOT / "scripts"))
+from heldout_eval import COMPARED  # noqa: E402  (the metrics the benchmark's paired bootstrap compares)
 
 
 def held_out_rows(results: dict) -> str:

@@ -104,20 +104,14 @@ def threads(meta: dict) -> str:
     return "one torch thread" if count == 1 else f"{count} torch threads"
 
 
-def loaded_levels(model_path: str) -> int:
-    """The DIM-Q levels of the model's shipped codebook."""
-    from engine.train_bvae import load_model
-    return load_model(model_path).dimq.levels
-
-
 def main() -> int:
     sys.path.insert(0, str(ROOT))
     from engine.train_bvae import REFINE_STEPS, load_model
     model_path, test_path, heldout_path, blocks_path = sys.argv[1:5]
     test, heldout = json.load(open(test_path)), json.load(open(heldout_path))
     refine_steps = test.get("bvae_refined", {}).get("refine_steps", REFINE_STEPS)
-    shipped = f"dimq_l{loaded_levels(model_path)}"
     loaded = load_model(model_path)
+    shipped = f"dimq_l{loaded.dimq.levels}"
     meta = loaded.meta
     history = meta["history"]
     size = os.path.getsize(model_path) / 1e6
