@@ -27,6 +27,29 @@ def qgs_fields(schema: Sequence[Tuple[str, str]], string_width: int = 0) -> QgsF
     return fields
 
 
+def writes_shapefile(algorithm, parameters, key: str, context) -> bool:
+    """Whether the feature sink ``key`` is written to a Shapefile (a ``.shp`` destination)."""
+    dest = algorithm.parameterAsOutputLayer(parameters, key, context) or ""
+    return dest.split("|", 1)[0].lower().endswith(".shp")
+
+
+def shapefile_renames(algorithm, parameters, key: str, context, names: Sequence[str],
+                      before: Sequence[str] = ()) -> Dict[str, str]:
+    """{name: its Shapefile name} of the fields ``names`` a Shapefile destination ``key`` could not keep
+    (``engine.schema.shapefile_names``; ``before``: the layer's fields ahead of them, kept as they are);
+    empty for any other destination."""
+    if not writes_shapefile(algorithm, parameters, key, context):
+        return {}
+    from .engine.schema import shapefile_names
+    return {old: new for old, new in zip(names, shapefile_names(names, before)) if old != new}
+
+
+def renames_line(renamed: Dict[str, str]) -> str:
+    """The log line that names the fields a Shapefile renamed."""
+    return ("Shapefile field names are at most 10 characters: " + ", ".join(f"{a} -> {b}" for a, b in renamed.items())
+            + " (the style beside the file shows the input names as aliases)")
+
+
 def require_crs(source: QgsFeatureSource, label: str) -> QgsCoordinateReferenceSystem:
     crs = source.sourceCrs()
     if not crs.isValid():

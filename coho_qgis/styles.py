@@ -8,7 +8,7 @@ colours and the 3D extrusion) and ``buildings_25d.qml`` (QGIS's 2.5D renderer, f
 from __future__ import annotations
 
 import os
-from typing import Optional
+from typing import Dict, Optional
 
 from qgis.core import (QgsClassificationQuantile, QgsFillSymbol, QgsGradientColorRamp, QgsGraduatedSymbolRenderer,
                        QgsProperty, QgsRendererRange, QgsVectorLayer)
@@ -149,12 +149,25 @@ def style_file_for(dest: Optional[str]) -> Optional[str]:
     return os.path.splitext(dest)[0] + ".qml"
 
 
-def write_style_beside(dest: Optional[str], qml: str = HEIGHT_QML) -> Optional[str]:
+def with_aliases(qml_text: str, aliases: Dict[str, str]) -> str:
+    """The style text with ``aliases`` ({field: alias}) added to its ``<aliases>``: the names QGIS shows for
+    fields a Shapefile had to rename."""
+    from xml.sax.saxutils import quoteattr
+    lines = "".join(f'    <alias index="0" name={quoteattr(alias)} field={quoteattr(field)}/>\n'
+                    for field, alias in aliases.items())
+    if "<aliases>\n" not in qml_text:
+        return qml_text
+    return qml_text.replace("<aliases>\n", "<aliases>\n" + lines, 1)
+
+
+def write_style_beside(dest: Optional[str], qml: str = HEIGHT_QML,
+                       aliases: Optional[Dict[str, str]] = None) -> Optional[str]:
     """Store the building style (``qml``) with a written file destination, so that it opens styled by height
     in QGIS: a ``.qml`` beside a file of its own (``style_file_for``; a Shapefile, a GeoPackage of one
     layer), or, for a table of a GeoPackage (``path|layername=name``), the table's default style in the
     GeoPackage's ``layer_styles``. Returns where it went, or None where ``dest`` is no file (a memory layer)
-    or the style could not be stored. The .qml is written completely or not at all."""
+    or the style could not be stored. The .qml is written completely or not at all; ``aliases`` ({field:
+    the name it stands for}) go into it (``with_aliases``)."""
     if dest is None:
         return None
     path = dest.split("|", 1)[0]
@@ -171,5 +184,5 @@ def write_style_beside(dest: Optional[str], qml: str = HEIGHT_QML) -> Optional[s
         return None
     from .engine.files import write_text
     with open(qml, encoding="utf-8") as handle:
-        write_text(target, handle.read())
+        write_text(target, with_aliases(handle.read(), aliases or {}))
     return target

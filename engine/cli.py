@@ -503,7 +503,12 @@ def add_generate(p: argparse.ArgumentParser) -> None:
                         "pitches: known_reason landuse); by default they stay empty")
     p.add_argument("--no-height-fill", action="store_true",
                    help="leave kept buildings without a height (and without levels) NULL; by default their height "
-                        "is predicted from their footprint and the city's known heights (height_src: predicted)")
+                        "is predicted from their footprint and the city's known heights (height_src: predicted; in a city "
+                        "without any, the block VAE's reading: block VAE)")
+    p.add_argument("--model-heights", action="store_true",
+                   help="keep the block VAE's heights for generated buildings; by default, where the kept buildings "
+                        "have at least 30 real heights (tagged or levels), each generated height is set from the "
+                        "known heights around it (height_src: calibrated)")
     p.add_argument("--png", metavar="OUT.png", help="also draw the layout (the blocks nearest the centre)")
     p.add_argument("--timings", metavar="OUT.json", help="write the seconds of each stage (make bench reads it)")
     p.add_argument("--workers", type=_count(1, 64), default=None,
@@ -544,9 +549,10 @@ def run_generate(args) -> int:
                            choice_noise=args.choice_noise, tidy=not args.raw, codes_from=args.codes_from,
                            candidates=args.candidates, timings=timings,
                            workers=min(MAX_WORKERS, available_cores()) if args.workers is None else args.workers,
-                           fill_open_space=args.fill_open_space, progress=None if args.quiet else TerminalBar())
+                           fill_open_space=args.fill_open_space, calibrate_heights=not args.model_heights,
+                           progress=None if args.quiet else TerminalBar())
     clock = time.perf_counter()
-    filled = 0 if args.no_height_fill else fill_kept_heights(graph, layout)
+    filled = 0 if args.no_height_fill else fill_kept_heights(graph, layout, bvae=bvae)
     timings["kept buildings' missing heights"] = time.perf_counter() - clock
     clock = time.perf_counter()
     write_layout(args.output, graph, layout)
@@ -564,6 +570,7 @@ def run_generate(args) -> int:
                   "buildings_in_no_block_kept": int((sources == "unassigned").sum()),
                   "kept_heights_predicted": filled,
                   "buildings_generated": int((sources == "generated").sum()),
+                  "generated_heights_calibrated": sum(h == "calibrated" for h in layout.height_source),
                   "seconds": time.monotonic() - start})
     return 0
 

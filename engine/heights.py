@@ -16,8 +16,9 @@ a share of the known blocks are treated as unknown while their rows' features ar
 regressor learns the log ratio of a height to the city median. It is used only where it earns its place:
 fitted once more with ``VALIDATION_SHARE`` of the city's known blocks held out, it must beat the city
 median there by ``MIN_GAIN``; otherwise, and in a city with fewer than ``MIN_KNOWN`` known heights, the
-city median is used, and ``DEFAULT_HEIGHT_M`` where nothing is known. ``height_src`` then says
-``predicted``, ``city median`` or ``default``.
+city median is used. Where nothing is known, a ``fallback`` reading (the block VAE's,
+``engine.decoded_heights``) is used where the caller gives one, else ``DEFAULT_HEIGHT_M``. ``height_src``
+then says ``predicted``, ``city median``, ``block VAE`` or ``default``.
 
 Measured in docs/heights.md (``scripts/height_study.py``).
 """
@@ -25,7 +26,7 @@ Measured in docs/heights.md (``scripts/height_study.py``).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional, Sequence, Tuple
+from typing import Callable, Optional, Sequence, Tuple
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -49,6 +50,11 @@ VALIDATION_SHARE, MIN_GAIN = 0.3, 0.05
 HIDDEN_BLOCK_SHARE = 0.5
 #: nearest known buildings whose heights the context averages
 NEIGHBOURS = 8
+#: what a city without any known height is given instead of the default, where the caller has it: the
+#: heights of buildings (indices) as another model reads them, NaN where it cannot
+Fallback = Callable[[np.ndarray], np.ndarray]
+#: ``height_src`` of a height from the fallback
+FALLBACK_SOURCE = "block VAE"
 FEATURE_NAMES = ("log_area", "compactness", "elongation", "s_aspect", "s_area", "s_convexity", "s_centroid_dist",
                  "log_block_buildings", "block_coverage", "block_median", "adjacent_median", "nearest_median",
                  "log_nearest_distance", "city_median", "levels")
@@ -202,13 +208,17 @@ def _hidden_blocks(graph: CityGraph, heights: np.ndarray, rng: np.random.Generat
 
 
 def fit_predict(graph: CityGraph, heights: np.ndarray, levels: np.ndarray, targets: np.ndarray,
-                options: HeightOptions = HeightOptions(), context: Optional[HeightContext] = None
-                ) -> Tuple[np.ndarray, str]:
+                options: HeightOptions = HeightOptions(), context: Optional[HeightContext] = None,
+                fallback: Optional[Fallback] = None) -> Tuple[np.ndarray, str]:
     """Predicted heights of buildings ``targets`` from the known ``heights`` (NaN: unknown) of the same
     city, and how: ``predicted`` where the regressor beats the city median by ``MIN_GAIN`` on a validation
-    share of the city's own known blocks, else ``city median`` (or ``default`` where nothing is known)."""
+    share of the city's own known blocks, else ``city median``; where nothing is known, ``fallback``'s
+    reading (``block VAE``) where it is given and reads every target, else ``default``."""
     known = np.flatnonzero(np.isfinite(heights))
     if len(known) == 0:
+        read = fallback(np.asarray(targets)) if fallback is not None and len(targets) else None
+        if read is not None and np.isfinite(read).all():
+            return np.clip(read, MIN_HEIGHT_M, None), FALLBACK_SOURCE
         return np.full(len(targets), DEFAULT_HEIGHT_M), "default"
     median = float(np.median(heights[known]))
     if len(known) < MIN_KNOWN:
@@ -285,15 +295,17 @@ def levels_of(graph: CityGraph) -> np.ndarray:
     return np.where(from_levels, graph.heights / STOREY_HEIGHT_M, np.nan)
 
 
-def fill_missing_heights(graph: CityGraph, options: HeightOptions = HeightOptions()) -> Tuple[np.ndarray, list]:
+def fill_missing_heights(graph: CityGraph, options: HeightOptions = HeightOptions(),
+                         fallback: Optional[Fallback] = None) -> Tuple[np.ndarray, list]:
     """Every building's height and its source (``height``, ``levels``, ``predicted``, ``city median``,
-    ``default``): tagged heights and levels kept, the missing ones predicted."""
+    ``block VAE``, ``default``): tagged heights and levels kept, the missing ones predicted (``fallback``:
+    ``fit_predict``'s)."""
     heights = np.asarray(graph.heights, dtype=float).copy()
     sources = ["levels" if s == "levels" else ("height" if np.isfinite(h) else "missing")
                for h, s in zip(heights, graph.height_sources)]
     missing = np.flatnonzero(~np.isfinite(heights))
     if len(missing):
-        predicted, how = fit_predict(graph, heights, levels_of(graph), missing, options)
+        predicted, how = fit_predict(graph, heights, levels_of(graph), missing, options, fallback=fallback)
         heights[missing] = predicted
         for i in missing:
             sources[i] = how

@@ -20,6 +20,7 @@ from __future__ import annotations
 import json
 import time
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Dict, Iterator, List, Optional, Tuple
 
 import numpy as np
@@ -32,6 +33,7 @@ from .bvae_eval import DECODE_BATCH, decode_latents
 from .citygraph import CityGraph
 from .codec import block_frame, decode_block_rings
 from .crs import srs_from_user
+from .decoded_heights import decoded_heights
 from .dimq import sigma_noise
 from .errors import InputError
 from .forked import can_fork, forked_map
@@ -39,6 +41,7 @@ from .generate import CHOICE_NOISE, CodePool, scheduled_generation
 from .gpkg import GeoPackageDraft, add_layer, write_geopackage, write_records
 from .polygon_store import PolygonStore, wkb_at
 from .progress import ProgressCallback, substep
+from .height_calibration import calibrate_layout_heights
 from .heights import HeightOptions, fit_predict, levels_of
 from .runtime import collector_paused
 from .schema import BLOCK_FIELDS, BUILDING_FIELDS, HEIGHT_SOURCES, attribute_names
@@ -99,7 +102,7 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
                   decode: Optional[np.ndarray] = None, choice_noise: float = CHOICE_NOISE,
                   temperature: float = 1.0, tidy: bool = True, codes_from: Optional[str] = None,
                   candidates: Optional[int] = None, timings: Optional[Dict[str, float]] = None,
-                  workers: int = 1, fill_open_space: bool = False,
+                  workers: int = 1, fill_open_space: bool = False, calibrate_heights: bool = True,
                   progress: Optional[ProgressCallback] = None) -> Layout:
     """``style`` (a ``style.StyleSource``) with ``style_strength`` > 0 steers the GMAE by super nodes.
 
@@ -116,6 +119,8 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
     of whole decoding batches; ``forked``): the same output as one process, in the same order.
     Blocks the data marks as open space (``open_space_blocks``: parks, water, ...) stay empty unless
     ``fill_open_space`` (the benchmarks fill them, as the paper's protocol generates every block).
+    ``calibrate_heights``: the generated heights set from the kept buildings' real heights around them
+    where there are enough (``height_calibration``); False: the block VAE's heights as decoded.
     ``progress``, if given, is called between the pieces of the work (``PROGRESS_SHARES``: the priors'
     codes, each generation step and chunk of its predictions, each decoding batch and each decoded block,
     in one process); a callback that raises (``progress.Cancelled``) stops the work there. It draws
@@ -208,6 +213,9 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
     clock = Stopwatch(timings)
     append_generated(layout, decoded, graph.n_blocks)
     clock.lap("collecting footprints")
+    if calibrate_heights:
+        calibrate_layout_heights(layout.footprints, layout.height, layout.height_source, layout.origin)
+        clock.lap("calibrating heights")
     return layout
 
 
@@ -375,15 +383,18 @@ def copy_rows(s: np.ndarray, pool_s: np.ndarray, k: int, rng: np.random.Generato
 
 
 @collector_paused()
-def fill_kept_heights(graph: CityGraph, layout: Layout, options: HeightOptions = HeightOptions()) -> int:
+def fill_kept_heights(graph: CityGraph, layout: Layout, options: HeightOptions = HeightOptions(),
+                      bvae: Optional[LoadedBVAE] = None) -> int:
     """Give every kept building without a height one (``heights.fit_predict`` from the city's known
-    heights), its ``height_source`` saying how; the number filled."""
+    heights; in a city without any, ``bvae``'s reading where it is given), its ``height_source`` saying
+    how; the number filled."""
     rows = [k for k, i in enumerate(layout.origin) if i >= 0 and not np.isfinite(layout.height[k])]
     if not rows:
         return 0
     known = np.asarray(graph.heights, dtype=float)
     targets = np.array([layout.origin[k] for k in rows])
-    predicted, how = fit_predict(graph, known, levels_of(graph), targets, options)
+    fallback = None if bvae is None else partial(decoded_heights, graph, bvae)
+    predicted, how = fit_predict(graph, known, levels_of(graph), targets, options, fallback=fallback)
     for k, value in zip(rows, predicted):
         layout.height[k] = float(value)
         layout.height_source[k] = how

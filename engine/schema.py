@@ -18,7 +18,7 @@ BUILDING_FIELDS: List[Field] = [
     ("bldg_id", "int"),      # the building's number in this layout, 0 ..
     ("block_id", "int"),     # its block in the city graph (-1: it stands in no block)
     ("height", "real"),      # metres
-    ("height_src", "str"),   # tagged, levels, predicted, city median, default, generated
+    ("height_src", "str"),   # tagged, levels, predicted, city median, block VAE, default; calibrated, generated
     ("source", "str"),       # prior (kept, in a block), unassigned (kept, in no block), generated
     ("source_id", "str"),    # a kept building's id in the input (OSM id, or its feature id); empty if generated
     ("confidence", "real"),  # 0-1: the GMAE's probability of the block's code (geometric mean over the code's
@@ -38,6 +38,29 @@ RESERVED_NAMES: Tuple[str, ...] = tuple(name for name, _ in BUILDING_FIELDS) + (
 #: appended to an input attribute's name that collides with a reserved name or with an earlier attribute
 #: (``height`` -> ``height_input``; a second collision ``_input2``, then ``_input3``, ...)
 ATTRIBUTE_SUFFIX = "_input"
+
+
+#: the longest field name a Shapefile (its dBASE table) keeps
+SHAPEFILE_NAME_LENGTH = 10
+
+
+def shapefile_names(names: Sequence[str], reserved: Sequence[str] = ()) -> List[str]:
+    """Field names a Shapefile keeps as they are, for the fields ``names`` in order: a name of at most
+    ``SHAPEFILE_NAME_LENGTH`` letters, digits and ``_`` is kept; in another, every other character becomes
+    ``_`` and it is cut to its first 10; where that is taken (ignoring case; ``reserved`` are taken too),
+    its end becomes ``_2``, ``_3``, ... (``building:levels`` -> ``building_l``, then ``building:lines`` ->
+    ``building_2``). The layer's style carries each renamed field's input name as its alias."""
+    taken = {name.lower() for name in reserved}
+    out = []
+    for name in names:
+        stem = "".join(c if (c.isascii() and c.isalnum()) or c == "_" else "_" for c in name) or "field"
+        candidate, k = stem[:SHAPEFILE_NAME_LENGTH], 1
+        while candidate.lower() in taken:
+            k += 1
+            candidate = f"{stem[:SHAPEFILE_NAME_LENGTH - 1 - len(str(k))]}_{k}"
+        taken.add(candidate.lower())
+        out.append(candidate)
+    return out
 
 
 def attribute_names(names: Sequence[str]) -> List[str]:

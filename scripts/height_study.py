@@ -8,8 +8,10 @@ The cells are dealt into folds; for each fold the heights and levels of every bu
 hidden and predicted from the rest of the city. Setting (a): heights and levels hidden; the regressor
 (``engine.heights``) against the city median and the median of the adjacent blocks' known heights (the
 city median where they have none). Setting (b): heights hidden, levels kept: the regressor (levels a
-feature) against levels x 3 m, on the buildings that have both. MAE and median absolute error in metres;
-the 95 % interval of the MAE difference against the better baseline from a bootstrap over the cells.
+feature) against levels x 3 m, on the buildings that have both. With ``--bvae MODEL``, setting (c): a city
+where nothing is known (every height and level hidden): the block VAE's reading
+(``engine.decoded_heights``) against the flat default, on every building with a tagged height or levels. MAE and median absolute error in metres; the 95 %
+interval of the MAE difference against the better baseline from a bootstrap over the cells.
 """
 
 from __future__ import annotations
@@ -26,7 +28,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from engine.bvae_data import split_cells  # noqa: E402
 from engine.citygraph import read_city_graph  # noqa: E402
-from engine.heights import HeightContext, HeightOptions, adjacent_medians, fit_predict, levels_of  # noqa: E402
+from engine.heights import (DEFAULT_HEIGHT_M, HeightContext, HeightOptions, adjacent_medians, fit_predict,  # noqa: E402
+                            levels_of)
 from engine.sources import STOREY_HEIGHT_M  # noqa: E402
 
 TAGGED = ("height", "building:height")
@@ -48,6 +51,11 @@ def bootstrap_interval(errors_a: np.ndarray, errors_b: np.ndarray, cells: np.nda
     return tuple(float(v) for v in np.percentile(differences, [2.5, 97.5]))
 
 
+def cell(row: Dict) -> str:
+    """A table cell: MAE / median absolute error."""
+    return f"{row['mae']:.2f} / {row['median_ae']:.2f}"
+
+
 def fold_of_cells(cells: np.ndarray, folds: int, seed: int = 0) -> np.ndarray:
     """Each building's fold: its 1 km cell's, the cells dealt at random into ``folds`` folds."""
     unique = np.unique(cells)
@@ -57,14 +65,40 @@ def fold_of_cells(cells: np.ndarray, folds: int, seed: int = 0) -> np.ndarray:
     return fold_of[np.searchsorted(unique, cells)]
 
 
+def tagged_buildings(graph) -> tuple:
+    """Each building's 1 km cell (-1: in no block) and whether it has a tagged height and a block."""
+    block = graph.building_block
+    inside = block >= 0
+    cells = np.full(len(graph.buildings), -1)
+    cells[inside] = split_cells(graph.centroids)[block[inside]]
+    return cells, np.array([s in TAGGED for s in graph.height_sources]) & np.isfinite(graph.heights) & inside
+
+
+def study_unknown_city(path: str, bvae, resamples: int) -> Dict:
+    """Setting (c): every height and level of the city hidden; the block VAE against the flat default, on
+    every building with a real height (tagged, or levels x 3 m: nothing of either is seen)."""
+    from engine.decoded_heights import decoded_heights
+    graph = read_city_graph(path)
+    cells, _ = tagged_buildings(graph)
+    targets = np.flatnonzero(np.isfinite(graph.heights) & (graph.building_block >= 0))
+    result: Dict = {"city": graph.name, "targets": int(len(targets))}
+    if len(targets) < MIN_TARGETS:
+        return result
+    real = graph.heights[targets]
+    errors = {"default": np.abs(DEFAULT_HEIGHT_M - real), "block VAE": np.abs(decoded_heights(graph, bvae, targets) - real)}
+    result["c"] = {name: {"mae": float(e.mean()), "median_ae": float(np.median(e))} for name, e in errors.items()}
+    low, high = bootstrap_interval(errors["block VAE"], errors["default"], cells[targets], resamples)
+    result["c"]["vs_default"] = {"mae_gain_pct": 100 * (1 - errors["block VAE"].mean() / errors["default"].mean()),
+                                 "difference_ci95_m": [low, high], "cells": int(len(np.unique(cells[targets])))}
+    return result
+
+
 def study_city(path: str, resamples: int, folds: int, options: HeightOptions) -> Dict:
     """Cross-validation over whole 1 km cells: each fold's cells hidden in turn, predicted from the rest."""
     graph = read_city_graph(path)
     block = graph.building_block
     inside = block >= 0
-    cells = np.full(len(graph.buildings), -1)
-    cells[inside] = split_cells(graph.centroids)[block[inside]]
-    tagged = np.array([s in TAGGED for s in graph.height_sources]) & np.isfinite(graph.heights) & inside
+    cells, tagged = tagged_buildings(graph)
     result: Dict = {"city": graph.name, "buildings": len(graph.buildings), "tagged": int(tagged.sum())}
     fold = fold_of_cells(cells, folds)
     levels = levels_of(graph)
@@ -125,8 +159,12 @@ def main() -> int:
     parser.add_argument("--folds", type=int, default=5, help="folds of whole 1 km cells (default 5)")
     parser.add_argument("--base", choices=("city", "nearest"), default=HeightOptions.base)
     parser.add_argument("--no-context", action="store_true", help="the regressor without the known heights around")
+    parser.add_argument("--bvae", help="setting (c) instead, with this block VAE model file: cities where nothing "
+                        "is known (judge it on cities the model was not trained on)")
     parser.add_argument("--json")
     args = parser.parse_args()
+    if args.bvae:
+        return report_unknown_cities(args)
     options = HeightOptions(base=args.base, context=not args.no_context)
     results = [study_city(c, args.resamples, args.folds, options) for c in args.cities]
     print("| city | setting | targets | city median MAE / MdAE | adjacent blocks MAE / MdAE | regressor MAE / MdAE "
@@ -137,7 +175,6 @@ def main() -> int:
             print(f"| {r['city']} | a | {r['targets']} | too few tagged heights in the test cells | | | | |")
             continue
         a, v = r["a"], r["a"]["vs_best_baseline"]
-        cell = lambda row: f"{row['mae']:.2f} / {row['median_ae']:.2f}"  # noqa: E731
         print(f"| {r['city']} | a | {r['targets']} ({v['cells']} cells) | {cell(a['city median'])} | "
               f"{cell(a[ADJACENT])} | {cell(a['regressor'])} | "
               f"{v['mae_gain_pct']:.1f} % | {v['difference_ci95_m'][0]:.2f} to {v['difference_ci95_m'][1]:.2f} |")
@@ -145,6 +182,27 @@ def main() -> int:
             b = r["b"]
             print(f"| {r['city']} | b | {r['b_targets']} | levels x 3 m: {cell(b['levels x 3 m'])} | | "
                   f"{cell(b['regressor'])} | | {b['difference_ci95_m'][0]:.2f} to {b['difference_ci95_m'][1]:.2f} |")
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=2))
+    return 0
+
+
+def report_unknown_cities(args) -> int:
+    """Setting (c)'s table (and JSON)."""
+    from engine.runtime import use_threads
+    from engine.train_bvae import load_model
+    use_threads()
+    bvae = load_model(args.bvae)
+    results = [study_unknown_city(c, bvae, args.resamples) for c in args.cities]
+    print("| city | targets (cells) | default 7 m MAE / MdAE | block VAE MAE / MdAE | gain | 95 % CI of MAE difference (m) |")
+    print("|---|---|---|---|---|---|")
+    for r in results:
+        if "c" not in r:
+            print(f"| {r['city']} | {r['targets']} | too few tagged heights | | | |")
+            continue
+        c, v = r["c"], r["c"]["vs_default"]
+        print(f"| {r['city']} | {r['targets']} ({v['cells']}) | {cell(c['default'])} | {cell(c['block VAE'])} | "
+              f"{v['mae_gain_pct']:.1f} % | {v['difference_ci95_m'][0]:.2f} to {v['difference_ci95_m'][1]:.2f} |")
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=2))
     return 0

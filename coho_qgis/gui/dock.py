@@ -54,7 +54,7 @@ TOOL_HELP = {
     "coho:generatelayout": ("Generates every block from the roads; a prior fraction keeps that share of the blocks "
                             "with seed buildings; a style city steers the layout towards its style."),
     "coho:fillmissingheights": ("A copy of the buildings with all their fields and every height filled "
-                                "(height_src: tagged, levels, predicted, city median or default)."),
+                                "(height_src: tagged, levels, predicted, city median or block VAE)."),
     "coho:buildcitygraph": ("Blocks, buildings with blocks, block edges; its 'City graph file' is a style city "
                             "for Generate."),
 }
@@ -165,6 +165,10 @@ class CohoDock(QDockWidget):
         self.fill_open_space = QCheckBox("Fill open space too (parks, water, cemeteries, pitches)", body)
         self.fill_heights = QCheckBox("Predict missing heights of kept buildings", body)
         self.fill_heights.setChecked(True)
+        self.calibrate_heights = QCheckBox("Set generated heights from the known heights around them", body)
+        self.calibrate_heights.setChecked(True)
+        self.calibrate_heights.setToolTip("Where at least 30 kept buildings have a real height (tagged or levels); "
+                                          "off: the block VAE's heights as decoded")
         self.style_mode = QComboBox(body)
         for mode, label in zip(STYLE_MODES, ("none", "from a file made by Build city graph", "from layers")):
             self.style_mode.addItem(label, mode)
@@ -196,6 +200,7 @@ class CohoDock(QDockWidget):
                 ("Empty blocks are", self.empty_blocks, "EMPTY_BLOCKS"),
                 ("Prior fraction", self.prior_fraction, "PRIOR_FRACTION"),
                 ("", self.fill_open_space, "FILL_OPEN_SPACE"), ("", self.fill_heights, "FILL_HEIGHTS"),
+                ("", self.calibrate_heights, "CALIBRATE_HEIGHTS"),
                 ("Style city", self.style_mode, "STYLE_CITY"), ("Style city file", self.style_file, "STYLE_CITY"),
                 ("Style city roads", self.style_roads, "STYLE_ROADS"),
                 ("Style city buildings", self.style_buildings, "STYLE_BUILDINGS"),
@@ -318,6 +323,7 @@ class CohoDock(QDockWidget):
                   "MIN_AREA": self.min_area.value(), "MAX_AREA": self.max_area.value(),
                   "EMPTY_BLOCKS": self.empty_blocks.currentIndex(), "PRIOR_FRACTION": self.prior_fraction.value(),
                   "FILL_OPEN_SPACE": self.fill_open_space.isChecked(), "FILL_HEIGHTS": self.fill_heights.isChecked(),
+                  "CALIBRATE_HEIGHTS": self.calibrate_heights.isChecked(),
                   "STEPS": self.steps.value(), "SCHEDULE": self.schedule.currentIndex(), "SEED": self.seed.value()}
         for key, widget in (("GMAE_MODEL", self.model), ("BVAE_MODEL", self.bvae_model)):
             if widget.filePath():

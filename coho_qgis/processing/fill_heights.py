@@ -3,7 +3,8 @@
 The buildings are read into the city graph of the roads (or of a blocks layer), whose heights
 ``engine.heights.fill_missing_heights`` completes: a tagged height (``height`` / ``building:height``) is kept,
 ``building:levels`` gives levels x 3 m, every other one is predicted from its footprint and the city's known
-heights (``predicted``; ``city median`` or ``default`` in a city with too few known heights). The output is a
+heights (``predicted``; ``city median`` in a city with too few known heights; in a city without any, the
+shipped block VAE's reading, ``block VAE``, see ``engine.decoded_heights``). The output is a
 copy of the input's building features with all their fields, plus ``height`` (m) and ``height_src`` (how).
 A feature whose geometry is several polygons takes the height of its largest part.
 """
@@ -16,7 +17,7 @@ from qgis.PyQt.QtCore import QVariant
 
 from . import city_inputs
 from .base import CohoAlgorithm
-from ..threads import HEIGHT_MODULES
+from ..threads import HEIGHT_MODULES, LAYOUT_MODULES
 
 HEIGHT, HEIGHT_SRC = "height", "height_src"
 #: the suffix an input field named like an added one is kept under (``height`` -> ``height_in``)
@@ -48,6 +49,17 @@ def output_fields(fields: QgsFields, string_width: int):
     return out, renamed
 
 
+def with_names(fields: QgsFields, names: dict) -> QgsFields:
+    """``fields`` with those named in ``names`` ({old: new}) renamed."""
+    out = QgsFields()
+    for field in fields:
+        if field.name() in names:
+            field = QgsField(field)
+            field.setName(names[field.name()])
+        out.append(field)
+    return out
+
+
 class FillMissingHeights(CohoAlgorithm):
     OUTPUT = "OUTPUT"
     NATIVE_MODULES = ("scipy.spatial",) + HEIGHT_MODULES
@@ -72,7 +84,8 @@ class FillMissingHeights(CohoAlgorithm):
                 "(m) and 'height_src', which says where each height comes from: tagged (the input's height or "
                 "building:height), levels (building:levels x 3 m), predicted (a gradient-boosted regressor fitted on "
                 "the city's buildings of known height, from the footprint, its block and the known heights around "
-                "it), city median (a city with fewer than 30 known heights) or default (7 m: a city without any). "
+                "it), city median (a city with fewer than 30 known heights) or block VAE (a city without any: the shipped "
+                "block VAE reads each height from the footprint and its block; rough, docs/heights.md). "
                 "An input field already called height or height_src is kept as height_in / height_sr_in. The "
                 "blocks come from the roads (or a blocks layer, e.g. census blocks); a building in no block is "
                 "predicted from its footprint and its neighbours alone. A building of several polygons takes the "
@@ -104,7 +117,7 @@ class FillMissingHeights(CohoAlgorithm):
         feedback.setProgressText("predicting missing heights")
         feedback.setProgress(45.0)
         try:
-            heights, how = fill_missing_heights(graph)
+            heights, how = fill_missing_heights(graph, fallback=self.block_vae_reading(graph, feedback))
         except InputError as err:
             raise QgsProcessingException(str(err)) from err
         if feedback.isCanceled():
@@ -112,6 +125,13 @@ class FillMissingHeights(CohoAlgorithm):
         fields, renamed = output_fields(source.fields(), STRING_WIDTH)
         if renamed:
             feedback.pushInfo("Input fields kept under new names: " + ", ".join(f"{a} -> {b}" for a, b in renamed.items()))
+        names = fields.names()[:-2]
+        for_shapefile = qgis_io.shapefile_renames(self, parameters, self.OUTPUT, context, names, (HEIGHT, HEIGHT_SRC))
+        if for_shapefile:
+            fields = with_names(fields, for_shapefile)
+            feedback.pushInfo(qgis_io.renames_line(for_shapefile))
+        originals = {new: old for old, new in renamed.items()}
+        aliases = {new: originals.get(old, old) for old, new in for_shapefile.items()}
         counts = Counter()
 
         def height_of(feature_id):
@@ -147,13 +167,36 @@ class FillMissingHeights(CohoAlgorithm):
                     sink.addFeature(out, QgsFeatureSink.FastInsert)
             finally:
                 del sink
-        style_file = write_style_beside(dest)
+        style_file = write_style_beside(dest, aliases=aliases)
         feedback.pushInfo(f"{sum(counts.values())} buildings written; height_src: "
                           + ", ".join(f"{word} {n}" for word, n in sorted(counts.items())))
         if style_file:
             feedback.pushInfo(f"Style: {style_file} (the file opens coloured by height)")
         self._buildings_dest = dest
         return {self.OUTPUT: dest}
+
+    def extra_inputs(self, parameters, context):
+        """The shipped block VAE is read in a city without any known height: an input too."""
+        from ..engine.resources import shipped_model
+        return (("Block VAE model (shipped)", shipped_model("bvae.pt")),)
+
+    def block_vae_reading(self, graph, feedback):
+        """``fill_missing_heights``' fallback for a city without any known height: the shipped block VAE's
+        reading (``engine.decoded_heights``); None where some height is known (it is not needed then)."""
+        import numpy as np
+        if np.isfinite(np.asarray(graph.heights, dtype=float)).any():
+            return None
+        from functools import partial
+        self.load_native_modules(LAYOUT_MODULES)        # torch, imported as threads explains
+        from ..engine.decoded_heights import decoded_heights
+        from ..engine.errors import InputError
+        from ..engine.resources import shipped_model
+        from ..engine.train_bvae import load_model
+        feedback.pushInfo("No height is known in this city: the shipped block VAE reads them from the footprints")
+        try:
+            return partial(decoded_heights, graph, load_model(shipped_model("bvae.pt")))
+        except InputError as err:
+            raise QgsProcessingException(str(err)) from err
 
     def postProcessAlgorithm(self, context, feedback):  # noqa: N802
         from ..styles import attach_building_style

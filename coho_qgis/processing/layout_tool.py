@@ -22,7 +22,8 @@ from ..threads import HEIGHT_MODULES, LAYOUT_MODULES
 
 #: what the help texts say about the output's fields (docs/outputs.md has the whole table)
 OUTPUT_HELP = ("Output (in the CRS of the roads or blocks layer): bldg_id, block_id, height (m), height_src (tagged, "
-               "levels, predicted, city median, default or generated), source (prior: an input building kept in its "
+               "levels, predicted, city median, block VAE, default; generated buildings: calibrated, from the known "
+               "heights around them, or generated, the block VAE's), source (prior: an input building kept in its "
                "block; unassigned: an input building in no block, kept; generated), source_id (a kept building's id "
                "in the input), confidence and step. confidence is a probability from 0 to 1: the GMAE's probability "
                "of the layout code its block received (the geometric mean over the code's dimensions; guessing "
@@ -34,7 +35,7 @@ class LayoutTool(CohoAlgorithm):
     BVAE_MODEL, GMAE_MODEL, STEPS, SCHEDULE, SEED, OUTPUT = "BVAE_MODEL", "GMAE_MODEL", "STEPS", "SCHEDULE", "SEED", \
         "OUTPUT"
     METHOD, TIDY, CODES = "METHOD", "TIDY", "CODES"
-    FILL_HEIGHTS, FILL_OPEN_SPACE = "FILL_HEIGHTS", "FILL_OPEN_SPACE"
+    FILL_HEIGHTS, FILL_OPEN_SPACE, CALIBRATE_HEIGHTS = "FILL_HEIGHTS", "FILL_OPEN_SPACE", "CALIBRATE_HEIGHTS"
     SCHEDULES = ("cosine", "linear", "log")
     METHODS = ("gmae", "random", "copy", "independent")     # engine.layout.METHODS, without importing torch
     CODE_SOURCES = ("pool", "bins")                         # engine.layout.CODE_SOURCES
@@ -67,6 +68,9 @@ class LayoutTool(CohoAlgorithm):
             defaultValue=False))
         self.addParameter(QgsProcessingParameterBoolean(
             self.FILL_HEIGHTS, "Predict missing heights of kept buildings", defaultValue=True))
+        self.addParameter(QgsProcessingParameterBoolean(
+            self.CALIBRATE_HEIGHTS, "Set generated heights from the known heights around them (where at least 30 "
+            "kept buildings have a real height)", defaultValue=True))
         method = QgsProcessingParameterEnum(self.METHOD, "Method (gmae: COHO; the others are baselines)",
                                             list(self.METHODS), defaultValue=0)
         method.setFlags(method.flags() | QgsProcessingParameterDefinition.FlagAdvanced)
@@ -153,6 +157,7 @@ class LayoutTool(CohoAlgorithm):
                                    style_strength=style_strength if style is not None else 0, method=method,
                                    tidy=self.parameterAsBool(parameters, self.TIDY, context),
                                    codes_from=self.code_source(parameters, context), fill_open_space=fill_open_space,
+                                   calibrate_heights=self.parameterAsBool(parameters, self.CALIBRATE_HEIGHTS, context),
                                    progress=city_inputs.engine_progress(feedback, self.GRAPH_END,
                                                                         self.GENERATION_END))
         except Cancelled:
@@ -165,7 +170,7 @@ class LayoutTool(CohoAlgorithm):
         if self.fills_heights(parameters, context):
             feedback.setProgressText("predicting missing heights of kept buildings")
             try:
-                filled = fill_kept_heights(graph, layout)
+                filled = fill_kept_heights(graph, layout, bvae=bvae)
             except InputError as err:
                 raise QgsProcessingException(str(err)) from err
             if feedback.isCanceled():
@@ -174,14 +179,19 @@ class LayoutTool(CohoAlgorithm):
         # carry (engine.layout) at the format's default width: an input value is any length (a name, a
         # website), and a sink rejects a feature whose text exceeds its field's width
         fields = qgis_io.qgs_fields(schema.BUILDING_FIELDS, schema.STRING_WIDTH)
-        for field in qgis_io.qgs_fields(building_fields(graph)[len(schema.BUILDING_FIELDS):]):
+        attributes = building_fields(graph)[len(schema.BUILDING_FIELDS):]
+        renamed = qgis_io.shapefile_renames(self, parameters, self.OUTPUT, context, [name for name, _ in attributes],
+                                            [name for name, _ in schema.BUILDING_FIELDS])
+        for field in qgis_io.qgs_fields([(renamed.get(name, name), kind) for name, kind in attributes]):
             fields.append(field)
         with qgis_io.Outputs(self, parameters, context) as outputs:
             dest = outputs.write(self.OUTPUT, fields, QgsWkbTypes.Polygon, output_crs, building_rows(graph, layout),
                                  qgis_io.transform(working, output_crs), feedback,
                                  city_inputs.engine_progress(feedback, self.GENERATION_END, 100.0),
                                  len(layout.footprints))
-        style_file = write_style_beside(dest)
+        style_file = write_style_beside(dest, aliases={new: old for old, new in renamed.items()})
+        if renamed:
+            feedback.pushInfo(qgis_io.renames_line(renamed))
         for line in self.summary(graph, layout, filled, fill_open_space):
             feedback.pushInfo(line)
         if style_file:
@@ -194,7 +204,7 @@ class LayoutTool(CohoAlgorithm):
         """The log's account of a layout: buildings kept (prior, unassigned), generated, heights predicted
         (``filled``: how many; None where the prediction was not asked for)."""
         import numpy as np
-        from ..engine.heights import DEFAULT_HEIGHT_M
+        from ..engine.heights import DEFAULT_HEIGHT_M, FALLBACK_SOURCE
         from ..engine.layout import open_space_blocks
         sources = Counter(layout.source)
         kept = sources["prior"] + sources["unassigned"]
@@ -203,11 +213,18 @@ class LayoutTool(CohoAlgorithm):
                f"unassigned, in no block); {sources['generated']} buildings generated in "
                f"{plural(len(generated), 'block')} ({plural(len(layout.generated_blocks) - len(generated), 'block')} "
                f"of those to generate left empty by the model); {len(layout.footprints)} buildings in all")
+        calibrated = sum(h == "calibrated" for h in layout.height_source)
+        if calibrated:
+            yield (f"{plural(calibrated, 'generated building')}: heights set from the known heights around them "
+                   "(height_src calibrated)")
         how = Counter(h for h, o in zip(layout.height_source, layout.origin) if o >= 0)
         words = ", ".join(f"{word} {n}" for word, n in sorted(how.items()))
         if kept and filled is not None:
             yield f"{plural(filled, 'kept building')} without a height got one; kept buildings' heights by source: {words}"
-            if filled and how["default"] == filled:
+            if filled and how[FALLBACK_SOURCE] == filled:
+                yield ("No height is known in this city to predict from: the block VAE read each of them from its "
+                       "footprint and block (rough: docs/heights.md, setting c)")
+            elif filled and how["default"] == filled:
                 yield (f"No height is known in this city to predict from: each of them got the default "
                        f"{DEFAULT_HEIGHT_M:g} m (the 3D view is flat there)")
         elif kept:

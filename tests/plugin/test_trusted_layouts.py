@@ -17,7 +17,8 @@ from qgis.core import QgsProcessingFeedback, QgsVectorLayer
 
 
 #: height_src of a layout's buildings (docs/outputs.md), and of Fill missing heights
-LAYOUT_HEIGHT_SOURCES = {"tagged", "levels", "predicted", "city median", "default", "generated"}
+LAYOUT_HEIGHT_SOURCES = {"tagged", "levels", "predicted", "city median", "block VAE", "default", "generated",
+                         "calibrated"}
 
 
 class Log(QgsProcessingFeedback):
@@ -106,6 +107,14 @@ def test_layout_tools_write_the_engine_schema_to_a_shapefile_that_opens_styled(c
     assert os.path.exists(path[:-4] + ".qml")
     assert isinstance(layer.renderer(), QgsGraduatedSymbolRenderer) and '"height"' in layer.renderer().classAttribute()
     assert layer.renderer3D() is not None
+    # the input attributes under names COHO chose (no GDAL truncation), each renamed one with its input name
+    # as alias, and the log names them
+    assert all(len(name) <= 10 for name in layer.fields().names())
+    fields = layer.fields()
+    aliases = {fields.at(i).name(): layer.attributeAlias(i) for i in range(fields.count()) if layer.attributeAlias(i)}
+    assert aliases.get("addr_house") == "addr:housenumber" and aliases.get("addr_hou_2") == "addr:housename"
+    assert any("Shapefile field names are at most 10 characters: " in line
+               and "addr:housenumber -> addr_house" in line for line in log)
     table = rows(layer)
     sources = [r["source"] for r in table]
     kept = [r for r in table if r["source"] in ("prior", "unassigned")]
@@ -113,7 +122,11 @@ def test_layout_tools_write_the_engine_schema_to_a_shapefile_that_opens_styled(c
     assert set(sources) <= {"prior", "unassigned", "generated"}
     # every kept building's height is filled, and says how
     assert not any(null(r["height"]) for r in table)
-    assert {r["height_src"] for r in kept} <= LAYOUT_HEIGHT_SOURCES - {"generated"}
+    assert {r["height_src"] for r in kept} <= LAYOUT_HEIGHT_SOURCES - {"generated", "calibrated"}
+    # Helsinki's kept buildings have enough real heights: every generated height is calibrated to them
+    made = [r for r in table if r["source"] == "generated"]
+    assert made and {r["height_src"] for r in made} == {"calibrated"}
+    assert f"{len(made)} generated buildings: heights set from the known heights around them" in "\n".join(log)
     predicted = sum(r["height_src"] == "predicted" for r in kept)
     assert predicted > 100
     assert all(r["source_id"] and r["confidence"] == 1.0 and r["step"] == 0 for r in kept)
@@ -151,8 +164,10 @@ def test_the_layout_parameters_are_the_engines():
 def test_block_limits_open_space_and_no_height_fill_reach_the_engine(provider, helsinki, completed):
     log = Log()
     layer = run_tool("coho:completelayout", {**helsinki, "MAX_AREA": 20000.0, "FILL_OPEN_SPACE": True,
-                                             "FILL_HEIGHTS": False, "OUTPUT": "memory:"}, log)["OUTPUT"]
+                                             "FILL_HEIGHTS": False, "CALIBRATE_HEIGHTS": False, "OUTPUT": "memory:"},
+                     log)["OUTPUT"]
     table, default = rows(layer), rows(completed[0])
+    assert {r["height_src"] for r in table if r["source"] == "generated"} == {"generated"}   # the block VAE's
     unassigned = sum(r["source"] == "unassigned" for r in table)
     assert unassigned > sum(r["source"] == "unassigned" for r in default)   # larger faces are no block
     assert any(null(r["height"]) and r["height_src"] == "missing" for r in table)
@@ -245,7 +260,7 @@ def test_fill_missing_heights_keeps_every_input_field_and_opens_styled(provider,
     by_id = {(r["osm_id"], r["osm_way_id"]): r for r in table}
     assert len(by_id) == len(table)
     words = {r["height_src"] for r in table}
-    assert words <= (LAYOUT_HEIGHT_SOURCES - {"generated"}) | {"missing"} and "predicted" in words
+    assert words <= (LAYOUT_HEIGHT_SOURCES - {"generated", "calibrated"}) | {"missing"} and "predicted" in words
     assert all(not null(r["height"]) and r["height"] > 0 for r in table if r["height_src"] != "missing")
     assert sum(r["height_src"] == "missing" for r in table) < 0.05 * len(table)
     # tagged heights are the input's own
@@ -255,6 +270,11 @@ def test_fill_missing_heights_keeps_every_input_field_and_opens_styled(provider,
             assert tag and float(tag.group(1)) == pytest.approx(r["height"]), r
     assert os.path.exists(tmp_path / "heights.qml")
     assert isinstance(layer.renderer(), QgsGraduatedSymbolRenderer)
+    # to a Shapefile: the long input names renamed on purpose, their input names as aliases
+    shp = QgsVectorLayer(run_tool("coho:fillmissingheights", {**helsinki, "OUTPUT": str(tmp_path / "heights.shp")})
+                         ["OUTPUT"], "shp", "ogr")
+    assert "admin_leve" in shp.fields().names() and all(len(n) <= 10 for n in shp.fields().names())
+    assert shp.attributeAlias(shp.fields().indexOf("admin_leve")) == "admin_level"
     assert any("buildings written; height_src:" in line for line in log.lines)
 
 
@@ -310,3 +330,30 @@ def test_completion_reports_its_encoding_stage(helsinki_graph):
     first_step = next(k for k, (_, m) in enumerate(messages) if m.startswith("generation step"))
     assert len(encoding) >= 3 and all(f <= 0.1 for f in encoding)     # 16 blocks a piece, then the batch
     assert max(k for k, (_, m) in enumerate(messages) if m == "encoding blocks") < first_step
+
+
+@pytest.fixture(scope="module")
+def heightless_helsinki(helsinki, helsinki_pbf, tmp_path_factory):
+    """Helsinki's roads and its buildings without any height or levels (only their ids and building tag)."""
+    from osgeo import gdal
+    path = str(tmp_path_factory.mktemp("heightless") / "buildings.gpkg")
+    gdal.VectorTranslate(path, helsinki_pbf, format="GPKG", layerName="buildings",
+                         SQLStatement="SELECT osm_id, osm_way_id, building FROM multipolygons WHERE building IS NOT NULL")
+    return {"ROADS": helsinki["ROADS"], "BUILDINGS": path}
+
+
+def test_a_city_without_any_height_gets_the_block_vae_reading(provider, heightless_helsinki, tmp_path):
+    log = Log()
+    filled = rows(run_tool("coho:fillmissingheights", {**heightless_helsinki, "OUTPUT": str(tmp_path / "h.gpkg")},
+                           log)["OUTPUT"])
+    read = [r for r in filled if r["height_src"] != "missing"]        # missing: no usable polygon
+    assert len(read) > 0.95 * len(filled) and {r["height_src"] for r in read} == {"block VAE"}
+    assert len({round(r["height"], 1) for r in read}) > 20 and min(r["height"] for r in read) >= 2.0
+    assert any("block VAE reads them" in line for line in log.lines)
+    log = Log()
+    completed = rows(run_tool("coho:completelayout", {**heightless_helsinki, "OUTPUT": str(tmp_path / "c.gpkg")},
+                              log)["OUTPUT"])
+    kept = [r for r in completed if r["source"] != "generated"]
+    assert kept and {r["height_src"] for r in kept} == {"block VAE"}
+    assert all(r["height"] >= 2.0 for r in completed)
+    assert any("the block VAE read each of them" in line for line in log.lines)

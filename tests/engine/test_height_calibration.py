@@ -1,0 +1,58 @@
+"""Generated heights calibrated to a city's known heights (``engine.height_calibration``), on the demo city
+(Helsinki) with the shipped models, half of its occupied blocks kept."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tests.engine.test_completion import demo_graph, shipped  # noqa: F401 (fixtures)
+
+
+def block_means(layout, heights):
+    out = {}
+    for h, b, o in zip(heights, layout.block, layout.origin):
+        if o < 0:
+            out.setdefault(int(b), []).append(h)
+    return {b: float(np.mean(v)) for b, v in out.items()}
+
+
+@pytest.fixture(scope="module")
+def layouts(demo_graph, shipped):  # noqa: F811
+    from engine.layout import complete_city
+    bvae, gmae = shipped
+    return [complete_city(demo_graph, bvae, gmae, keep_existing=False, prior_fraction=0.5, seed=1,
+                          calibrate_heights=calibrate) for calibrate in (True, False)]
+
+
+def test_generated_heights_follow_the_known_heights_around_them(demo_graph, layouts):  # noqa: F811
+    from engine.height_calibration import CALIBRATED
+    calibrated, raw = layouts
+    generated = [k for k, o in enumerate(calibrated.origin) if o < 0]
+    assert generated and all(calibrated.height_source[k] == CALIBRATED for k in generated)
+    assert all(raw.height_source[k] == "generated" for k in generated)
+    assert calibrated.footprints.wkb(generated[0]) == raw.footprints.wkb(generated[0])   # only heights change
+    # scored as the study scores: each generated block's mean height against its real buildings' mean
+    real = {}
+    for b in block_means(raw, raw.height):
+        members = demo_graph.buildings_of(b)
+        values = np.asarray(demo_graph.heights, float)[members]
+        if np.isfinite(values).any():
+            real[b] = float(np.nanmean(values))
+    assert len(real) >= 10
+    errors = [np.mean([abs(block_means(layout, layout.height)[b] - v) for b, v in real.items()])
+              for layout in (calibrated, raw)]
+    assert errors[0] < errors[1]
+    new = np.array([calibrated.height[k] for k in generated])
+    assert np.isfinite(new).all() and len(np.unique(np.round(new, 2))) > 20        # the model's variation kept
+
+
+def test_too_few_known_heights_leave_the_block_vae_heights(layouts):
+    from engine.height_calibration import MIN_KNOWN, REAL_SOURCES, calibrate_layout_heights
+    _, raw = layouts
+    heights, sources = list(raw.height), list(raw.height_source)
+    real = [k for k, (o, s) in enumerate(zip(raw.origin, sources)) if o >= 0 and s in REAL_SOURCES]
+    for k in real[MIN_KNOWN - 1:]:
+        sources[k] = "missing"                   # as though only MIN_KNOWN - 1 were known
+    assert calibrate_layout_heights(raw.footprints, heights, sources, raw.origin) == 0
+    assert heights == list(raw.height)
