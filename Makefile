@@ -12,7 +12,7 @@ DEMO_PBF := $(DEMO_DIR)/Helsinki.osm.pbf
 OUT     := out
 export QT_QPA_PLATFORM ?= offscreen
 
-.PHONY: setup system-packages venv demo-data demo test package cities train train-bvae bvae-card train-gmae gmae-card bench styles screenshots ablate ablate-bvae heldout scaling clean
+.PHONY: setup system-packages venv demo-data demo test package cities train train-bvae bvae-card train-gmae gmae-card bench styles screenshots ablate ablate-bvae heldout adapt-bench regen-bench scaling clean
 
 setup: system-packages venv demo-data  ## install everything on a fresh Debian 12 (idempotent)
 
@@ -56,6 +56,7 @@ package:  ## dist/coho_qgis-<version>.zip, checked by bandit as plugins.qgis.org
 
 screenshots: $(DEMO_PBF) package  ## QGIS under Xvfb: the real window with the dock, the 3D view, 2D / 2.5D maps
 	sh scripts/qgis_window.sh
+	COHO_SHOT_TOOL=regenerate sh scripts/qgis_window.sh
 	xvfb-run -a -s "-screen 0 1600x1000x24 +extension GLX" env -u QT_QPA_PLATFORM $(PY) scripts/screenshots.py
 
 styles:  ## write the default building styles as QML into resources/styles
@@ -121,6 +122,16 @@ heldout:  ## the generation benchmark (5 methods, paired cell bootstrap) on the 
 	$(PY) scripts/heldout_eval.py $(HELDOUT_ARGS) --bvae $(MODELS)/bvae.pt --model $(MODELS)/gmae.pt \
 	    --json out/eval/heldout.json > out/eval/heldout.md
 	cat out/eval/heldout.md
+
+adapt-bench:  ## the partial-city benchmark of adapting the GMAE to a city (held-out cities, half and a quarter hidden; about 40 min)
+	mkdir -p out/eval
+	$(OPENBLAS_ENV) $(PY) scripts/adapt_bench.py --json out/eval/adapt_bench.json > out/eval/adapt_bench.md
+	cat out/eval/adapt_bench.md
+
+regen-bench:  ## the redesign benchmark: areas of 10-40 blocks regenerated in the held-out cities (about 15 min)
+	mkdir -p out/eval
+	$(OPENBLAS_ENV) $(PY) scripts/regen_bench.py --areas 8 --json out/eval/regen_bench.json > out/eval/regen_bench.md
+	cat out/eval/regen_bench.md
 
 clean:
 	rm -rf $(OUT) dist .pytest_cache

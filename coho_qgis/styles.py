@@ -152,8 +152,8 @@ def style_file_for(dest: Optional[str]) -> Optional[str]:
 def with_aliases(qml_text: str, aliases: Dict[str, str]) -> str:
     """The style text with ``aliases`` ({field: alias}) added to its ``<aliases>``: the names QGIS shows for
     fields a Shapefile had to rename."""
-    from xml.sax.saxutils import quoteattr
-    lines = "".join(f'    <alias index="0" name={quoteattr(alias)} field={quoteattr(field)}/>\n'
+    from html import escape                     # quotes too: a safe XML attribute value
+    lines = "".join(f'    <alias index="0" name="{escape(alias)}" field="{escape(field)}"/>\n'
                     for field, alias in aliases.items())
     if "<aliases>\n" not in qml_text:
         return qml_text

@@ -469,6 +469,40 @@ def _load_models(args, gmae_needed: bool = True):
     return bvae, load_gmae(args.model or shipped_model("gmae.pt"), bvae=bvae, bvae_path=bvae_path)
 
 
+@command("adapt", "fine-tune the GMAE on a city's own known blocks before completing it")
+def add_adapt(p: argparse.ArgumentParser) -> None:
+    from .adapt import AdaptConfig
+    p.description = ("Fine-tune the GMAE on the known blocks of CITY (masked codes of its own communities, a share "
+                     "of its cells held aside to stop early) and add them to its code bank; write one GMAE file "
+                     "that 'generate CITY --model OUT.pt' uses with the same block VAE (docs/adapt.md).")
+    p.add_argument("city", metavar="CITY.gpkg")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.pt")
+    _add_model_arguments(p)
+    p.add_argument("--steps", type=_count(1, 100000), default=AdaptConfig.steps, help="training steps at most")
+    p.add_argument("--seconds", type=_number(0.0), default=AdaptConfig.seconds,
+                   help="stop the training after this many seconds (0: no cap; a cap makes the result depend "
+                        "on the machine's speed)")
+    p.add_argument("--seed", type=_seed, default=AdaptConfig.seed)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(run=run_adapt)
+
+
+def run_adapt(args) -> int:
+    from .adapt import AdaptConfig, adapt_gmae
+    from .train_gmae import save_gmae
+    check_destinations([("-o", args.output)], [args.city] + _model_paths(args))
+    bvae, gmae = _load_models(args)
+    graph = read_city_graph(args.city)
+    model, record = adapt_gmae(graph, bvae, gmae, AdaptConfig(steps=args.steps, seconds=args.seconds, seed=args.seed),
+                               progress=silent if args.quiet else TerminalBar())
+    save_gmae(args.output, model, model.meta, model.bank, model.bvae_sha256)
+    _print_table(f"{args.output}: the GMAE adapted to {graph.name}",
+                 {"known_blocks": record["known_blocks"], "held_aside": f"{record['aside_blocks']} ({record['aside_by']})",
+                  "steps": record["steps"], "best_step": record["best_step"], "seconds": record["seconds"],
+                  "held_aside_ce_before": record["aside_ce_before"], "held_aside_ce_after": record["aside_ce_after"]})
+    return 0
+
+
 @command("generate", "complete or generate a city's building layout")
 def add_generate(p: argparse.ArgumentParser) -> None:
     from .generate import CHOICE_NOISE, SCHEDULES
@@ -483,6 +517,17 @@ def add_generate(p: argparse.ArgumentParser) -> None:
     group = p.add_mutually_exclusive_group()
     group.add_argument("--keep-existing", action="store_true", help="completion: blocks with buildings are priors")
     group.add_argument("--prior-fraction", type=_number(0.0, 1.0), help="keep this share of the blocks with buildings")
+    group.add_argument("--regenerate-area", metavar="AREA",
+                       help="redesign: generate every block whose centroid lies inside these polygons (any OGR "
+                            "source and CRS; PATH|layername=NAME), keep every other building as it is")
+    group.add_argument("--regenerate-blocks", type=_ids, metavar="IDS",
+                       help="redesign: generate these block ids (comma-separated), keep every other building")
+    p.add_argument("--fill-empty", action="store_true",
+                   help="redesign: also generate the blocks of the area known to be empty (a park or rail land "
+                        "being redeveloped); by default they stay empty")
+    p.add_argument("--variants", type=_count(1, 50), default=1,
+                   help="write this many layouts, from seeds SEED .. SEED + K - 1, as layers buildings, "
+                        "buildings_2, ... (and blocks, blocks_2, ...) of one file")
     p.add_argument("--steps", type=_count(1, 1000), default=12)
     p.add_argument("--schedule", choices=SCHEDULES, default="cosine")
     p.add_argument("--choice-noise", type=_number(0.0), default=CHOICE_NOISE,
@@ -505,6 +550,9 @@ def add_generate(p: argparse.ArgumentParser) -> None:
                    help="leave kept buildings without a height (and without levels) NULL; by default their height "
                         "is predicted from their footprint and the city's known heights (height_src: predicted; in a city "
                         "without any, the block VAE's reading: block VAE)")
+    p.add_argument("--adapt", action="store_true",
+                   help="fine-tune the GMAE on this city's known blocks first (as the adapt command does, in "
+                        "memory; skipped where the city has fewer than 30 known blocks)")
     p.add_argument("--model-heights", action="store_true",
                    help="keep the block VAE's heights for generated buildings; by default, where the kept buildings "
                         "have at least 30 real heights (tagged or levels), each generated height is set from the "
@@ -522,17 +570,34 @@ def add_generate(p: argparse.ArgumentParser) -> None:
 
 
 def run_generate(args) -> int:
-    from .layout import complete_city, fill_kept_heights, write_layout
+    from .layout import complete_city, fill_kept_heights, write_layouts
     check_destinations([("-o", args.output), ("--png", args.png), ("--timings", args.timings)],
-                       [args.city, args.style_from] + _model_paths(args))
+                       [args.city, args.style_from, _path_of(args.regenerate_area)] + _model_paths(args))
     if args.style_blocks and not args.style_from:
         raise InputError("--style-blocks needs --style-from")
+    redesign = args.regenerate_area is not None or args.regenerate_blocks is not None
+    if args.fill_empty and not redesign:
+        raise InputError("--fill-empty belongs to a redesign: give --regenerate-area or --regenerate-blocks")
     clock = time.perf_counter()
     bvae, gmae = _load_models(args, gmae_needed=args.method != "random")
     timings = {"load models": time.perf_counter() - clock}
     clock = time.perf_counter()
     graph = read_city_graph(args.city)
     timings["read city graph"] = time.perf_counter() - clock
+    if args.adapt and gmae is not None:
+        from .adapt import AdaptConfig, adapted_if_enough
+        clock = time.perf_counter()
+        gmae, _, line = adapted_if_enough(graph, bvae, gmae, AdaptConfig(seed=args.seed),
+                                          progress=silent if args.quiet else TerminalBar())
+        print(line)
+        timings["adapting the GMAE"] = time.perf_counter() - clock
+    regenerate = None
+    if args.regenerate_area is not None:
+        from .area import blocks_in_area
+        regenerate = blocks_in_area(graph, args.regenerate_area)
+    elif args.regenerate_blocks is not None:
+        from .area import blocks_of_ids
+        regenerate = blocks_of_ids(graph, args.regenerate_blocks)
     start = time.monotonic()
     style = None
     if args.style_from:
@@ -542,20 +607,24 @@ def run_generate(args) -> int:
         style = StyleSource.from_codes(city_codes(other, bvae, args.seed), args.style_blocks,
                                        other.n_buildings_per_block > 0)
     # without --prior-fraction this is completion (--keep-existing, the default)
-    layout = complete_city(graph, bvae, gmae, keep_existing=args.prior_fraction is None,
-                           prior_fraction=args.prior_fraction, steps=args.steps,
-                           schedule=args.schedule, method=args.method, seed=args.seed, style=style,
-                           style_strength=args.style_strength if style is not None else 0,
-                           choice_noise=args.choice_noise, tidy=not args.raw, codes_from=args.codes_from,
-                           candidates=args.candidates, timings=timings,
-                           workers=min(MAX_WORKERS, available_cores()) if args.workers is None else args.workers,
-                           fill_open_space=args.fill_open_space, calibrate_heights=not args.model_heights,
-                           progress=None if args.quiet else TerminalBar())
+    layouts = []
+    for seed in range(args.seed, args.seed + args.variants):
+        layouts.append(complete_city(
+            graph, bvae, gmae, keep_existing=args.prior_fraction is None, prior_fraction=args.prior_fraction,
+            steps=args.steps, schedule=args.schedule, method=args.method, seed=seed, style=style,
+            style_strength=args.style_strength if style is not None else 0, choice_noise=args.choice_noise,
+            tidy=not args.raw, codes_from=args.codes_from, candidates=args.candidates, timings=timings,
+            workers=min(MAX_WORKERS, available_cores()) if args.workers is None else args.workers,
+            fill_open_space=args.fill_open_space, calibrate_heights=not args.model_heights,
+            regenerate=regenerate, fill_empty=args.fill_empty, progress=None if args.quiet else TerminalBar()))
+    layout = layouts[0]
     clock = time.perf_counter()
-    filled = 0 if args.no_height_fill else fill_kept_heights(graph, layout, bvae=bvae)
+    filled = 0
+    for each in layouts:
+        filled = 0 if args.no_height_fill else fill_kept_heights(graph, each, bvae=bvae)
     timings["kept buildings' missing heights"] = time.perf_counter() - clock
     clock = time.perf_counter()
-    write_layout(args.output, graph, layout)
+    write_layouts(args.output, graph, layouts)
     timings["write GeoPackage"] = time.perf_counter() - clock
     if args.timings:
         write_json(args.timings, {"blocks": graph.n_blocks, "buildings": len(layout.footprints), "stages": timings})
@@ -565,7 +634,9 @@ def run_generate(args) -> int:
             plot_layout(graph, layout.footprints, layout.height, layout.source, temporary,
                         f"{graph.name}: {args.method} layout, {args.steps} steps")
     sources = np.array(layout.source, dtype=str)
-    _print_table(f"{args.output}: {args.method} layout of {graph.name}",
+    variants = f" ({args.variants} variants, seeds {args.seed} to {args.seed + args.variants - 1}; the first:)" \
+        if args.variants > 1 else ""
+    _print_table(f"{args.output}: {args.method} layout of {graph.name}{variants}",
                  {"blocks_generated": len(layout.generated_blocks), "buildings_prior": int((sources == "prior").sum()),
                   "buildings_in_no_block_kept": int((sources == "unassigned").sum()),
                   "kept_heights_predicted": filled,
@@ -581,6 +652,7 @@ def add_evaluate(p: argparse.ArgumentParser) -> None:
                      "are known in the real city (docs/metrics.md).")
     p.add_argument("--real", required=True, metavar="CITY.gpkg", help="the city graph file")
     p.add_argument("--generated", required=True, metavar="OUT.gpkg", help="the output of 'generate'")
+    p.add_argument("--variant", type=_count(1, 50), help="which variant of a file of several (generate --variants)")
     p.add_argument("--json", metavar="OUT.json")
     p.set_defaults(run=run_evaluate)
 
@@ -589,7 +661,8 @@ def run_evaluate(args) -> int:
     from .evaluate import evaluate_layout, read_layout_file
     check_destinations([("--json", args.json)], [args.real, args.generated])
     graph = read_city_graph(args.real)
-    buildings, generated = read_layout_file(args.generated, city=graph)   # refused unless a layout of --real
+    # refused unless a layout of --real
+    buildings, generated = read_layout_file(args.generated, city=graph, variant=args.variant)
     result = evaluate_layout(graph, buildings, generated)
     _print_table(f"{args.generated} against {args.real}", result)
     if args.json:
@@ -646,6 +719,7 @@ def add_plot(p: argparse.ArgumentParser) -> None:
     p.add_argument("layouts", nargs="+", metavar="LAYOUT.gpkg")
     p.add_argument("--titles", help="comma-separated panel titles for the layouts (default: file names)")
     p.add_argument("--blocks", type=_count(1), default=60, help="how many central blocks to draw (60)")
+    p.add_argument("--variant", type=_count(1, 50), help="which variant of layout files of several")
     p.add_argument("-o", "--output", required=True, metavar="OUT.png")
     p.set_defaults(run=run_plot)
 
@@ -660,7 +734,7 @@ def run_plot(args) -> int:
         raise InputError(f"--titles names {len(titles)} panels for {len(args.layouts)} layouts")
     panels = [real_panel(graph)]
     for title, path in zip(titles, args.layouts):
-        buildings, _ = read_layout_file(path, city=graph)
+        buildings, _ = read_layout_file(path, city=graph, variant=args.variant)
         panels.append(Panel(title, [b[0] for b in buildings], [b[2] for b in buildings], [b[3] for b in buildings]))
     with atomic_path(args.output) as temporary:
         plot_panels(graph, panels, temporary, graph.name, args.blocks, counts=True)
@@ -669,7 +743,7 @@ def run_plot(args) -> int:
 
 
 #: commands that run the models without training them: torch set to ``runtime.INFERENCE_THREADS``
-INFERENCE_COMMANDS = ("bvae-eval", "generate", "probe")
+INFERENCE_COMMANDS = ("bvae-eval", "generate", "probe", "adapt")
 
 
 def parser(wanted: Optional[str] = None) -> argparse.ArgumentParser:

@@ -35,6 +35,7 @@ from .errors import InputError
 from .geometry import exterior_rings, hull_rect, min_area_rects
 from .metrics import ReconstructionMetrics
 from .ogr_columns import refuse_text_in_numbers
+from .schema import variant_layers
 from .polygon_store import wkb_at
 from .sources import wkb_is_finite
 
@@ -103,11 +104,20 @@ def context(layouts: Dict[int, BlockLayout], scored: Sequence[int], edges: np.nd
 LAYOUT_FIELDS = {"buildings": ("block_id", "height", "source"), "blocks": ("block_id", "generated")}
 
 
-def read_layout_file(path: str, city: Optional[CityGraph] = None):
+def layout_variants(data) -> int:
+    """How many variants (``schema.variant_layers``) an open layout file holds."""
+    count = 0
+    while data.GetLayerByName(variant_layers(count + 1)[0]) is not None:
+        count += 1
+    return count
+
+
+def read_layout_file(path: str, city: Optional[CityGraph] = None, variant: Optional[int] = None):
     """Buildings (geometry, block_id, height, source) and the generated flag per block of a ``generate``
     output; with ``city``, refused unless it is a layout of that city: the same CRS and the same blocks
     (ids and geometries, ``check_layout_blocks``). A file that is not such a layout (a city graph file, say),
-    a NULL geometry or block id, or a coordinate that is not a finite number is an InputError."""
+    a NULL geometry or block id, or a coordinate that is not a finite number is an InputError. ``variant``:
+    which of the file's variants (1, 2, ...); a file of several variants is refused without one."""
     if not os.path.exists(path):
         raise InputError(f"{path}: no such file")
     try:
@@ -116,9 +126,17 @@ def read_layout_file(path: str, city: Optional[CityGraph] = None):
         raise InputError(f"{path}: not a GeoPackage GDAL can read ({err})") from err
     if data is None or data.GetLayerByName("buildings") is None or data.GetLayerByName("blocks") is None:
         raise InputError(f"{path}: not a layout written by 'generate' (needs layers buildings and blocks)")
+    variants = layout_variants(data)
+    if variant is None and variants > 1:
+        raise InputError(f"{path}: the layout holds {variants} variants: choose one (--variant 1 to {variants})")
+    if variant is not None and not 1 <= variant <= variants:
+        raise InputError(f"{path}: no variant {variant}: the layout holds {variants} (1 to {variants})")
+    names = dict(zip(("buildings", "blocks"), variant_layers(variant or 1)))
+    if data.GetLayerByName(names["blocks"]) is None:
+        raise InputError(f"{path}: variant {variant} has no layer {names['blocks']}")
     for name, fields in LAYOUT_FIELDS.items():
-        refuse_text_in_numbers(data, data.GetLayerByName(name), path, "give a layout written by 'generate'")
-        definition = data.GetLayerByName(name).GetLayerDefn()
+        refuse_text_in_numbers(data, data.GetLayerByName(names[name]), path, "give a layout written by 'generate'")
+        definition = data.GetLayerByName(names[name]).GetLayerDefn()
         missing = [f for f in fields if definition.GetFieldIndex(f) < 0]
         if missing:
             hint = " (it is a city graph file: give the output of 'generate')" \
@@ -127,7 +145,7 @@ def read_layout_file(path: str, city: Optional[CityGraph] = None):
                              f"{', '.join(map(repr, missing))}{hint}")
     try:
         buildings = []
-        for f in data.GetLayerByName("buildings"):
+        for f in data.GetLayerByName(names["buildings"]):
             geometry, block = f.GetGeometryRef(), f.GetField("block_id")
             if geometry is None or block is None:
                 raise InputError(f"{path}: building {f.GetFID()} of the layout has no "
@@ -143,14 +161,14 @@ def read_layout_file(path: str, city: Optional[CityGraph] = None):
             buildings.append((wkb.loads(data_wkb), int(block), np.nan if height is None else float(height),
                               f.GetField("source")))
         generated, shapes = {}, {}
-        for f in data.GetLayerByName("blocks"):
+        for f in data.GetLayerByName(names["blocks"]):
             block = f.GetField("block_id")
             if block is None:
                 raise InputError(f"{path}: block {f.GetFID()} of the layout has no block_id")
             generated[int(block)] = bool(f.GetField("generated"))
             geometry = f.GetGeometryRef()
             shapes[int(block)] = None if geometry is None else bytes(geometry.ExportToWkb(ogr.wkbNDR))
-        srs = data.GetLayerByName("blocks").GetSpatialRef()
+        srs = data.GetLayerByName(names["blocks"]).GetSpatialRef()
     except (RuntimeError, ShapelyError, ValueError, TypeError) as err:
         if isinstance(err, InputError):
             raise

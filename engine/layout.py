@@ -44,7 +44,7 @@ from .progress import ProgressCallback, substep
 from .height_calibration import calibrate_layout_heights
 from .heights import HeightOptions, fit_predict, levels_of
 from .runtime import collector_paused
-from .schema import BLOCK_FIELDS, BUILDING_FIELDS, HEIGHT_SOURCES, attribute_names
+from .schema import BLOCK_FIELDS, BUILDING_FIELDS, HEIGHT_SOURCES, attribute_names, variant_layers
 from .tidy import block_footprints
 from .train_bvae import LoadedBVAE
 from .train_gmae import city_codes
@@ -103,6 +103,7 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
                   temperature: float = 1.0, tidy: bool = True, codes_from: Optional[str] = None,
                   candidates: Optional[int] = None, timings: Optional[Dict[str, float]] = None,
                   workers: int = 1, fill_open_space: bool = False, calibrate_heights: bool = True,
+                  regenerate: Optional[np.ndarray] = None, fill_empty: bool = False,
                   progress: Optional[ProgressCallback] = None) -> Layout:
     """``style`` (a ``style.StyleSource``) with ``style_strength`` > 0 steers the GMAE by super nodes.
 
@@ -119,6 +120,9 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
     of whole decoding batches; ``forked``): the same output as one process, in the same order.
     Blocks the data marks as open space (``open_space_blocks``: parks, water, ...) stay empty unless
     ``fill_open_space`` (the benchmarks fill them, as the paper's protocol generates every block).
+    ``regenerate`` (bool per block): a redesign; these blocks are generated (their buildings left out), every
+    other building is kept as in completion and no other block is generated; known-empty blocks among them
+    stay empty unless ``fill_empty`` (``regenerated_blocks``). It needs ``keep_existing``.
     ``calibrate_heights``: the generated heights set from the kept buildings' real heights around them
     where there are enough (``height_calibration``); False: the block VAE's heights as decoded.
     ``progress``, if given, is called between the pieces of the work (``PROGRESS_SHARES``: the priors'
@@ -146,7 +150,11 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
     rng = np.random.default_rng(seed)
     has_code = np.zeros(graph.n_blocks, dtype=bool)
     has_code[trainable_blocks(graph)] = True
+    if regenerate is not None and not keep_existing:
+        raise InputError("regenerating an area keeps every other building: it excludes a prior fraction")
     prior = choose_priors(graph, has_code, keep_existing, prior_fraction, rng)
+    if regenerate is not None:
+        prior &= ~regenerate
     report = StageProgress(progress)
     report("priors", 0.0, "codes of the priors")
     codes = city_codes(graph, bvae, seed, only=prior,       # only the priors' codes are ever read
@@ -154,7 +162,9 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
     clock.lap("codes of the priors")
     report("generation", 0.0, f"{method} generation")
     generate = ~prior                        # priors without a code (at the extent's edge) are context only
-    if not fill_open_space:
+    if regenerate is not None:
+        generate = regenerated_blocks(graph, regenerate, fill_empty)
+    elif not fill_open_space:
         generate &= ~open_space_blocks(graph)
     known = prior & codes.has_code
     block_step, block_confidence = np.where(prior, 0, 1), np.zeros(graph.n_blocks)
@@ -217,6 +227,13 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
         calibrate_layout_heights(layout.footprints, layout.height, layout.height_source, layout.origin)
         clock.lap("calibrating heights")
     return layout
+
+
+def regenerated_blocks(graph: CityGraph, area: np.ndarray, fill_empty: bool = False) -> np.ndarray:
+    """(bool per block) the blocks of ``area`` a redesign generates: all of them with ``fill_empty``, else
+    those that are not known to be empty (open space, or an empty block among mapped ones)."""
+    known_empty = graph.known & (graph.n_buildings_per_block == 0)
+    return area & (fill_empty | ~known_empty)
 
 
 def append_existing(layout: Layout, graph: CityGraph, i: int, block: int, source: str) -> None:
@@ -501,11 +518,19 @@ def block_rows(graph: CityGraph, layout: Layout):
 def write_layout(path: str, graph: CityGraph, layout: Layout) -> None:
     """The layers ``buildings`` (``schema.BUILDING_FIELDS``, then the input attributes of kept buildings:
     ``building_fields``) and ``blocks`` (``schema.BLOCK_FIELDS``)."""
+    write_layouts(path, graph, [layout])
+
+
+def write_layouts(path: str, graph: CityGraph, layouts: List[Layout]) -> None:
+    """``write_layout``'s two layers for each of ``layouts`` (variants of one city), named by
+    ``schema.variant_layers``: ``buildings`` and ``blocks`` for the first, ``buildings_2`` ... after it."""
 
     def fill(dataset: GeoPackageDraft) -> None:
         srs = srs_from_user(graph.crs)
-        write_records(add_layer(dataset, "buildings", srs, ogr.wkbPolygon, building_fields(graph)),
-                      building_rows(graph, layout))
-        write_records(add_layer(dataset, "blocks", srs, ogr.wkbPolygon, BLOCK_FIELDS), block_rows(graph, layout))
+        for k, layout in enumerate(layouts, start=1):
+            buildings, blocks = variant_layers(k)
+            write_records(add_layer(dataset, buildings, srs, ogr.wkbPolygon, building_fields(graph)),
+                          building_rows(graph, layout))
+            write_records(add_layer(dataset, blocks, srs, ogr.wkbPolygon, BLOCK_FIELDS), block_rows(graph, layout))
 
     write_geopackage(path, fill)

@@ -40,6 +40,13 @@ RESERVED_NAMES: Tuple[str, ...] = tuple(name for name, _ in BUILDING_FIELDS) + (
 ATTRIBUTE_SUFFIX = "_input"
 
 
+def variant_layers(variant: int) -> Tuple[str, str]:
+    """The (buildings, blocks) layer names of variant ``variant`` (1, 2, ...) of a layout file: ``buildings``
+    and ``blocks`` for the first, ``buildings_2`` and ``blocks_2`` for the second, ..."""
+    suffix = "" if variant == 1 else f"_{variant}"
+    return f"buildings{suffix}", f"blocks{suffix}"
+
+
 #: the longest field name a Shapefile (its dBASE table) keeps
 SHAPEFILE_NAME_LENGTH = 10
 

@@ -4,8 +4,10 @@ Started by ``scripts/qgis_window.sh`` (``make screenshots``) in a fresh profile 
 installed. It opens the COHO dock through the plugin's own action, picks the demo roads and buildings,
 presses Run, waits for the background task, and saves the whole window (``docs/img/qgis_window.png``) and a
 3D map view of the result extruded by height (``docs/img/map_3d.png``, QGIS's default camera: from above;
-3.22's Python API does not reach the 3D camera). Then QGIS quits; the exit status
-says whether every step held (``COHO_SHOT_STATUS`` file).
+3.22's Python API does not reach the 3D camera). With ``COHO_SHOT_TOOL=regenerate`` it redesigns instead:
+the blocks layer of *Build city graph*, twenty blocks around the city's centre selected on the map, the dock's
+*Regenerate area* in two variants, the first shown (``docs/img/redesign_window.png``, ``docs/img/redesign_3d.png``).
+Then QGIS quits; the exit status says whether every step held (``COHO_SHOT_STATUS`` file).
 """
 
 import os
@@ -18,6 +20,11 @@ from qgis.utils import iface, plugins
 DEMO = os.environ["COHO_DEMO_PBF"]
 OUT = os.environ["COHO_SHOT_DIR"]
 STATUS = os.environ["COHO_SHOT_STATUS"]
+REDESIGN = os.environ.get("COHO_SHOT_TOOL") == "regenerate"
+#: the result layer to show, and the two pictures' names
+RESULT, WINDOW_PNG, THREE_D_PNG = (("variant 1", "redesign_window.png", "redesign_3d.png") if REDESIGN else
+                                   ("layout", "qgis_window.png", "map_3d.png"))
+SELECTED_BLOCKS = 20
 state = {"waited": 0}
 
 
@@ -51,6 +58,8 @@ def start() -> None:
     dock.tool.setCurrentIndex(dock.tool.findData("coho:completelayout"))
     dock.roads.setLayer(roads)
     dock.buildings.setLayer(buildings)
+    if REDESIGN:
+        select_area(dock, roads, buildings)
     if dock.run() is None:
         report("error: the dock did not start a task")
         return finish()
@@ -58,18 +67,59 @@ def start() -> None:
     QTimer.singleShot(500, lambda: wait(dock))
 
 
+def select_area(dock, roads, buildings) -> None:
+    """The blocks layer of Build city graph, its occupied blocks nearest the centre selected, as the dock's
+    area of a two-variant Regenerate area."""
+    from qgis import processing
+    result = processing.run("coho:buildcitygraph", {"ROADS": roads, "BUILDINGS": buildings,
+                                                    "OUTPUT_BLOCKS": "TEMPORARY_OUTPUT"})
+    blocks = result["OUTPUT_BLOCKS"]
+    blocks.setName("blocks")
+    QgsProject.instance().addMapLayer(blocks)
+    centre = blocks.extent().center()
+    occupied = [f for f in blocks.getFeatures() if f["n_buildings"] and f["n_buildings"] > 0]
+    occupied.sort(key=lambda f: f.geometry().centroid().asPoint().distance(centre))
+    blocks.selectByIds([f.id() for f in occupied[:SELECTED_BLOCKS]])
+    dock.tool.setCurrentIndex(dock.tool.findData("coho:regeneratearea"))
+    dock.area.setLayer(blocks)
+    dock.area_selected.setChecked(True)
+    dock.variants.setValue(2)
+    report(f"selected {len(occupied[:SELECTED_BLOCKS])} blocks to regenerate")
+
+
+def outline_area(blocks) -> None:
+    """The blocks drawn as outlines, the regenerated (selected) ones in thick red; the selection cleared, so
+    that its yellow fill does not hide the buildings."""
+    from qgis.core import QgsFillSymbol, QgsRuleBasedRenderer
+    chosen = ",".join(str(i) for i in blocks.selectedFeatureIds())
+    root = QgsRuleBasedRenderer.Rule(None)
+    for expression, colour, width in ((f"$id IN ({chosen})", "220,30,30", "0.9"), ("ELSE", "120,120,120", "0.2")):
+        symbol = QgsFillSymbol.createSimple({"style": "no", "outline_color": colour, "outline_width": width})
+        root.appendChild(QgsRuleBasedRenderer.Rule(symbol, filterExp=expression))
+    blocks.setRenderer(QgsRuleBasedRenderer(root))
+    blocks.removeSelection()
+    blocks.triggerRepaint()
+
+
 def wait(dock) -> None:
     state["waited"] += 1
     if dock.task is not None and state["waited"] < 600:
         return QTimer.singleShot(500, lambda: wait(dock))
-    layouts = QgsProject.instance().mapLayersByName("layout")
+    layouts = QgsProject.instance().mapLayersByName(RESULT)
     if not layouts:
         report("error: no result layer after the task: " + dock.log.toPlainText().replace("\n", " | "))
         return finish()
     layout = layouts[0]
     report(f"result layer with {layout.featureCount()} buildings")
+    tree = iface.layerTreeView().layerTreeModel().rootGroup()
+    for other in QgsProject.instance().mapLayersByName("variant 2"):
+        tree.findLayer(other.id()).setItemVisibilityChecked(False)
+    if REDESIGN:
+        outline_area(QgsProject.instance().mapLayersByName("blocks")[0])
+        for roads in QgsProject.instance().mapLayersByName("roads"):     # the blocks' outlines show the streets
+            tree.findLayer(roads.id()).setItemVisibilityChecked(False)
     extent = layout.extent()
-    extent.scale(0.8)
+    extent.scale(0.4 if REDESIGN else 0.8)
     # the 3D view needs a projected map CRS; the layers stay in theirs (EPSG:4326)
     QgsProject.instance().setCrs(QgsCoordinateReferenceSystem("EPSG:3067"))
     extent = QgsCoordinateTransform(layout.crs(), QgsProject.instance().crs(), QgsProject.instance()).transform(extent)
@@ -79,7 +129,7 @@ def wait(dock) -> None:
 
 
 def window_shot() -> None:
-    grab(iface.mainWindow(), "qgis_window.png")
+    grab(iface.mainWindow(), WINDOW_PNG)
     action = iface.mainWindow().findChild(QAction, "mActionNew3DMapCanvas")
     if action is None:
         report("error: this QGIS has no 3D map view")
@@ -115,7 +165,7 @@ def three_d_shot() -> None:
     buttons = {b.toolTip(): b for b in view.findChildren(QToolButton)}
     for _ in range(2):
         buttons["Zoom In"].click()
-    QTimer.singleShot(8000, lambda: (grab(view, "map_3d.png"), finish()))
+    QTimer.singleShot(8000, lambda: (grab(view, THREE_D_PNG), finish()))
 
 
 def finish() -> None:

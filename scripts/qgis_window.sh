@@ -2,6 +2,7 @@
 # A real QGIS window under Xvfb with the plugin installed from its zip into a fresh profile; the dock
 # completes the demo city and scripts/qgis_window.py saves docs/img/qgis_window.png and docs/img/map_3d.png.
 # Usage: sh scripts/qgis_window.sh   (after make package; make screenshots runs it)
+#        COHO_SHOT_TOOL=regenerate sh scripts/qgis_window.sh   (a redesign: docs/img/redesign_*.png)
 set -eu
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 ZIP=$(ls "$ROOT"/dist/coho_qgis-*.zip | tail -n 1)
@@ -19,7 +20,7 @@ env -u QT_QPA_PLATFORM timeout 300 xvfb-run -a -s "-screen 0 1600x1000x24 +exten
     >"$PROFILES/qgis.log" 2>&1 || echo "qgis exited with status $?" >>"$COHO_SHOT_STATUS"
 cp "$PROFILES/qgis.log" "${TMPDIR:-/tmp}/coho_qgis_window.log"
 cat "$COHO_SHOT_STATUS"
-if grep -q '^error' "$COHO_SHOT_STATUS" || ! grep -q 'map_3d.png' "$COHO_SHOT_STATUS"; then
+if grep -q '^error' "$COHO_SHOT_STATUS" || ! grep -q '_3d.png' "$COHO_SHOT_STATUS"; then
     tail -n 30 "$PROFILES/qgis.log"
     exit 1
 fi

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from typing import Dict, List, Optional, Tuple
 
 from qgis.core import (QgsApplication, QgsMapLayerProxyModel, QgsProcessingAlgorithm, QgsProcessingAlgRunnerTask,
-                       QgsProcessingContext, QgsProcessingFeedback, QgsProject,
+                       QgsProcessingContext, QgsProcessingFeatureSourceDefinition, QgsProcessingFeedback, QgsProject,
                        QgsVectorLayer, QgsWkbTypes)
 from qgis.gui import QgsFileWidget, QgsMapLayerComboBox, QgsProcessingLayerOutputDestinationWidget
 from qgis.PyQt.QtCore import Qt, pyqtSignal
@@ -41,11 +41,14 @@ TOOLS: Dict[str, tuple] = {
     "coho:generatelayout": ("Generate layout", ("OUTPUT",)),
     "coho:fillmissingheights": ("Fill missing heights", ("OUTPUT",)),
     "coho:buildcitygraph": ("Build city graph", ("OUTPUT_BLOCKS", "OUTPUT_BUILDINGS", "OUTPUT_EDGES", "OUTPUT_GRAPH")),
+    "coho:regeneratearea": ("Regenerate area", ("OUTPUT_VARIANTS",)),
 }
+#: outputs that are a file of layout variants: each variant's buildings layer is added
+VARIANT_OUTPUTS = ("OUTPUT_VARIANTS",)
 #: outputs that are files, not layers (listed in the log, not added to the project)
 FILE_OUTPUTS = ("OUTPUT_GRAPH",)
 #: outputs a run writes unless the user skips them (the others start skipped)
-MADE_BY_DEFAULT = ("OUTPUT", "OUTPUT_BLOCKS", "OUTPUT_BUILDINGS", "OUTPUT_EDGES")
+MADE_BY_DEFAULT = ("OUTPUT", "OUTPUT_BLOCKS", "OUTPUT_BUILDINGS", "OUTPUT_EDGES", "OUTPUT_VARIANTS")
 #: the layer name each output gets in the project
 LAYER_NAMES = {"coho:fillmissingheights": {"OUTPUT": "buildings with heights"}}
 #: what each tool does, for the dock's help line
@@ -57,6 +60,8 @@ TOOL_HELP = {
                                 "(height_src: tagged, levels, predicted, city median or block VAE)."),
     "coho:buildcitygraph": ("Blocks, buildings with blocks, block edges; its 'City graph file' is a style city "
                             "for Generate."),
+    "coho:regeneratearea": ("Redesigns the blocks inside the area (or the blocks you selected in a blocks layer) in "
+                            "variants, every other building kept; each variant is added as a layer."),
 }
 #: the fields of a layout, explained (docs/outputs.md)
 FIELDS_HELP = ("Layout fields: height (m) and height_src (how it was known or made), source (prior: kept in its "
@@ -167,8 +172,20 @@ class CohoDock(QDockWidget):
         self.fill_heights.setChecked(True)
         self.calibrate_heights = QCheckBox("Set generated heights from the known heights around them", body)
         self.calibrate_heights.setChecked(True)
+        self.adapt = QCheckBox("Adapt the GMAE to this city first", body)
+        self.adapt.setToolTip("Complete: fine-tune the GMAE on this city's known blocks before generating "
+                              "(about a minute for 1,000 blocks; docs/adapt.md)")
         self.calibrate_heights.setToolTip("Where at least 30 kept buildings have a real height (tagged or levels); "
                                           "off: the block VAE's heights as decoded")
+        self.area = self._layer_box(QgsMapLayerProxyModel.PolygonLayer)
+        self.area.setToolTip("The area to regenerate: polygons, or a blocks layer (Build city graph) with blocks "
+                             "selected on the map")
+        self.area_selected = QCheckBox("Only its selected features", body)
+        self.area_selected.setChecked(True)
+        self.fill_empty = QCheckBox("Fill empty blocks of the area too", body)
+        self.variants = QSpinBox(body)
+        self.variants.setRange(1, 50)
+        self.variants.setValue(3)
         self.style_mode = QComboBox(body)
         for mode, label in zip(STYLE_MODES, ("none", "from a file made by Build city graph", "from layers")):
             self.style_mode.addItem(label, mode)
@@ -200,7 +217,9 @@ class CohoDock(QDockWidget):
                 ("Empty blocks are", self.empty_blocks, "EMPTY_BLOCKS"),
                 ("Prior fraction", self.prior_fraction, "PRIOR_FRACTION"),
                 ("", self.fill_open_space, "FILL_OPEN_SPACE"), ("", self.fill_heights, "FILL_HEIGHTS"),
-                ("", self.calibrate_heights, "CALIBRATE_HEIGHTS"),
+                ("", self.calibrate_heights, "CALIBRATE_HEIGHTS"), ("", self.adapt, "ADAPT"),
+                ("Area", self.area, "AREA"), ("", self.area_selected, "AREA"), ("", self.fill_empty, "FILL_EMPTY"),
+                ("Variants", self.variants, "VARIANTS"),
                 ("Style city", self.style_mode, "STYLE_CITY"), ("Style city file", self.style_file, "STYLE_CITY"),
                 ("Style city roads", self.style_roads, "STYLE_ROADS"),
                 ("Style city buildings", self.style_buildings, "STYLE_BUILDINGS"),
@@ -323,7 +342,8 @@ class CohoDock(QDockWidget):
                   "MIN_AREA": self.min_area.value(), "MAX_AREA": self.max_area.value(),
                   "EMPTY_BLOCKS": self.empty_blocks.currentIndex(), "PRIOR_FRACTION": self.prior_fraction.value(),
                   "FILL_OPEN_SPACE": self.fill_open_space.isChecked(), "FILL_HEIGHTS": self.fill_heights.isChecked(),
-                  "CALIBRATE_HEIGHTS": self.calibrate_heights.isChecked(),
+                  "CALIBRATE_HEIGHTS": self.calibrate_heights.isChecked(), "ADAPT": self.adapt.isChecked(),
+                  "FILL_EMPTY": self.fill_empty.isChecked(), "VARIANTS": self.variants.value(),
                   "STEPS": self.steps.value(), "SCHEDULE": self.schedule.currentIndex(), "SEED": self.seed.value()}
         for key, widget in (("GMAE_MODEL", self.model), ("BVAE_MODEL", self.bvae_model)):
             if widget.filePath():
@@ -331,6 +351,9 @@ class CohoDock(QDockWidget):
         for key, box in (("BUILDINGS", self.buildings), ("BLOCKS", self.blocks)):
             if box.currentLayer() is not None:
                 params[key] = box.currentLayer()
+        if self.area.currentLayer() is not None:
+            params["AREA"] = QgsProcessingFeatureSourceDefinition(self.area.currentLayer().id(),
+                                                                  self.area_selected.isChecked())
         mode = self.style_mode.currentData()
         if mode == "file" and self.style_file.filePath():
             params["STYLE_CITY"] = self.style_file.filePath()
@@ -349,6 +372,8 @@ class CohoDock(QDockWidget):
                 value = widget.value()
                 if value not in (None, ""):
                     params[output] = value
+                elif output not in FILE_OUTPUTS:        # a file destination left empty: a temporary file
+                    params[output] = "TEMPORARY_OUTPUT"
         if algorithm is not None:
             params = {k: v for k, v in params.items() if algorithm.parameterDefinition(k) is not None}
         return params
@@ -448,6 +473,9 @@ class CohoDock(QDockWidget):
             if output in FILE_OUTPUTS:
                 self.log.appendPlainText(f"Wrote {value}")
                 continue
+            if output in VARIANT_OUTPUTS:
+                self.add_variants(value)
+                continue
             layer = self.result_layer(run, output, value)
             if layer is None:
                 continue
@@ -460,6 +488,20 @@ class CohoDock(QDockWidget):
             self.log.appendPlainText(f"Added {layer.name()}: {layer.featureCount()} features{where}")
         self.progress.setValue(100)
         self.progress.setFormat("%p%")
+
+    def add_variants(self, path: str) -> None:
+        """Add each layout variant of the file ``path`` (layers buildings, buildings_2, ...) styled by height."""
+        from ..engine.schema import variant_layers
+        k = 1
+        while True:
+            layer = QgsVectorLayer(f"{path}|layername={variant_layers(k)[0]}", f"variant {k}", "ogr")
+            if not layer.isValid():
+                break
+            layer.setCustomProperty("coho/result", True)
+            style_buildings(layer)
+            QgsProject.instance().addMapLayer(layer)
+            self.log.appendPlainText(f"Added variant {k}: {layer.featureCount()} features ({path})")
+            k += 1
 
 
 def _is_file(value) -> bool:

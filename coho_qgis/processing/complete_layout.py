@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from qgis.core import QgsProcessingParameterBoolean
+
 from . import city_inputs
 from .layout_tool import OUTPUT_HELP, LayoutTool
 
@@ -30,6 +32,9 @@ class CompleteLayout(LayoutTool):
     def initAlgorithm(self, config=None) -> None:  # noqa: N802
         city_inputs.add_city_parameters(self, blocks=True, buildings_label="Existing buildings")
         self.add_layout_parameters()
+        self.addParameter(QgsProcessingParameterBoolean(
+            self.ADAPT, "Adapt the GMAE to this city first (as Learn from this city does, kept in memory)",
+            defaultValue=False))
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
         return self.run_layout(parameters, context, feedback, keep_existing=True, prior_fraction=None)

@@ -31,16 +31,55 @@ OUTPUT_HELP = ("Output (in the CRS of the roads or blocks layer): bldg_id, block
                "step that accepted the block (0: kept).")
 
 
-class LayoutTool(CohoAlgorithm):
-    BVAE_MODEL, GMAE_MODEL, STEPS, SCHEDULE, SEED, OUTPUT = "BVAE_MODEL", "GMAE_MODEL", "STEPS", "SCHEDULE", "SEED", \
-        "OUTPUT"
+class ModelTool(CohoAlgorithm):
+    """An algorithm that runs the models: their file parameters (the shipped ones by default), read as inputs."""
+
+    BVAE_MODEL, GMAE_MODEL = "BVAE_MODEL", "GMAE_MODEL"
+    NATIVE_MODULES = LAYOUT_MODULES
+
+    def add_model_parameters(self) -> None:
+        self.addParameter(QgsProcessingParameterFile(
+            self.BVAE_MODEL, "Block VAE model (empty: the shipped one)", extension="pt", optional=True))
+        self.addParameter(QgsProcessingParameterFile(
+            self.GMAE_MODEL, "GMAE model, trained on that block VAE's codes (empty: the shipped one)", extension="pt",
+            optional=True))
+
+    def extra_inputs(self, parameters, context):
+        """The shipped models are inputs too where no model file is given."""
+        from ..engine.resources import shipped_model
+        return tuple((f"{label} (shipped)", shipped_model(name)) for key, name, label in (
+            (self.BVAE_MODEL, "bvae.pt", "Block VAE model"), (self.GMAE_MODEL, "gmae.pt", "GMAE model"))
+            if self.parameterDefinition(key) is not None and not self.parameterAsFile(parameters, key, context))
+
+    def models(self, parameters, context, gmae_needed: bool = True):
+        """(block VAE, GMAE) of the model parameters, the shipped ones by default; the GMAE only with the block
+        VAE whose codes it was trained on (``engine.train_gmae.check_pair``, as the command line), None where
+        not needed (the random baseline)."""
+        self.load_native_modules()           # before the engine's imports (``threads``)
+        from ..engine.errors import InputError
+        from ..engine.train_bvae import load_model
+        from ..engine.train_gmae import load_gmae
+        from ..engine.resources import shipped_model
+        bvae_path = self.parameterAsFile(parameters, self.BVAE_MODEL, context) or shipped_model("bvae.pt")
+        gmae_path = self.parameterAsFile(parameters, self.GMAE_MODEL, context) or shipped_model("gmae.pt")
+        try:
+            bvae = load_model(bvae_path)
+            return bvae, (load_gmae(gmae_path, bvae=bvae, bvae_path=bvae_path) if gmae_needed else None)
+        except InputError as err:
+            raise QgsProcessingException(str(err)) from err
+
+
+class LayoutTool(ModelTool):
+    STEPS, SCHEDULE, SEED, OUTPUT = "STEPS", "SCHEDULE", "SEED", "OUTPUT"
     METHOD, TIDY, CODES = "METHOD", "TIDY", "CODES"
     FILL_HEIGHTS, FILL_OPEN_SPACE, CALIBRATE_HEIGHTS = "FILL_HEIGHTS", "FILL_OPEN_SPACE", "CALIBRATE_HEIGHTS"
+    ADAPT = "ADAPT"
+    #: the share of the bar adapting the GMAE takes (after the city graph), where asked for
+    ADAPT_SHARE = 20.0
     SCHEDULES = ("cosine", "linear", "log")
     METHODS = ("gmae", "random", "copy", "independent")     # engine.layout.METHODS, without importing torch
     CODE_SOURCES = ("pool", "bins")                         # engine.layout.CODE_SOURCES
     CODE_CHOICES = ("automatic",) + CODE_SOURCES             # automatic: pool, or bins with a style city
-    NATIVE_MODULES = LAYOUT_MODULES
     #: the share of the progress bar reading and the city graph take, then generation (to 90), then writing
     GRAPH_END, GENERATION_END = 30.0, 90.0
 
@@ -49,13 +88,6 @@ class LayoutTool(CohoAlgorithm):
 
     def groupId(self) -> str:  # noqa: N802
         return "layouts"
-
-    def add_model_parameters(self) -> None:
-        self.addParameter(QgsProcessingParameterFile(
-            self.BVAE_MODEL, "Block VAE model (empty: the shipped one)", extension="pt", optional=True))
-        self.addParameter(QgsProcessingParameterFile(
-            self.GMAE_MODEL, "GMAE model, trained on that block VAE's codes (empty: the shipped one)", extension="pt",
-            optional=True))
 
     def add_layout_parameters(self) -> None:
         self.add_model_parameters()
@@ -107,30 +139,6 @@ class LayoutTool(CohoAlgorithm):
             self.load_native_modules(HEIGHT_MODULES)
         return ok
 
-    def extra_inputs(self, parameters, context):
-        """The shipped models are inputs too where no model file is given."""
-        from ..engine.resources import shipped_model
-        return tuple((f"{label} (shipped)", shipped_model(name)) for key, name, label in (
-            (self.BVAE_MODEL, "bvae.pt", "Block VAE model"), (self.GMAE_MODEL, "gmae.pt", "GMAE model"))
-            if self.parameterDefinition(key) is not None and not self.parameterAsFile(parameters, key, context))
-
-    def models(self, parameters, context, gmae_needed: bool = True):
-        """(block VAE, GMAE) of the model parameters, the shipped ones by default; the GMAE only with the block
-        VAE whose codes it was trained on (``engine.train_gmae.check_pair``, as the command line), None where
-        not needed (the random baseline)."""
-        self.load_native_modules()           # before the engine's imports (``threads``)
-        from ..engine.errors import InputError
-        from ..engine.train_bvae import load_model
-        from ..engine.train_gmae import load_gmae
-        from ..engine.resources import shipped_model
-        bvae_path = self.parameterAsFile(parameters, self.BVAE_MODEL, context) or shipped_model("bvae.pt")
-        gmae_path = self.parameterAsFile(parameters, self.GMAE_MODEL, context) or shipped_model("gmae.pt")
-        try:
-            bvae = load_model(bvae_path)
-            return bvae, (load_gmae(gmae_path, bvae=bvae, bvae_path=bvae_path) if gmae_needed else None)
-        except InputError as err:
-            raise QgsProcessingException(str(err)) from err
-
     def run_layout(self, parameters, context, feedback, keep_existing: bool, prior_fraction, style=None,
                    style_strength: int = 0, models=None, progress_start: float = 0.0):
         """``models``: the (bvae, gmae) pair where the caller loaded it already; ``progress_start``: where the
@@ -147,6 +155,19 @@ class LayoutTool(CohoAlgorithm):
         graph, working, output_crs = city_inputs.city_graph(self, parameters, context, feedback,
                                                             progress_start=progress_start,
                                                             progress_end=self.GRAPH_END)
+        generation_start = self.GRAPH_END
+        if gmae is not None and self.parameterDefinition(self.ADAPT) is not None and \
+                self.parameterAsBool(parameters, self.ADAPT, context):
+            from ..engine.adapt import AdaptConfig, adapted_if_enough
+            feedback.setProgressText("adapting the GMAE to this city")
+            generation_start = self.GRAPH_END + self.ADAPT_SHARE
+            try:
+                gmae, _, line = adapted_if_enough(
+                    graph, bvae, gmae, AdaptConfig(seed=self.parameterAsInt(parameters, self.SEED, context)),
+                    city_inputs.engine_progress(feedback, self.GRAPH_END, generation_start))
+            except Cancelled:
+                raise city_inputs.cancelled() from None
+            feedback.pushInfo(line)
         feedback.setProgressText("generating")
         fill_open_space = self.parameterAsBool(parameters, self.FILL_OPEN_SPACE, context)
         try:
@@ -158,7 +179,7 @@ class LayoutTool(CohoAlgorithm):
                                    tidy=self.parameterAsBool(parameters, self.TIDY, context),
                                    codes_from=self.code_source(parameters, context), fill_open_space=fill_open_space,
                                    calibrate_heights=self.parameterAsBool(parameters, self.CALIBRATE_HEIGHTS, context),
-                                   progress=city_inputs.engine_progress(feedback, self.GRAPH_END,
+                                   progress=city_inputs.engine_progress(feedback, generation_start,
                                                                         self.GENERATION_END))
         except Cancelled:
             raise city_inputs.cancelled() from None

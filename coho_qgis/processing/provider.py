@@ -13,6 +13,8 @@ from .evaluate_layout import EvaluateLayout
 from .fill_heights import FillMissingHeights
 from .generate_layout import GenerateLayout
 from .generate_with_style import GenerateWithStyle
+from .learn_city import LearnFromCity
+from .regenerate_area import RegenerateArea
 from .socio_probe import SocioProbe
 
 #: the plugin's icon (also metadata.txt's ``icon``, the dock's and its toolbar button's)
@@ -22,7 +24,8 @@ ICON = os.path.join(os.path.dirname(os.path.dirname(__file__)), "resources", "ic
 class CohoProvider(QgsProcessingProvider):
     def loadAlgorithms(self) -> None:  # noqa: N802
         for algorithm in (BuildCityGraph(), FillMissingHeights(), CompleteLayout(), GenerateLayout(),
-                          GenerateWithStyle(), EvaluateLayout(), SocioProbe()):
+                          GenerateWithStyle(), RegenerateArea(), LearnFromCity(), EvaluateLayout(),
+                          SocioProbe()):
             self.addAlgorithm(algorithm)
 
     def id(self) -> str:

@@ -6,17 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tests.conftest import ROOT
-
-DEMO = ROOT / ".cache" / "demo" / "Helsinki.osm.pbf"
+from tests.conftest import demo_pbf
 
 
 @pytest.fixture(scope="module")
 def demo_graph():
-    if not DEMO.exists():
-        pytest.skip(f"the demo extract is missing: {DEMO} (make setup fetches it)")
     from engine.citygraph import prepare
-    return prepare([str(DEMO)], name="helsinki")
+    return prepare([demo_pbf()], name="helsinki")
 
 
 @pytest.fixture(scope="module")

@@ -23,7 +23,7 @@ from typing import Dict, Iterable, List, Optional
 import pytest
 from shapely.geometry import LineString, MultiLineString, Point, Polygon, box
 
-from tests.conftest import HELSINKI, ROOT, digest, raw_file
+from tests.conftest import ROOT, demo_pbf, digest
 from tests.engine.vectors import grid_roads, write_layer
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
@@ -155,7 +155,7 @@ def shipped(name: str) -> Dict:
 
 def test_prepare_truncated_pbf(tmp_path, out):
     truncated = tmp_path / "truncated.osm.pbf"
-    truncated.write_bytes(Path(raw_file(HELSINKI)).read_bytes()[:150_000])
+    truncated.write_bytes(Path(demo_pbf()).read_bytes()[:150_000])
     refused(["prepare", truncated, "-o", out / "city.gpkg", "--quiet"], [truncated], out, "truncated or corrupt")
 
 
@@ -338,7 +338,7 @@ def test_codec_eval_broken_city_graph(world, tmp_path, out, damage):
 
 
 def test_codec_eval_given_an_osm_file(out):
-    pbf = raw_file(HELSINKI)
+    pbf = demo_pbf()
     refused(["codec-eval", pbf, "--json", out / "codec.json", "--quiet"], [pbf], out, "city graph")
 
 

@@ -13,21 +13,14 @@ import numpy as np
 import pytest
 from osgeo import gdal, ogr
 
-from tests.conftest import ROOT
+from tests.conftest import demo_pbf
 
-DEMO = ROOT / ".cache" / "demo" / "Helsinki.osm.pbf"
-
-
-def demo_path() -> str:
-    if not DEMO.exists():
-        pytest.skip(f"the demo extract is missing: {DEMO} (make setup fetches it)")
-    return str(DEMO)
 
 
 @pytest.fixture(scope="module")
 def demo_graph():
     from engine.citygraph import prepare
-    return prepare([demo_path()], name="helsinki")
+    return prepare([demo_pbf()], name="helsinki")
 
 
 @pytest.fixture(scope="module")
@@ -36,7 +29,7 @@ def reference():
     that are set (but ``other_tags``), then ``other_tags`` unpacked, by its source id."""
     from engine.sources import parse_other_tags
     gdal.UseExceptions()
-    dataset = gdal.OpenEx(demo_path(), gdal.OF_VECTOR)
+    dataset = gdal.OpenEx(demo_pbf(), gdal.OF_VECTOR)
     layer = dataset.GetLayerByName("multipolygons")
     names = [layer.GetLayerDefn().GetFieldDefn(i).GetName() for i in range(layer.GetLayerDefn().GetFieldCount())]
     out = {}
@@ -193,9 +186,9 @@ def test_every_field_of_a_geopackage_layer_is_kept_with_its_type(tmp_path):
     from engine.layout import Layout, append_existing, write_layout
     gdal.UseExceptions()
     roads = str(tmp_path / "roads.gpkg")
-    gdal.VectorTranslate(roads, demo_path(), layers=["lines"], layerName="roads", format="GPKG")
+    gdal.VectorTranslate(roads, demo_pbf(), layers=["lines"], layerName="roads", format="GPKG")
     buildings = str(tmp_path / "buildings.gpkg")
-    gdal.VectorTranslate(buildings, demo_path(), layers=["multipolygons"], layerName="buildings", format="GPKG",
+    gdal.VectorTranslate(buildings, demo_pbf(), layers=["multipolygons"], layerName="buildings", format="GPKG",
                          where="building IS NOT NULL")
     dataset = gdal.OpenEx(buildings, gdal.OF_VECTOR | gdal.OF_UPDATE)
     layer = dataset.GetLayerByName("buildings")

@@ -11,18 +11,11 @@ import numpy as np
 import pytest
 from osgeo import gdal, ogr
 
-from tests.conftest import ROOT
+from tests.conftest import demo_pbf
 
-DEMO = ROOT / ".cache" / "demo" / "Helsinki.osm.pbf"
 #: Tokyo, 7,800 km from Helsinki
 FAR_ROAD = "LINESTRING (139.700 35.690, 139.705 35.695, 139.712 35.692)"
 FAR_BUILDING = "POLYGON ((139.70 35.69, 139.7003 35.69, 139.7003 35.6903, 139.70 35.6903, 139.70 35.69))"
-
-
-def demo_path() -> str:
-    if not DEMO.exists():
-        pytest.skip(f"the demo extract is missing: {DEMO} (make setup fetches it)")
-    return str(DEMO)
 
 
 def with_feature(path: str, wkt: str, **fields) -> None:
@@ -47,7 +40,7 @@ def layers(tmp_path_factory):
     for name, source_layer, where in (("roads", "lines", None), ("buildings", "multipolygons", "building IS NOT NULL")):
         for variant in ("", "_stray"):
             path = str(folder / f"{name}{variant}.gpkg")
-            gdal.VectorTranslate(path, demo_path(), layers=[source_layer], layerName=name, format="GPKG", where=where)
+            gdal.VectorTranslate(path, demo_pbf(), layers=[source_layer], layerName=name, format="GPKG", where=where)
             out[name + variant] = path
     with_feature(out["roads_stray"], FAR_ROAD, highway="residential", osm_id="999")
     with_feature(out["buildings_stray"], FAR_BUILDING, building="yes", osm_id="998")
@@ -133,7 +126,7 @@ def test_the_command_line_names_the_strays(layers, tmp_path):
 
 def test_the_demo_city_has_no_stray():
     from engine.sources import find_strays, read_sources
-    data = read_sources([demo_path()])
+    data = read_sources([demo_pbf()])
     assert find_strays(data).count == 0 and "stray_features_dropped" not in data.report
 
 
@@ -145,12 +138,12 @@ def limited():
     blocks."""
     from engine.blocks import BlockOptions
     from engine.citygraph import PrepareOptions, prepare
-    return prepare([demo_path()], name="helsinki", options=PrepareOptions(blocks=BlockOptions(max_area_m2=20000.0)))
+    return prepare([demo_pbf()], name="helsinki", options=PrepareOptions(blocks=BlockOptions(max_area_m2=20000.0)))
 
 
 def test_buildings_in_faces_outside_the_limits_are_counted(limited):
     from engine.citygraph import prepare
-    default = prepare([demo_path()], name="helsinki")
+    default = prepare([demo_pbf()], name="helsinki")
     assert report(default)["buildings_in_huge_face"] == 0 and default.summary()["buildings_outside_size_limits"] == 0
     lost = int(((default.building_block >= 0) & (limited.building_block < 0)).sum())
     found = report(limited)
@@ -178,7 +171,7 @@ def test_completion_keeps_them_and_generates_nothing_there(limited):
 
 def test_the_command_line_reports_them(tmp_path):
     from tests.engine.test_hostile_inputs import run_cli, summary_of
-    result = run_cli("prepare", demo_path(), "--max-area", "20000", "-o", tmp_path / "city.gpkg", "--quiet")
+    result = run_cli("prepare", demo_pbf(), "--max-area", "20000", "-o", tmp_path / "city.gpkg", "--quiet")
     assert result.returncode == 0, result.stderr
     assert int(summary_of(result.stdout)["buildings_outside_size_limits"]) > 100, result.stdout
 
@@ -190,7 +183,7 @@ def test_the_rule_keeps_what_is_within_10_km_and_leaves_out_what_is_beyond_35(km
     from shapely.geometry import LineString
     from engine.sources import ReadOptions, STRAY_CELL_KM, find_strays, read_sources
     assert STRAY_CELL_KM == 10.0
-    data = read_sources([demo_path()], options=ReadOptions(stray_km=0.0))
+    data = read_sources([demo_pbf()], options=ReadOptions(stray_km=0.0))
     xy = np.concatenate([np.frombuffer(line[9:], "<f8").reshape(-1, 2) for line in data.road_wkb] +
                         [np.asarray(p.exterior.coords) for kind in ("buildings", "green", "water")
                          for p in getattr(data, kind)])

@@ -78,7 +78,7 @@ def start() -> None:
 
 def next_run(dock) -> None:
     if len(state["runs"]) == len(state["plan"]):
-        return cancel_runs(dock)
+        return regenerate_run(dock)
     tool, switch_to = state["plan"][len(state["runs"])]
     dock.tool.setCurrentIndex(dock.tool.findData(tool))
     before = layer_counts()
@@ -94,6 +94,36 @@ def next_run(dock) -> None:
                               "after": layer_counts(), "log": dock.log.toPlainText().splitlines()[-3:]})
         save()
         next_run(dock)
+    wait_for(dock, guarded(ended))
+
+
+def regenerate_run(dock) -> None:
+    """Five occupied blocks selected in the blocks layer that Build city graph added, regenerated in two
+    variants; records each added layer's 2D and 3D renderer."""
+    blocks = QgsProject.instance().mapLayersByName("blocks")[0]
+    chosen = [f.id() for f in blocks.getFeatures() if f["n_buildings"] and f["n_buildings"] > 0][:5]
+    blocks.selectByIds(chosen)
+    dock.tool.setCurrentIndex(dock.tool.findData("coho:regeneratearea"))
+    dock.area.setLayer(blocks)
+    dock.area_selected.setChecked(True)
+    dock.variants.setValue(2)
+    before = layer_counts()
+    begun = time.monotonic()
+    if dock.run() is None:
+        state["errors"].append(f"Regenerate area did not start: {dock.log.toPlainText()[-300:]}")
+        return finish()
+
+    def ended():
+        styles = {}
+        for name in ("variant 1", "variant 2"):
+            for layer in QgsProject.instance().mapLayersByName(name):
+                renderer_3d = layer.renderer3D()
+                styles[name] = [layer.renderer().type(), renderer_3d.type() if renderer_3d else None]
+        state["regenerate"] = {"selected": len(chosen), "seconds": time.monotonic() - begun, "before": before,
+                               "after": layer_counts(), "styles": styles,
+                               "log": dock.log.toPlainText().splitlines()[-3:]}
+        save()
+        cancel_runs(dock)
     wait_for(dock, guarded(ended))
 
 

@@ -2,9 +2,10 @@
 crashes QGIS (issue 23: the second run died in torch, and a Complete layout after Build city graph, both at
 pybind11's thread state, ``coho_qgis.threads``), a run whose controls change
 meanwhile still adds its result, and Cancel stops a run within a second, adding nothing: during the
-generation steps, during decoding, and while completion encodes the existing blocks (issue 24).
+generation steps, during decoding, and while completion encodes the existing blocks (issue 24); blocks
+selected on the map are regenerated in variants, each added styled (issue 27).
 
-One QGIS session (``dock_session.py``, about 40 s) serves both tests; it runs the plugin from this
+One QGIS session (``dock_session.py``, about 50 s) serves the three tests; it runs the plugin from this
 working tree, with the shipped models.
 """
 
@@ -70,6 +71,17 @@ def test_five_runs_in_a_row_in_one_session_each_add_their_layers(session):
     assert added(runs[1]) == added(runs[3]) and added(runs[2]) == added(runs[4])
     # Generate ran while the Tool box said Build city graph: its own result was added all the same
     assert "blocks" not in [name for name, _ in added(runs[2])]
+
+
+def test_blocks_selected_on_the_map_are_regenerated_in_two_styled_variants(session):
+    """Issue 27 in a real window: each variant is added, graduated by height in 2D and extruded in 3D; the
+    rest of the city (over 400 buildings kept) is in each."""
+    run = session["regenerate"]
+    assert run["selected"] == 5
+    new = dict(added(run))
+    assert sorted(new) == ["variant 1", "variant 2"] and min(new.values()) > 400, run
+    assert run["styles"] == {"variant 1": ["graduatedSymbol", "vector"], "variant 2": ["graduatedSymbol", "vector"]}
+    assert any(line.startswith("Added variant 2:") for line in run["log"]), run["log"]
 
 
 def test_cancel_during_encoding_generation_and_decoding_stops_within_a_second_and_adds_nothing(session):

@@ -3,7 +3,7 @@ it; outputs go to a temporary layer or a file (Processing's own destination widg
 added styled; the Buildings box takes the project's buildings layer; the help names the OSM layers to pick
 and explains the confidence field."""
 
-from qgis.core import QgsGraduatedSymbolRenderer, QgsProject, QgsVectorLayer
+from qgis.core import QgsGraduatedSymbolRenderer, QgsProcessingContext, QgsProject, QgsVectorLayer
 from qgis.PyQt.QtCore import QCoreApplication
 
 from tests.plugin.test_build_city_graph import osm_layer
@@ -104,5 +104,44 @@ def test_the_dock_writes_a_file_and_adds_it_styled(coho_provider, qgis_iface, he
         assert isinstance(layer.renderer(), QgsGraduatedSymbolRenderer)
         assert (tmp_path / "heights.qml").exists()
         assert f"Added buildings with heights: {layer.featureCount()} features ({out})" in dock.log.toPlainText()
+    finally:
+        QgsProject.instance().removeAllMapLayers()
+
+
+def test_the_dock_regenerates_the_selected_blocks_in_variants(coho_provider, qgis_iface, helsinki_pbf, tmp_path):
+    """Issue 27: blocks selected on the map, Regenerate area from the dock, each variant added styled."""
+    from qgis import processing
+    from coho_qgis.gui.dock import CohoDock
+    roads, polygons = osm_layer(helsinki_pbf, "lines"), osm_layer(helsinki_pbf, "multipolygons")
+    blocks_file = tmp_path / "blocks.gpkg"
+    processing.run("coho:buildcitygraph", {"ROADS": roads, "BUILDINGS": polygons, "OUTPUT_BLOCKS": str(blocks_file)})
+    blocks = QgsVectorLayer(str(blocks_file), "blocks", "ogr")
+    QgsProject.instance().addMapLayers([roads, polygons, blocks])
+    try:
+        blocks.selectByIds([f.id() for f in blocks.getFeatures() if f["n_buildings"] and f["n_buildings"] > 0][:5])
+        dock = CohoDock()
+        choose(dock, "coho:regeneratearea")
+        assert shown(dock, dock.area) and shown(dock, dock.variants) and not shown(dock, dock.prior_fraction)
+        dock.roads.setLayer(roads)
+        dock.buildings.setLayer(polygons)
+        dock.area.setLayer(blocks)
+        dock.variants.setValue(2)
+        params = dock.parameters(dock.algorithm_of())       # the output left as it starts: a temporary file
+        assert params["AREA"].selectedFeaturesOnly and params["VARIANTS"] == 2
+        context = QgsProcessingContext()
+        context.setProject(QgsProject.instance())
+        assert dock.algorithm_of().checkParameterValues(params, context) == (True, "")
+        task = dock.run()
+        assert task is not None and task.waitForFinished(180000)
+        for _ in range(100):
+            QCoreApplication.processEvents()
+            if dock.run_button.isEnabled():
+                break
+        added = [QgsProject.instance().mapLayersByName(f"variant {k}") for k in (1, 2)]
+        assert all(len(a) == 1 for a in added) and not QgsProject.instance().mapLayersByName("variant 3")
+        for (layer,) in added:
+            assert layer.source().split("|")[0].endswith(".gpkg") and layer.featureCount() > 400
+            assert isinstance(layer.renderer(), QgsGraduatedSymbolRenderer)
+        assert "Added variant 2:" in dock.log.toPlainText()
     finally:
         QgsProject.instance().removeAllMapLayers()

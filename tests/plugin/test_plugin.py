@@ -28,7 +28,8 @@ def test_qgis_process_mode_without_iface():
         provider = QgsApplication.processingRegistry().providerById("coho")
         assert {a.id() for a in provider.algorithms()} == {
             "coho:buildcitygraph", "coho:fillmissingheights", "coho:completelayout", "coho:generatelayout",
-            "coho:generatewithstyle", "coho:evaluatelayout", "coho:socioprobe"}
+            "coho:generatewithstyle", "coho:regeneratearea", "coho:learnfromcity", "coho:evaluatelayout",
+            "coho:socioprobe"}
         assert not provider.icon().isNull()
         assert all(len(a.shortHelpString()) > 100 for a in provider.algorithms())
     finally:

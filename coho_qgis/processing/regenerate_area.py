@@ -1,0 +1,127 @@
+"""Processing algorithm *Regenerate area*: a planner's area redesigned in its real surroundings, in variants
+(the command line's ``generate --regenerate-area --variants K``)."""
+
+from __future__ import annotations
+
+from qgis.core import (QgsCoordinateTransform, QgsProcessing, QgsProcessingContext, QgsProcessingException,
+                       QgsProcessingParameterBoolean, QgsProcessingParameterFeatureSource,
+                       QgsProcessingParameterFileDestination, QgsProcessingParameterNumber, QgsProject)
+
+from . import city_inputs
+from .layout_tool import LayoutTool
+
+
+class RegenerateArea(LayoutTool):
+    AREA, FILL_EMPTY, VARIANTS, OUTPUT_VARIANTS = "AREA", "FILL_EMPTY", "VARIANTS", "OUTPUT_VARIANTS"
+
+    def name(self) -> str:
+        return "regeneratearea"
+
+    def displayName(self) -> str:  # noqa: N802
+        return "Regenerate area"
+
+    def createInstance(self):  # noqa: N802
+        return RegenerateArea()
+
+    def shortHelpString(self) -> str:  # noqa: N802
+        return ("Redesigns an area in its real surroundings: every block whose centroid lies inside the area's "
+                "polygons is generated anew (its existing buildings left out), in the style of the blocks around "
+                "it; every other building is kept exactly as it is, and no other block is generated. Blocks of "
+                "the area known to be empty (parks, rail land, empty blocks among mapped ones) stay empty unless "
+                "'Fill empty blocks of the area too'. The area is any polygon layer; to regenerate blocks you "
+                "selected on the map, give the blocks layer of Build city graph with 'Selected features only'.\n\n"
+                "Variants: K layouts from seeds S .. S + K - 1, written into one GeoPackage as the layers buildings, "
+                "buildings_2, ... (and blocks, blocks_2, ...), in the working (metric) CRS as the command line "
+                "writes them, each added to the project styled by height.\n\n"
+                f"{city_inputs.OSM_LAYERS}\n\nNeeds python3-torch (and python3-xgboost to predict heights).")
+
+    def initAlgorithm(self, config=None) -> None:  # noqa: N802
+        city_inputs.add_city_parameters(self, blocks=True, buildings_label="Existing buildings")
+        self.addParameter(QgsProcessingParameterFeatureSource(
+            self.AREA, "Area to regenerate (polygons; or the selected blocks of a blocks layer)",
+            [QgsProcessing.TypeVectorPolygon]))
+        self.addParameter(QgsProcessingParameterBoolean(
+            self.FILL_EMPTY, "Fill empty blocks of the area too (a park or rail land being redeveloped)",
+            defaultValue=False))
+        self.addParameter(QgsProcessingParameterNumber(self.VARIANTS, "Variants", defaultValue=3, minValue=1,
+                                                       maxValue=50))
+        self.add_layout_parameters()
+        self.removeParameter(self.FILL_OPEN_SPACE)           # a redesign fills only the area (FILL_EMPTY)
+        self.removeParameter(self.OUTPUT)
+        self.addParameter(QgsProcessingParameterFileDestination(self.OUTPUT_VARIANTS, "Variants (GeoPackage)",
+                                                                "GeoPackage (*.gpkg)"))
+
+    def area_blocks(self, parameters, context, graph, working):
+        """(bool per block) the blocks whose centroid lies inside the area's polygons (in ``working``)."""
+        from shapely import wkb
+        from shapely.ops import unary_union
+        from ..engine.area import blocks_in_polygons
+        from ..engine.errors import InputError
+        source = self.parameterAsSource(parameters, self.AREA, context)
+        if source is None:
+            raise QgsProcessingException("Give the area to regenerate")
+        to_working = QgsCoordinateTransform(source.sourceCrs(), working, context.transformContext())
+        parts = []
+        for feature in source.getFeatures():
+            geometry = feature.geometry()
+            if geometry.isNull() or geometry.isEmpty():
+                continue
+            geometry.transform(to_working)
+            shape = wkb.loads(bytes(geometry.asWkb()))
+            parts.append(shape if shape.is_valid else shape.buffer(0))
+        if not parts:
+            raise QgsProcessingException("The area holds no polygon (with 'Selected features only': select some)")
+        try:
+            return blocks_in_polygons(graph, unary_union(parts), "The area")
+        except InputError as err:
+            raise QgsProcessingException(str(err)) from err
+
+    def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
+        self.load_native_modules()
+        from ..engine.errors import InputError
+        from ..engine.layout import complete_city, fill_kept_heights, write_layouts
+        from ..engine.progress import Cancelled
+        from ..engine.schema import variant_layers
+        from ..styles import write_style_beside
+        output = self.parameterAsFileOutput(parameters, self.OUTPUT_VARIANTS, context)
+        method = self.method(parameters, context)
+        bvae, gmae = self.models(parameters, context, gmae_needed=method != "random")
+        graph, working, _ = city_inputs.city_graph(self, parameters, context, feedback, progress_end=self.GRAPH_END)
+        area = self.area_blocks(parameters, context, graph, working)
+        variants = self.parameterAsInt(parameters, self.VARIANTS, context)
+        seed = self.parameterAsInt(parameters, self.SEED, context)
+        share = (self.GENERATION_END - self.GRAPH_END) / variants
+        layouts = []
+        try:
+            for k in range(variants):
+                feedback.setProgressText(f"variant {k + 1} of {variants}")
+                start = self.GRAPH_END + k * share
+                layout = complete_city(
+                    graph, bvae, gmae, keep_existing=True, regenerate=area,
+                    fill_empty=self.parameterAsBool(parameters, self.FILL_EMPTY, context),
+                    steps=self.parameterAsInt(parameters, self.STEPS, context),
+                    schedule=self.SCHEDULES[self.parameterAsEnum(parameters, self.SCHEDULE, context)],
+                    seed=seed + k, method=method, tidy=self.parameterAsBool(parameters, self.TIDY, context),
+                    codes_from=self.code_source(parameters, context),
+                    calibrate_heights=self.parameterAsBool(parameters, self.CALIBRATE_HEIGHTS, context),
+                    progress=city_inputs.engine_progress(feedback, start, start + share))
+                if self.fills_heights(parameters, context):
+                    fill_kept_heights(graph, layout, bvae=bvae)
+                layouts.append(layout)
+            if feedback.isCanceled():
+                raise Cancelled()
+            write_layouts(output, graph, layouts)
+        except Cancelled:
+            raise city_inputs.cancelled() from None
+        except InputError as err:
+            raise QgsProcessingException(str(err)) from err
+        generated = sorted(set(int(b) for b in layouts[0].generated_blocks))
+        feedback.pushInfo(f"Regenerated {len(generated)} of the area's {int(area.sum())} blocks (the others are known "
+                          f"to be empty) in {variants} variants, seeds {seed} to {seed + variants - 1}; every other "
+                          f"building kept: {sum(o >= 0 for o in layouts[0].origin)}")
+        for k in range(1, variants + 1):
+            layer = f"{output}|layername={variant_layers(k)[0]}"
+            write_style_beside(layer)
+            details = QgsProcessingContext.LayerDetails(f"variant {k}", QgsProject.instance(), self.OUTPUT_VARIANTS)
+            context.addLayerToLoadOnCompletion(layer, details)
+        return {self.OUTPUT_VARIANTS: output}
