@@ -14,7 +14,9 @@ The package reads as its pipeline, one module a stage:
 10. ``bvae``       the block VAE (``bvae_data`` its arrays, ``train_bvae`` its training, ``bvae_eval`` Tab. 2)
 11. ``dimq``       dimensional quantisation of the latent (``vq`` the codebook baseline)
 12. ``gmae``       the graph masked autoencoder (``train_gmae`` its codes, communities and training)
-13. ``generate``   priority-scheduled generation (``layout`` completion / generation to footprints)
+13. ``generate``   priority-scheduled generation (``layout`` completion / generation to footprints; ``options``
+                   the options of a run, ``layout_run`` a whole run: adapting, variants, kept heights;
+                   ``adapt`` the GMAE fine-tuned on a city, ``area`` the blocks a redesign regenerates)
 14. ``evaluate``   the generation metrics of Tab. 1
 15. ``probe``      the socio-economic probe; ``style`` semantic manipulation by super nodes
 16. ``heights``    heights for kept buildings that have none (``schema``: the fields of the layouts written)
@@ -25,4 +27,4 @@ Shared pieces: ``geometry`` (numpy kernels), ``graph_layers`` (GAT / GCN / SAGE)
 ``plots``, ``cli``.
 """
 
-__version__ = "0.10.0"
+__version__ = "0.11.1"

@@ -505,15 +505,15 @@ def run_adapt(args) -> int:
 
 @command("generate", "complete or generate a city's building layout")
 def add_generate(p: argparse.ArgumentParser) -> None:
-    from .generate import CHOICE_NOISE, SCHEDULES
-    from .layout import CANDIDATES, CODE_SOURCES, COPY_CANDIDATES, METHODS
+    from .options import CANDIDATES, CODE_SOURCES, COPY_CANDIDATES, MAX_VARIANTS, METHODS, SCHEDULES, \
+        STYLE_STRENGTH, GenerationOptions as Defaults
     p.description = ("Keep the priors (blocks with buildings, or a share of them) and generate "
                      "every other block by priority-scheduled GMAE generation; write buildings "
                      "with heights.")
     p.add_argument("city", metavar="CITY.gpkg")
     p.add_argument("-o", "--output", required=True, metavar="OUT.gpkg")
     _add_model_arguments(p)
-    p.add_argument("--method", choices=METHODS, default="gmae")
+    p.add_argument("--method", choices=METHODS, default=Defaults.method)
     group = p.add_mutually_exclusive_group()
     group.add_argument("--keep-existing", action="store_true", help="completion: blocks with buildings are priors")
     group.add_argument("--prior-fraction", type=_number(0.0, 1.0), help="keep this share of the blocks with buildings")
@@ -525,12 +525,12 @@ def add_generate(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fill-empty", action="store_true",
                    help="redesign: also generate the blocks of the area known to be empty (a park or rail land "
                         "being redeveloped); by default they stay empty")
-    p.add_argument("--variants", type=_count(1, 50), default=1,
+    p.add_argument("--variants", type=_count(1, MAX_VARIANTS), default=Defaults.variants,
                    help="write this many layouts, from seeds SEED .. SEED + K - 1, as layers buildings, "
                         "buildings_2, ... (and blocks, blocks_2, ...) of one file")
-    p.add_argument("--steps", type=_count(1, 1000), default=12)
-    p.add_argument("--schedule", choices=SCHEDULES, default="cosine")
-    p.add_argument("--choice-noise", type=_number(0.0), default=CHOICE_NOISE,
+    p.add_argument("--steps", type=_count(1, 1000), default=Defaults.steps)
+    p.add_argument("--schedule", choices=SCHEDULES, default=Defaults.schedule)
+    p.add_argument("--choice-noise", type=_number(0.0), default=Defaults.choice_noise,
                    help="Gumbel noise on the confidence ranking, annealed to 0 (default %(default)s; 0: greedy)")
     p.add_argument("--codes-from", choices=CODE_SOURCES,
                    help="gmae: give each block the most likely real code of the known blocks most similar in shape "
@@ -539,7 +539,7 @@ def add_generate(p: argparse.ArgumentParser) -> None:
     p.add_argument("--candidates", type=_count(1, 1000),
                    help=f"how many known blocks of the most similar shape: the code pool chooses the most likely "
                         f"(default {CANDIDATES}); copy takes one at random (default {COPY_CANDIDATES}: the nearest)")
-    p.add_argument("--seed", type=_seed, default=0)
+    p.add_argument("--seed", type=_seed, default=Defaults.seed)
     p.add_argument("--raw", action="store_true",
                    help="write the decoder's footprints as they are (default: moved inside or cut to the block, "
                         "overlaps removed)")
@@ -564,13 +564,30 @@ def add_generate(p: argparse.ArgumentParser) -> None:
                         f"most {MAX_WORKERS}; the output is the same for any number)")
     p.add_argument("--style-from", metavar="OTHER.gpkg", help="steer generation towards this city's blocks")
     p.add_argument("--style-blocks", type=_ids, metavar="IDS", help="comma-separated block ids of the style city to use")
-    p.add_argument("--style-strength", type=_count(1, 64), default=4, help="super nodes per generated block (default 4)")
+    p.add_argument("--style-strength", type=_count(1, 64), default=STYLE_STRENGTH,
+                   help="super nodes per generated block (default %(default)s)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=run_generate)
 
 
+def generation_options(args) -> "GenerationOptions":
+    """The run's options from the ``generate`` arguments: the command line's one binding of them."""
+    from .options import GenerationOptions
+    style_strength = args.style_strength if args.style_from else 0
+    workers = min(MAX_WORKERS, available_cores()) if args.workers is None else args.workers
+    # without --prior-fraction this is completion (--keep-existing, the default)
+    return GenerationOptions(
+        keep_existing=args.prior_fraction is None, prior_fraction=args.prior_fraction,
+        fill_open_space=args.fill_open_space, fill_empty=args.fill_empty, method=args.method, steps=args.steps,
+        schedule=args.schedule, seed=args.seed, codes_from=args.codes_from, candidates=args.candidates,
+        choice_noise=args.choice_noise, style_strength=style_strength, adapt=args.adapt, tidy=not args.raw,
+        calibrate_heights=not args.model_heights, fill_kept_heights=not args.no_height_fill,
+        variants=args.variants, workers=workers)
+
+
 def run_generate(args) -> int:
-    from .layout import complete_city, fill_kept_heights, write_layouts
+    from .layout import write_layouts
+    from .layout_run import run_layouts
     check_destinations([("-o", args.output), ("--png", args.png), ("--timings", args.timings)],
                        [args.city, args.style_from, _path_of(args.regenerate_area)] + _model_paths(args))
     if args.style_blocks and not args.style_from:
@@ -578,19 +595,13 @@ def run_generate(args) -> int:
     redesign = args.regenerate_area is not None or args.regenerate_blocks is not None
     if args.fill_empty and not redesign:
         raise InputError("--fill-empty belongs to a redesign: give --regenerate-area or --regenerate-blocks")
+    options = generation_options(args)
     clock = time.perf_counter()
-    bvae, gmae = _load_models(args, gmae_needed=args.method != "random")
+    bvae, gmae = _load_models(args, gmae_needed=options.method != "random")
     timings = {"load models": time.perf_counter() - clock}
     clock = time.perf_counter()
     graph = read_city_graph(args.city)
     timings["read city graph"] = time.perf_counter() - clock
-    if args.adapt and gmae is not None:
-        from .adapt import AdaptConfig, adapted_if_enough
-        clock = time.perf_counter()
-        gmae, _, line = adapted_if_enough(graph, bvae, gmae, AdaptConfig(seed=args.seed),
-                                          progress=silent if args.quiet else TerminalBar())
-        print(line)
-        timings["adapting the GMAE"] = time.perf_counter() - clock
     regenerate = None
     if args.regenerate_area is not None:
         from .area import blocks_in_area
@@ -604,27 +615,13 @@ def run_generate(args) -> int:
         from .style import StyleSource
         from .train_gmae import city_codes
         other = read_city_graph(args.style_from)
-        style = StyleSource.from_codes(city_codes(other, bvae, args.seed), args.style_blocks,
+        style = StyleSource.from_codes(city_codes(other, bvae, options.seed), args.style_blocks,
                                        other.n_buildings_per_block > 0)
-    # without --prior-fraction this is completion (--keep-existing, the default)
-    layouts = []
-    for seed in range(args.seed, args.seed + args.variants):
-        layouts.append(complete_city(
-            graph, bvae, gmae, keep_existing=args.prior_fraction is None, prior_fraction=args.prior_fraction,
-            steps=args.steps, schedule=args.schedule, method=args.method, seed=seed, style=style,
-            style_strength=args.style_strength if style is not None else 0, choice_noise=args.choice_noise,
-            tidy=not args.raw, codes_from=args.codes_from, candidates=args.candidates, timings=timings,
-            workers=min(MAX_WORKERS, available_cores()) if args.workers is None else args.workers,
-            fill_open_space=args.fill_open_space, calibrate_heights=not args.model_heights,
-            regenerate=regenerate, fill_empty=args.fill_empty, progress=None if args.quiet else TerminalBar()))
-    layout = layouts[0]
+    run = run_layouts(graph, bvae, gmae, options, style=style, regenerate=regenerate, timings=timings,
+                      progress=None if args.quiet else TerminalBar(), log=_print_line)
+    layout = run.layouts[0]
     clock = time.perf_counter()
-    filled = 0
-    for each in layouts:
-        filled = 0 if args.no_height_fill else fill_kept_heights(graph, each, bvae=bvae)
-    timings["kept buildings' missing heights"] = time.perf_counter() - clock
-    clock = time.perf_counter()
-    write_layouts(args.output, graph, layouts)
+    write_layouts(args.output, graph, run.layouts)
     timings["write GeoPackage"] = time.perf_counter() - clock
     if args.timings:
         write_json(args.timings, {"blocks": graph.n_blocks, "buildings": len(layout.footprints), "stages": timings})
@@ -632,18 +629,24 @@ def run_generate(args) -> int:
         from .plots import plot_layout
         with atomic_path(args.png) as temporary:
             plot_layout(graph, layout.footprints, layout.height, layout.source, temporary,
-                        f"{graph.name}: {args.method} layout, {args.steps} steps")
+                        f"{graph.name}: {options.method} layout, {options.steps} steps")
     sources = np.array(layout.source, dtype=str)
-    variants = f" ({args.variants} variants, seeds {args.seed} to {args.seed + args.variants - 1}; the first:)" \
-        if args.variants > 1 else ""
-    _print_table(f"{args.output}: {args.method} layout of {graph.name}{variants}",
+    last = options.seed + options.variants - 1
+    variants = f" ({options.variants} variants, seeds {options.seed} to {last}; the first:)" \
+        if options.variants > 1 else ""
+    _print_table(f"{args.output}: {options.method} layout of {graph.name}{variants}",
                  {"blocks_generated": len(layout.generated_blocks), "buildings_prior": int((sources == "prior").sum()),
                   "buildings_in_no_block_kept": int((sources == "unassigned").sum()),
-                  "kept_heights_predicted": filled,
+                  "kept_heights_predicted": run.filled or 0,
                   "buildings_generated": int((sources == "generated").sum()),
                   "generated_heights_calibrated": sum(h == "calibrated" for h in layout.height_source),
                   "seconds": time.monotonic() - start})
     return 0
+
+
+def _print_line(line: str) -> None:
+    TerminalBar.end_open_lines()
+    print(line, flush=True)
 
 
 @command("evaluate", "score a generated layout against the real city (paper Tab. 1)")

@@ -24,14 +24,10 @@ import torch
 
 from .gmae import GMAE
 from .graph_layers import TableNeighbours
+from .options import CHOICE_NOISE, SCHEDULES
 from .progress import ProgressCallback
 from .train_gmae import graph_tensors
 
-SCHEDULES = ("cosine", "linear", "log")
-#: Gumbel noise on the confidence ranking, in units of the step's score spread, annealed to 0 at t = T
-#: (MaskGIT's choice temperature); 3 gave the smallest |CTS| on held-out Queens among 0, 1, 3 and 10
-#: (scripts/choice_noise.py)
-CHOICE_NOISE = 3.0
 #: blocks whose bin probabilities are held at once: bounds the memory of a step (the logits of 50 k blocks
 #: would take 2.6 GB) and keeps each pass within the CPU's caches
 CHUNK = 1024

@@ -37,9 +37,10 @@ from .decoded_heights import decoded_heights
 from .dimq import sigma_noise
 from .errors import InputError
 from .forked import can_fork, forked_map
-from .generate import CHOICE_NOISE, CodePool, scheduled_generation
+from .generate import CodePool, scheduled_generation
 from .gpkg import GeoPackageDraft, add_layer, write_geopackage, write_records
 from .polygon_store import PolygonStore, wkb_at
+from .options import GenerationOptions
 from .progress import ProgressCallback, substep
 from .height_calibration import calibrate_layout_heights
 from .heights import HeightOptions, fit_predict, levels_of
@@ -49,15 +50,6 @@ from .tidy import block_footprints
 from .train_bvae import LoadedBVAE
 from .train_gmae import city_codes
 
-METHODS = ("gmae", "random", "copy", "independent")
-#: where the GMAE's accepted codes come from: the most likely of the real codes of the ``CANDIDATES`` known
-#: blocks most similar in shape (the default: docs/gmae.md), or bins drawn per dimension (COHO's sampling,
-#: and what a style city's super nodes steer)
-CODE_SOURCES = ("pool", "bins")
-CANDIDATES = 4
-#: ``copy`` draws one of the COPY_CANDIDATES shape-nearest known blocks; 1: the nearest (more, with
-#: ``--candidates``: the code pool's candidates without the GMAE's choice, an ablation)
-COPY_CANDIDATES = 1
 #: generated blocks decoded at once: bounds the memory of their frames and slot grids in a large city (whole
 #: decoding batches, so that splitting the work keeps every batch as it is)
 DECODE_CHUNK = 32 * DECODE_BATCH
@@ -96,63 +88,53 @@ def choose_priors(graph: CityGraph, has_code: np.ndarray, keep_existing: bool, p
 
 
 @collector_paused()
-def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: bool = True,
-                  prior_fraction: Optional[float] = None, steps: int = 12, schedule: str = "cosine",
-                  method: str = "gmae", seed: int = 0, style=None, style_strength: int = 0,
-                  decode: Optional[np.ndarray] = None, choice_noise: float = CHOICE_NOISE,
-                  temperature: float = 1.0, tidy: bool = True, codes_from: Optional[str] = None,
-                  candidates: Optional[int] = None, timings: Optional[Dict[str, float]] = None,
-                  workers: int = 1, fill_open_space: bool = False, calibrate_heights: bool = True,
-                  regenerate: Optional[np.ndarray] = None, fill_empty: bool = False,
+def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, options: GenerationOptions = GenerationOptions(),
+                  style=None, regenerate: Optional[np.ndarray] = None, decode: Optional[np.ndarray] = None,
+                  timings: Optional[Dict[str, float]] = None,
                   progress: Optional[ProgressCallback] = None) -> Layout:
-    """``style`` (a ``style.StyleSource``) with ``style_strength`` > 0 steers the GMAE by super nodes.
+    """One layout of ``graph`` as ``options`` (``options.GenerationOptions``) ask; its ``seed`` alone (the
+    variants and the kept buildings' heights are ``run_layouts``').
 
-    ``decode`` (bool per block): decode only these generated blocks to footprints (an evaluation of part of
-    a city); every block is still generated, so the schedule and the codes do not change. ``tidy``: cut
-    generated footprints to their block and remove overlaps (``tidy.tidy_block``). ``timings``, if given,
-    receives the seconds of each stage (codes, generation, BVAE decoding, footprints). ``codes_from``
-    (gmae only): ``pool`` gives each accepted block the most likely code of the ``candidates`` known blocks
-    most similar in shape (the GMAE's training blocks and the priors, as ``copy`` uses); ``bins`` draws every
-    dimension's bin from the prediction (COHO). None: ``pool``, or ``bins`` when a style steers generation.
-    ``copy`` gives each block the code of one of its ``candidates`` shape-nearest known blocks, drawn at
-    random. ``candidates`` None: ``CANDIDATES`` for the pool, ``COPY_CANDIDATES`` (the nearest) for copy.
-    ``workers`` > 1: the generated blocks are decoded and tidied in up to that many processes (one per share
-    of whole decoding batches; ``forked``): the same output as one process, in the same order.
-    Blocks the data marks as open space (``open_space_blocks``: parks, water, ...) stay empty unless
-    ``fill_open_space`` (the benchmarks fill them, as the paper's protocol generates every block).
+    Completion (``keep_existing``) keeps every block with buildings as a prior and every building in no block;
+    ``prior_fraction`` keeps that share of them. The priors' codes are the GMAE's visible context; the other
+    blocks get codes by ``method``: ``gmae`` (scheduled generation; ``pool`` codes: each accepted block the most
+    likely code of its ``pool_candidates`` known blocks most similar in shape, the GMAE's training blocks and the
+    priors; ``bins``: every dimension's bin drawn from the prediction, as COHO), ``copy`` (the code of one of its
+    shape-nearest known blocks, drawn at random), ``independent`` (the GMAE without edges, one step) or
+    ``random``. Blocks the data marks as open space (``open_space_blocks``: parks, water, ...) stay empty
+    unless ``fill_open_space`` (the benchmarks fill them, as the paper's protocol generates every block).
+    ``style`` (a ``style.StyleSource``) with ``style_strength`` > 0 steers the GMAE by super nodes.
     ``regenerate`` (bool per block): a redesign; these blocks are generated (their buildings left out), every
     other building is kept as in completion and no other block is generated; known-empty blocks among them
     stay empty unless ``fill_empty`` (``regenerated_blocks``). It needs ``keep_existing``.
-    ``calibrate_heights``: the generated heights set from the kept buildings' real heights around them
-    where there are enough (``height_calibration``); False: the block VAE's heights as decoded.
+    ``decode`` (bool per block): decode only these generated blocks to footprints (an evaluation of part of
+    a city); every block is still generated, so the schedule and the codes do not change. ``tidy``: cut
+    generated footprints to their block and remove overlaps (``tidy.tidy_block``). ``workers`` > 1: the
+    generated blocks are decoded and tidied in up to that many processes (one per share of whole decoding
+    batches; ``forked``): the same output as one process, in the same order. ``calibrate_heights``: the
+    generated heights set from the kept buildings' real heights around them where there are enough
+    (``height_calibration``); False: the block VAE's heights as decoded. ``timings``, if given, receives the
+    seconds of each stage (codes, generation, BVAE decoding, footprints).
     ``progress``, if given, is called between the pieces of the work (``PROGRESS_SHARES``: the priors'
     codes, each generation step and chunk of its predictions, each decoding batch and each decoded block,
     in one process); a callback that raises (``progress.Cancelled``) stops the work there. It draws
     nothing and splits no batch: the layout is the same with and without it.
     """
+    method, seed, keep_existing = options.method, options.seed, options.keep_existing
     clock = Stopwatch(timings)
-    if method not in METHODS:
-        raise InputError(f"unknown method {method!r}: one of {', '.join(METHODS)}")
     if method != "random" and gmae is None:
         raise InputError(f"the {method} method needs a GMAE model (--model)")
-    steered = style is not None and style_strength > 0
-    codes_from = codes_from or ("bins" if steered else "pool")
-    if codes_from not in CODE_SOURCES:
-        raise InputError(f"unknown code source {codes_from!r}: one of {', '.join(CODE_SOURCES)}")
+    steered = style is not None and options.style_strength > 0
+    codes_from = options.code_source(steered)
     if steered and codes_from == "pool":
         raise InputError("a style city steers the drawn bins: generate with it using the bins code source")
-    if candidates is None:
-        candidates = COPY_CANDIDATES if method == "copy" else CANDIDATES
-    if candidates < 1:
-        raise InputError(f"--candidates must be at least 1, not {candidates}")
-    if workers < 1:
-        raise InputError(f"--workers must be at least 1, not {workers}")
+    candidates, workers = options.pool_candidates, options.workers
     rng = np.random.default_rng(seed)
     has_code = np.zeros(graph.n_blocks, dtype=bool)
     has_code[trainable_blocks(graph)] = True
     if regenerate is not None and not keep_existing:
         raise InputError("regenerating an area keeps every other building: it excludes a prior fraction")
-    prior = choose_priors(graph, has_code, keep_existing, prior_fraction, rng)
+    prior = choose_priors(graph, has_code, keep_existing, options.prior_fraction, rng)
     if regenerate is not None:
         prior &= ~regenerate
     report = StageProgress(progress)
@@ -163,8 +145,8 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
     report("generation", 0.0, f"{method} generation")
     generate = ~prior                        # priors without a code (at the extent's edge) are context only
     if regenerate is not None:
-        generate = regenerated_blocks(graph, regenerate, fill_empty)
-    elif not fill_open_space:
+        generate = regenerated_blocks(graph, regenerate, options.fill_empty)
+    elif not options.fill_open_space:
         generate &= ~open_space_blocks(graph)
     known = prior & codes.has_code
     block_step, block_confidence = np.where(prior, 0, 1), np.zeros(graph.n_blocks)
@@ -174,19 +156,20 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
         inputs = (codes.q, known, generate, codes.s, [tuple(e) for e in graph.edges], graph.centroids)
         if steered:
             from .style import with_super_nodes
-            inputs = with_super_nodes(*inputs, style, style_strength, rng)
+            inputs = with_super_nodes(*inputs, style, options.style_strength, rng)
         pool = None
         if codes_from == "pool":
-            options = np.zeros((len(inputs[0]), min(candidates, len(pool_q))), dtype=np.int64)  # super nodes: unused
-            options[np.flatnonzero(generate)] = nearest_rows(codes.s[generate], pool_s, options.shape[1])
-            pool = CodePool(pool_q, options)
-        result = scheduled_generation(gmae, *inputs, steps, schedule, seed, temperature=temperature,
-                                      choice_noise=choice_noise, pool=pool, progress=report.part("generation"))
+            choices = np.zeros((len(inputs[0]), min(candidates, len(pool_q))), dtype=np.int64)  # super nodes: unused
+            choices[np.flatnonzero(generate)] = nearest_rows(codes.s[generate], pool_s, choices.shape[1])
+            pool = CodePool(pool_q, choices)
+        result = scheduled_generation(gmae, *inputs, options.steps, options.schedule, seed,
+                                      temperature=options.temperature, choice_noise=options.choice_noise, pool=pool,
+                                      progress=report.part("generation"))
         n = graph.n_blocks                       # super nodes (beyond n) are dropped here
         q, block_step, block_confidence = result.q[:n], result.step[:n], result.confidence[:n]
     elif method == "independent":
-        result = scheduled_generation(gmae, codes.q, known, generate, codes.s, [], graph.centroids, 1, schedule, seed,
-                                      progress=report.part("generation"))
+        result = scheduled_generation(gmae, codes.q, known, generate, codes.s, [], graph.centroids, 1,
+                                      options.schedule, seed, progress=report.part("generation"))
         q, block_confidence = result.q, result.confidence
     elif method == "copy":
         q = codes.q.copy()
@@ -214,16 +197,16 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, keep_existing: 
     turn = (np.arange(len(todo)) // DECODE_BATCH) % workers
     parts = [(todo[turn == k], z[turn == k]) for k in range(workers) if k == 0 or (turn == k).any()]
     processes = len(parts) if can_fork() else 1
-    decoded = forked_map(lambda part: decode_generated(graph, bvae, part[0], part[1], tidy,
+    decoded = forked_map(lambda part: decode_generated(graph, bvae, part[0], part[1], options.tidy,
                                                        timings if processes == 1 else None,
                                                        report.part("decoding") if processes == 1 else None), parts)
     if processes > 1:                        # (one process: its stages are timed inside decode_generated)
-        clock.lap(f"block frames, BVAE decoding, {footprint_stage(tidy)} ({processes} processes)")
+        clock.lap(f"block frames, BVAE decoding, {footprint_stage(options.tidy)} ({processes} processes)")
     report("decoding", 1.0, "decoded")
     clock = Stopwatch(timings)
     append_generated(layout, decoded, graph.n_blocks)
     clock.lap("collecting footprints")
-    if calibrate_heights:
+    if options.calibrate_heights:
         calibrate_layout_heights(layout.footprints, layout.height, layout.height_source, layout.origin)
         clock.lap("calibrating heights")
     return layout

@@ -80,6 +80,7 @@ def run_rows(graph, partial, hidden, bvae, gmae, seed: int) -> Dict:
     from engine.adapt import AdaptConfig, adapt_gmae
     from engine.evaluate import evaluate_layout
     from engine.layout import complete_city
+    from engine.options import GenerationOptions
     from engine.train_gmae import CodeBank
     from heldout_eval import block_terms
     clock = time.monotonic()
@@ -92,7 +93,7 @@ def run_rows(graph, partial, hidden, bvae, gmae, seed: int) -> Dict:
     out = {"adapt": record}
     real_height = np.isin(np.array(graph.height_sources, dtype=object), REAL_HEIGHT_SOURCES)
     for name, (model, method) in specs.items():
-        layout = complete_city(partial, bvae, model, keep_existing=True, method=method, seed=seed)
+        layout = complete_city(partial, bvae, model, GenerationOptions(keep_existing=True, method=method, seed=seed))
         generated = {int(b): True for b in layout.generated_blocks if hidden[b]}
         blocks = np.array(sorted(generated), dtype=np.int64)
         metrics = evaluate_layout(graph, list(zip(layout.footprints, layout.block, layout.height)), generated)

@@ -25,6 +25,7 @@ def main() -> int:
     from engine.citygraph import read_city_graph
     from engine.evaluate import evaluate_layout
     from engine.layout import complete_city
+    from engine.options import GenerationOptions
     from engine.resources import shipped_model
     from engine.train_bvae import load_model
     from engine.train_gmae import load_gmae
@@ -47,9 +48,11 @@ def main() -> int:
             noise, temperature = (float(v) for v in setting.split(":"))
             rows = []
             for seed in range(args.seeds):
-                layout = complete_city(graph, bvae, gmae, keep_existing=False, fill_open_space=True, prior_fraction=0.0, seed=seed,
-                                       choice_noise=noise, temperature=temperature, tidy=args.tidy,
-                                       codes_from=args.codes_from)
+                layout = complete_city(graph, bvae, gmae,
+                                       GenerationOptions(keep_existing=False, fill_open_space=True,
+                                                         prior_fraction=0.0, seed=seed, choice_noise=noise,
+                                                         temperature=temperature, tidy=args.tidy,
+                                                         codes_from=args.codes_from))
                 generated = {int(b): True for b in layout.generated_blocks if scored[b]}
                 rows.append(evaluate_layout(graph, list(zip(layout.footprints, layout.block, layout.height)),
                                             generated))

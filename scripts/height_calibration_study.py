@@ -31,6 +31,7 @@ from engine.bvae_data import split_cells  # noqa: E402
 from engine.citygraph import read_city_graph  # noqa: E402
 from engine.height_calibration import REAL_SOURCES, STRENGTH, calibrate_layout_heights  # noqa: E402
 from engine.layout import complete_city  # noqa: E402
+from engine.options import GenerationOptions
 from engine.resources import shipped_model  # noqa: E402
 from engine.runtime import use_threads  # noqa: E402
 from engine.schema import HEIGHT_SOURCES  # noqa: E402
@@ -55,8 +56,9 @@ def study_city(path: str, bvae, gmae, fraction: float, seeds, strengths) -> Dict
     cells = split_cells(graph.centroids)
     rows: Dict[str, list] = {"cell": [], "real": [], MODEL: [], MEDIAN: [], **{f"calibrated {s:g}": [] for s in strengths}}
     for seed in seeds:
-        layout = complete_city(graph, bvae, gmae, keep_existing=False, prior_fraction=fraction, seed=seed,
-                               calibrate_heights=False)
+        layout = complete_city(graph, bvae, gmae,
+                               GenerationOptions(keep_existing=False, prior_fraction=fraction, seed=seed,
+                                                 calibrate_heights=False))
         kept_real = [h for h, o in zip(layout.height, layout.origin) if o >= 0 and real_source[o] and np.isfinite(h)]
         if not kept_real:
             continue

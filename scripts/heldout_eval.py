@@ -100,12 +100,16 @@ def heldout_layout(graph, bvae, gmae, fraction: float, seed: int, method: str, t
     where ``test`` (bool per block) and its neighbours need it; ``steps``, ``schedule`` and (gmae_pool)
     ``candidates``, where given, replace the defaults."""
     from engine.layout import complete_city
+    from engine.options import GenerationOptions
     kind, method_steps, method_schedule = METHODS[method]
     steps, schedule = steps or method_steps, schedule or method_schedule
-    return complete_city(graph, bvae, gmae, keep_existing=False, fill_open_space=True, prior_fraction=fraction, steps=steps,
-                         schedule=schedule, method=kind, seed=seed, decode=with_neighbours(graph, test),
-                         tidy=method not in RAW, codes_from="pool" if method in POOL else "bins",
-                         candidates=candidates if candidates and method in POOL else METHOD_CANDIDATES.get(method))
+    candidates = candidates if candidates and method in POOL else METHOD_CANDIDATES.get(method)
+    return complete_city(graph, bvae, gmae,
+                         GenerationOptions(keep_existing=False, fill_open_space=True, prior_fraction=fraction,
+                                           steps=steps, schedule=schedule, method=kind, seed=seed,
+                                           tidy=method not in RAW, codes_from="pool" if method in POOL else "bins",
+                                           candidates=candidates),
+                         decode=with_neighbours(graph, test))
 
 
 def score_heldout(graph, bvae, gmae, fraction: float, seed: int, method: str, test: np.ndarray,

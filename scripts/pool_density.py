@@ -27,6 +27,7 @@ def main() -> int:
     import engine.generate as generation
     from heldout_eval import city_cells, print_header
     from engine.layout import complete_city, decode_codes
+    from engine.options import GenerationOptions
     from engine.resources import shipped_model
     from engine.runtime import use_threads
     from engine.train_bvae import load_model
@@ -57,7 +58,9 @@ def main() -> int:
         for fraction in args.fractions:
             for seed in args.seeds:
                 picked_codes.clear()
-                layout = complete_city(graph, bvae, gmae, keep_existing=False, fill_open_space=True, prior_fraction=fraction, seed=seed,
+                layout = complete_city(graph, bvae, gmae,
+                                       GenerationOptions(keep_existing=False, fill_open_space=True,
+                                                         prior_fraction=fraction, seed=seed),
                                        decode=cells)
                 blocks = np.array([b for b in layout.generated_blocks if cells[b] and int(b) in picked_codes])
                 codes = np.stack([picked_codes[int(b)][0] for b in blocks])                   # (n, K, D)

@@ -75,6 +75,7 @@ def run_city(graph, test_only: bool, bvae, gmae, args) -> Dict:
     variants' and real spread."""
     from engine.evaluate import known_layouts, wd_5d
     from engine.layout import complete_city
+    from engine.options import GenerationOptions
     from heldout_eval import REAL_HEIGHT_SOURCES
     runs: Dict[str, list] = {name: [] for name in ROWS}
     real, _ = known_layouts(graph, {})
@@ -83,10 +84,12 @@ def run_city(graph, test_only: bool, bvae, gmae, args) -> Dict:
     for blocks, neighbours in draw_areas(graph, args.areas, np.random.default_rng(0), test_only):
         area = np.zeros(graph.n_blocks, dtype=bool)
         area[blocks] = True
-        variants = [complete_city(graph, bvae, gmae, regenerate=area, seed=s) for s in range(args.variants)]
+        variants = [complete_city(graph, bvae, gmae, GenerationOptions(seed=s),
+                                  regenerate=area) for s in range(args.variants)]
         runs[DEFAULT].append(scored(graph, variants[0], blocks))
         for name in BASELINES:
-            runs[name].append(scored(graph, complete_city(graph, bvae, gmae, regenerate=area, method=name), blocks))
+            runs[name].append(scored(graph, complete_city(graph, bvae, gmae, GenerationOptions(method=name),
+                                                          regenerate=area), blocks))
         layouts = [area_layouts(graph, variant, blocks) for variant in variants]
         spread_made.append(float(np.mean([wd_5d(a, b) for a, b in combinations(layouts, 2)])))
         spread_real.append(wd_5d([real[int(b)] for b in blocks], [real[int(b)] for b in neighbours]))

@@ -20,6 +20,7 @@ def main() -> int:
     import numpy as np
     from engine.citygraph import read_city_graph
     from engine.layout import complete_city
+    from engine.options import GenerationOptions
     from engine.style import StyleSource
     from engine.train_bvae import load_model
     from engine.train_gmae import city_codes, load_gmae
@@ -61,8 +62,10 @@ def main() -> int:
         print(f"| {name} (real, occupied blocks) | - | {own[0]:.1f} | {own[1]:.1f} | {own[2]:.1f} |")
         curves[name] = {"real": own, "points": []}
         for strength in (int(v) for v in args.strengths.split(",")):
-            layout = complete_city(target, bvae, gmae, keep_existing=False, fill_open_space=True, prior_fraction=0.0, seed=0,
-                                   style=source, style_strength=strength, codes_from="bins")
+            layout = complete_city(target, bvae, gmae,
+                                   GenerationOptions(keep_existing=False, fill_open_space=True, prior_fraction=0.0,
+                                                     seed=0, style_strength=strength, codes_from="bins"),
+                                   style=source)
             g = stats(target, layout)
             curves[name]["points"].append((strength, *g))
             print(f"| {name} | {strength} | {g[0]:.1f} | {g[1]:.1f} | {g[2]:.1f} |", flush=True)

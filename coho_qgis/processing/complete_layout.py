@@ -6,6 +6,7 @@ from qgis.core import QgsProcessingParameterBoolean
 
 from . import city_inputs
 from .layout_tool import OUTPUT_HELP, LayoutTool
+from ..engine.options import GenerationOptions as Defaults
 
 
 class CompleteLayout(LayoutTool):
@@ -34,7 +35,7 @@ class CompleteLayout(LayoutTool):
         self.add_layout_parameters()
         self.addParameter(QgsProcessingParameterBoolean(
             self.ADAPT, "Adapt the GMAE to this city first (as Learn from this city does, kept in memory)",
-            defaultValue=False))
+            defaultValue=Defaults.adapt))
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
-        return self.run_layout(parameters, context, feedback, keep_existing=True, prior_fraction=None)
+        return self.run_layout(parameters, context, feedback, self.generation_options(parameters, context))

@@ -6,6 +6,7 @@ from qgis.core import QgsProcessingParameterNumber
 
 from . import city_inputs, style_city
 from .layout_tool import OUTPUT_HELP, LayoutTool
+from ..engine.options import STYLE_STRENGTH
 
 
 class GenerateLayout(LayoutTool):
@@ -40,7 +41,7 @@ class GenerateLayout(LayoutTool):
             0.0, minValue=0.0, maxValue=1.0))
         style_city.add_style_parameters(self)
         self.addParameter(QgsProcessingParameterNumber(self.STYLE_STRENGTH, "Style strength (super nodes per block)",
-                                                       defaultValue=4, minValue=0, maxValue=32))
+                                                       defaultValue=STYLE_STRENGTH, minValue=0, maxValue=32))
         self.add_layout_parameters()
 
     def checkParameterValues(self, parameters, context):  # noqa: N802
@@ -62,6 +63,8 @@ class GenerateLayout(LayoutTool):
             style = style_city.style_source(self, parameters, context, feedback, models[0],
                                             self.parameterAsInt(parameters, self.SEED, context), self.STYLE_END)
             start = self.STYLE_END
-        return self.run_layout(parameters, context, feedback, keep_existing=False, prior_fraction=fraction,
-                               style=style, style_strength=self.parameterAsInt(parameters, self.STYLE_STRENGTH, context),
-                               models=models, progress_start=start)
+        options = self.generation_options(
+            parameters, context, keep_existing=False, prior_fraction=fraction,
+            style_strength=self.parameterAsInt(parameters, self.STYLE_STRENGTH, context) if style is not None else 0)
+        return self.run_layout(parameters, context, feedback, options, style=style, models=models,
+                               progress_start=start)

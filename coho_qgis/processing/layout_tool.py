@@ -1,4 +1,6 @@
-"""What *Complete layout* and *Generate layout* share: models, schedule, block options, the buildings output.
+"""What *Complete layout*, *Generate layout* and *Regenerate area* share: models, schedule, block options, the
+run's ``engine.options.GenerationOptions`` built from the parameters (``LayoutTool.generation_options``, the
+Processing tools' one binding), ``engine.layout_run.run_layouts`` run on them, and the buildings output.
 
 The buildings output is the command line's: the fields of ``engine.layout.building_fields`` (those of
 ``engine.schema.BUILDING_FIELDS``, their text fields ``engine.schema.STRING_WIDTH`` wide, so a Shapefile keeps
@@ -18,6 +20,7 @@ from qgis.core import (QgsProcessing, QgsProcessingException, QgsProcessingParam
 
 from . import city_inputs
 from .base import CohoAlgorithm
+from ..engine.options import CODE_SOURCES, METHODS, SCHEDULES, GenerationOptions as Defaults
 from ..threads import HEIGHT_MODULES, LAYOUT_MODULES
 
 #: what the help texts say about the output's fields (docs/outputs.md has the whole table)
@@ -74,11 +77,7 @@ class LayoutTool(ModelTool):
     METHOD, TIDY, CODES = "METHOD", "TIDY", "CODES"
     FILL_HEIGHTS, FILL_OPEN_SPACE, CALIBRATE_HEIGHTS = "FILL_HEIGHTS", "FILL_OPEN_SPACE", "CALIBRATE_HEIGHTS"
     ADAPT = "ADAPT"
-    #: the share of the bar adapting the GMAE takes (after the city graph), where asked for
-    ADAPT_SHARE = 20.0
-    SCHEDULES = ("cosine", "linear", "log")
-    METHODS = ("gmae", "random", "copy", "independent")     # engine.layout.METHODS, without importing torch
-    CODE_SOURCES = ("pool", "bins")                         # engine.layout.CODE_SOURCES
+    SCHEDULES, METHODS, CODE_SOURCES = SCHEDULES, METHODS, CODE_SOURCES     # engine.options: no torch imported
     CODE_CHOICES = ("automatic",) + CODE_SOURCES             # automatic: pool, or bins with a style city
     #: the share of the progress bar reading and the city graph take, then generation (to 90), then writing
     GRAPH_END, GENERATION_END = 30.0, 90.0
@@ -91,20 +90,22 @@ class LayoutTool(ModelTool):
 
     def add_layout_parameters(self) -> None:
         self.add_model_parameters()
-        self.addParameter(QgsProcessingParameterNumber(self.STEPS, "Generation steps T", defaultValue=12, minValue=1,
-                                                       maxValue=100))
-        self.addParameter(QgsProcessingParameterEnum(self.SCHEDULE, "Schedule", list(self.SCHEDULES), defaultValue=0))
-        self.addParameter(QgsProcessingParameterNumber(self.SEED, "Random seed", defaultValue=0, minValue=0))
+        self.addParameter(QgsProcessingParameterNumber(self.STEPS, "Generation steps T", defaultValue=Defaults.steps,
+                                                       minValue=1, maxValue=100))
+        self.addParameter(QgsProcessingParameterEnum(self.SCHEDULE, "Schedule", list(self.SCHEDULES),
+                                                     defaultValue=self.SCHEDULES.index(Defaults.schedule)))
+        self.addParameter(QgsProcessingParameterNumber(self.SEED, "Random seed", defaultValue=Defaults.seed,
+                                                       minValue=0))
         self.addParameter(QgsProcessingParameterBoolean(
             self.FILL_OPEN_SPACE, "Fill open space too (blocks the data marks as parks, water, cemeteries, pitches)",
-            defaultValue=False))
+            defaultValue=Defaults.fill_open_space))
         self.addParameter(QgsProcessingParameterBoolean(
-            self.FILL_HEIGHTS, "Predict missing heights of kept buildings", defaultValue=True))
+            self.FILL_HEIGHTS, "Predict missing heights of kept buildings", defaultValue=Defaults.fill_kept_heights))
         self.addParameter(QgsProcessingParameterBoolean(
             self.CALIBRATE_HEIGHTS, "Set generated heights from the known heights around them (where at least 30 "
-            "kept buildings have a real height)", defaultValue=True))
+            "kept buildings have a real height)", defaultValue=Defaults.calibrate_heights))
         method = QgsProcessingParameterEnum(self.METHOD, "Method (gmae: COHO; the others are baselines)",
-                                            list(self.METHODS), defaultValue=0)
+                                            list(self.METHODS), defaultValue=self.METHODS.index(Defaults.method))
         method.setFlags(method.flags() | QgsProcessingParameterDefinition.FlagAdvanced)
         self.addParameter(method)
         codes = QgsProcessingParameterEnum(
@@ -115,7 +116,7 @@ class LayoutTool(ModelTool):
         self.addParameter(codes)
         tidy = QgsProcessingParameterBoolean(
             self.TIDY, "Keep generated buildings inside their block (moved, or cut) and remove overlaps",
-            defaultValue=True)
+            defaultValue=Defaults.tidy)
         tidy.setFlags(tidy.flags() | QgsProcessingParameterDefinition.FlagAdvanced)
         self.addParameter(tidy)
         self.addParameter(QgsProcessingParameterFeatureSink(self.OUTPUT, "Buildings", QgsProcessing.TypeVectorPolygon))
@@ -129,73 +130,73 @@ class LayoutTool(ModelTool):
         return self.METHODS[self.parameterAsEnum(parameters, self.METHOD, context)] \
             if self.parameterDefinition(self.METHOD) is not None else "gmae"
 
-    def fills_heights(self, parameters, context) -> bool:
-        return self.parameterDefinition(self.FILL_HEIGHTS) is not None and \
-            self.parameterAsBool(parameters, self.FILL_HEIGHTS, context)
+    def has(self, name: str) -> bool:
+        return self.parameterDefinition(name) is not None
+
+    def generation_options(self, parameters, context, **fixed) -> Defaults:
+        """The run's options from this tool's parameters (those it lacks keep their defaults) and ``fixed``
+        (what the tool decides, e.g. ``keep_existing``): the Processing tools' one binding of them."""
+        from ..engine.errors import InputError
+        values = {"steps": self.parameterAsInt(parameters, self.STEPS, context),
+                  "schedule": self.SCHEDULES[self.parameterAsEnum(parameters, self.SCHEDULE, context)],
+                  "seed": self.parameterAsInt(parameters, self.SEED, context),
+                  "method": self.method(parameters, context), "codes_from": self.code_source(parameters, context),
+                  "tidy": self.parameterAsBool(parameters, self.TIDY, context),
+                  "calibrate_heights": self.parameterAsBool(parameters, self.CALIBRATE_HEIGHTS, context)}
+        for name, key in ((self.FILL_OPEN_SPACE, "fill_open_space"), (self.FILL_HEIGHTS, "fill_kept_heights"),
+                          (self.ADAPT, "adapt")):
+            if self.has(name):
+                values[key] = self.parameterAsBool(parameters, name, context)
+        values.update(fixed)
+        try:
+            return Defaults(**values)
+        except InputError as err:
+            raise QgsProcessingException(str(err)) from err
 
     def prepareAlgorithm(self, parameters, context, feedback):  # noqa: N802
         ok = super().prepareAlgorithm(parameters, context, feedback)
-        if ok and self.fills_heights(parameters, context):
+        if ok and self.has(self.FILL_HEIGHTS) and self.parameterAsBool(parameters, self.FILL_HEIGHTS, context):
             self.load_native_modules(HEIGHT_MODULES)
         return ok
 
-    def run_layout(self, parameters, context, feedback, keep_existing: bool, prior_fraction, style=None,
-                   style_strength: int = 0, models=None, progress_start: float = 0.0):
-        """``models``: the (bvae, gmae) pair where the caller loaded it already; ``progress_start``: where the
-        bar stands when the city graph is begun (after a style city)."""
+    def layouts(self, parameters, context, feedback, options: Defaults, style=None, regenerate=None, models=None,
+                progress_start: float = 0.0):
+        """(the city graph, its working and output CRS, the ``engine.layout_run.LayoutRun`` of ``options``):
+        the shared part of the layout tools. ``models``: the (bvae, gmae) pair where the caller loaded it
+        already; ``progress_start``: where the bar stands when the city graph is begun (after a style city);
+        ``regenerate``: a callable (graph, working CRS) -> bool per block, the blocks of a redesign."""
         self.load_native_modules()           # before the engine's imports (``threads``)
-        from .. import qgis_io
-        from ..engine import schema
         from ..engine.errors import InputError
-        from ..engine.layout import building_fields, building_rows, complete_city, fill_kept_heights
+        from ..engine.layout_run import run_layouts
         from ..engine.progress import Cancelled
-        from ..styles import write_style_beside
-        method = self.method(parameters, context)
-        bvae, gmae = models or self.models(parameters, context, gmae_needed=method != "random")
+        bvae, gmae = models or self.models(parameters, context, gmae_needed=options.method != "random")
         graph, working, output_crs = city_inputs.city_graph(self, parameters, context, feedback,
                                                             progress_start=progress_start,
                                                             progress_end=self.GRAPH_END)
-        generation_start = self.GRAPH_END
-        if gmae is not None and self.parameterDefinition(self.ADAPT) is not None and \
-                self.parameterAsBool(parameters, self.ADAPT, context):
-            from ..engine.adapt import AdaptConfig, adapted_if_enough
-            feedback.setProgressText("adapting the GMAE to this city")
-            generation_start = self.GRAPH_END + self.ADAPT_SHARE
-            try:
-                gmae, _, line = adapted_if_enough(
-                    graph, bvae, gmae, AdaptConfig(seed=self.parameterAsInt(parameters, self.SEED, context)),
-                    city_inputs.engine_progress(feedback, self.GRAPH_END, generation_start))
-            except Cancelled:
-                raise city_inputs.cancelled() from None
-            feedback.pushInfo(line)
+        area = None if regenerate is None else regenerate(graph, working)
         feedback.setProgressText("generating")
-        fill_open_space = self.parameterAsBool(parameters, self.FILL_OPEN_SPACE, context)
         try:
-            layout = complete_city(graph, bvae, gmae, keep_existing=keep_existing, prior_fraction=prior_fraction,
-                                   steps=self.parameterAsInt(parameters, self.STEPS, context),
-                                   schedule=self.SCHEDULES[self.parameterAsEnum(parameters, self.SCHEDULE, context)],
-                                   seed=self.parameterAsInt(parameters, self.SEED, context), style=style,
-                                   style_strength=style_strength if style is not None else 0, method=method,
-                                   tidy=self.parameterAsBool(parameters, self.TIDY, context),
-                                   codes_from=self.code_source(parameters, context), fill_open_space=fill_open_space,
-                                   calibrate_heights=self.parameterAsBool(parameters, self.CALIBRATE_HEIGHTS, context),
-                                   progress=city_inputs.engine_progress(feedback, generation_start,
-                                                                        self.GENERATION_END))
+            run = run_layouts(graph, bvae, gmae, options, style=style, regenerate=area,
+                              progress=city_inputs.engine_progress(feedback, self.GRAPH_END, self.GENERATION_END),
+                              log=feedback.pushInfo)
         except Cancelled:
             raise city_inputs.cancelled() from None
         except InputError as err:
             raise QgsProcessingException(str(err)) from err
         if feedback.isCanceled():
             raise city_inputs.cancelled()
-        filled = None                        # None: not asked for
-        if self.fills_heights(parameters, context):
-            feedback.setProgressText("predicting missing heights of kept buildings")
-            try:
-                filled = fill_kept_heights(graph, layout, bvae=bvae)
-            except InputError as err:
-                raise QgsProcessingException(str(err)) from err
-            if feedback.isCanceled():
-                raise city_inputs.cancelled()
+        return graph, working, output_crs, run, area
+
+    def run_layout(self, parameters, context, feedback, options: Defaults, style=None, models=None,
+                   progress_start: float = 0.0):
+        """One layout of ``options`` written to the buildings output (``layouts`` has the arguments)."""
+        from .. import qgis_io
+        from ..engine import schema
+        from ..engine.layout import building_fields, building_rows
+        from ..styles import write_style_beside
+        graph, working, output_crs, run, _ = self.layouts(parameters, context, feedback, options, style, None,
+                                                          models, progress_start)
+        layout = run.layouts[0]
         # schema.BUILDING_FIELDS (text STRING_WIDTH wide), then the input attributes the city graph's buildings
         # carry (engine.layout) at the format's default width: an input value is any length (a name, a
         # website), and a sink rejects a feature whose text exceeds its field's width
@@ -213,7 +214,7 @@ class LayoutTool(ModelTool):
         style_file = write_style_beside(dest, aliases={new: old for old, new in renamed.items()})
         if renamed:
             feedback.pushInfo(qgis_io.renames_line(renamed))
-        for line in self.summary(graph, layout, filled, fill_open_space):
+        for line in self.summary(graph, layout, run.filled, options.fill_open_space):
             feedback.pushInfo(line)
         if style_file:
             feedback.pushInfo(f"Style: {style_file} (the file opens coloured by height)")

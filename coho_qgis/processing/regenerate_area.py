@@ -9,6 +9,7 @@ from qgis.core import (QgsCoordinateTransform, QgsProcessing, QgsProcessingConte
 
 from . import city_inputs
 from .layout_tool import LayoutTool
+from ..engine.options import MAX_VARIANTS
 
 
 class RegenerateArea(LayoutTool):
@@ -44,7 +45,7 @@ class RegenerateArea(LayoutTool):
             self.FILL_EMPTY, "Fill empty blocks of the area too (a park or rail land being redeveloped)",
             defaultValue=False))
         self.addParameter(QgsProcessingParameterNumber(self.VARIANTS, "Variants", defaultValue=3, minValue=1,
-                                                       maxValue=50))
+                                                       maxValue=MAX_VARIANTS))
         self.add_layout_parameters()
         self.removeParameter(self.FILL_OPEN_SPACE)           # a redesign fills only the area (FILL_EMPTY)
         self.removeParameter(self.OUTPUT)
@@ -77,44 +78,23 @@ class RegenerateArea(LayoutTool):
             raise QgsProcessingException(str(err)) from err
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
-        self.load_native_modules()
+        self.load_native_modules()           # before the engine's imports (``threads``)
         from ..engine.errors import InputError
-        from ..engine.layout import complete_city, fill_kept_heights, write_layouts
-        from ..engine.progress import Cancelled
+        from ..engine.layout import write_layouts
         from ..engine.schema import variant_layers
         from ..styles import write_style_beside
         output = self.parameterAsFileOutput(parameters, self.OUTPUT_VARIANTS, context)
-        method = self.method(parameters, context)
-        bvae, gmae = self.models(parameters, context, gmae_needed=method != "random")
-        graph, working, _ = city_inputs.city_graph(self, parameters, context, feedback, progress_end=self.GRAPH_END)
-        area = self.area_blocks(parameters, context, graph, working)
-        variants = self.parameterAsInt(parameters, self.VARIANTS, context)
-        seed = self.parameterAsInt(parameters, self.SEED, context)
-        share = (self.GENERATION_END - self.GRAPH_END) / variants
-        layouts = []
+        options = self.generation_options(
+            parameters, context, fill_empty=self.parameterAsBool(parameters, self.FILL_EMPTY, context),
+            variants=self.parameterAsInt(parameters, self.VARIANTS, context))
+        graph, _, _, run, area = self.layouts(
+            parameters, context, feedback, options,
+            regenerate=lambda graph, working: self.area_blocks(parameters, context, graph, working))
         try:
-            for k in range(variants):
-                feedback.setProgressText(f"variant {k + 1} of {variants}")
-                start = self.GRAPH_END + k * share
-                layout = complete_city(
-                    graph, bvae, gmae, keep_existing=True, regenerate=area,
-                    fill_empty=self.parameterAsBool(parameters, self.FILL_EMPTY, context),
-                    steps=self.parameterAsInt(parameters, self.STEPS, context),
-                    schedule=self.SCHEDULES[self.parameterAsEnum(parameters, self.SCHEDULE, context)],
-                    seed=seed + k, method=method, tidy=self.parameterAsBool(parameters, self.TIDY, context),
-                    codes_from=self.code_source(parameters, context),
-                    calibrate_heights=self.parameterAsBool(parameters, self.CALIBRATE_HEIGHTS, context),
-                    progress=city_inputs.engine_progress(feedback, start, start + share))
-                if self.fills_heights(parameters, context):
-                    fill_kept_heights(graph, layout, bvae=bvae)
-                layouts.append(layout)
-            if feedback.isCanceled():
-                raise Cancelled()
-            write_layouts(output, graph, layouts)
-        except Cancelled:
-            raise city_inputs.cancelled() from None
+            write_layouts(output, graph, run.layouts)
         except InputError as err:
             raise QgsProcessingException(str(err)) from err
+        layouts, variants, seed = run.layouts, options.variants, options.seed
         generated = sorted(set(int(b) for b in layouts[0].generated_blocks))
         feedback.pushInfo(f"Regenerated {len(generated)} of the area's {int(area.sum())} blocks (the others are known "
                           f"to be empty) in {variants} variants, seeds {seed} to {seed + variants - 1}; every other "

@@ -29,8 +29,8 @@ def imported_modules(*args):
 
 def test_only_the_model_commands_load_torch(tmp_path, queens_pbf):
     """prepare and codec-eval run no model and do not import torch (with the modules that need it, 0.8 s
-    and 185 MB of every process here)."""
-    assert "torch" in imported_modules("generate", "--help")
+    and 185 MB of every process here); nor does generate --help, whose defaults are ``engine.options``'."""
+    assert "torch" not in imported_modules("generate", "--help")
     assert "torch" not in imported_modules("--help")
     city = tmp_path / "queens.gpkg"
     modules = imported_modules("prepare", queens_pbf, "-o", str(city),

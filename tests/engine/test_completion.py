@@ -25,19 +25,21 @@ def shipped():
 
 def test_open_space_receives_no_generated_building_unless_asked(demo_graph, shipped):
     from engine.layout import complete_city, open_space_blocks
+    from engine.options import GenerationOptions
     open_space = np.flatnonzero(open_space_blocks(demo_graph))
     assert len(open_space) >= 1 and all(demo_graph.known_reason[b] == "landuse" for b in open_space)
     for kwargs in ({"keep_existing": True}, {"keep_existing": False, "prior_fraction": 0.0}):
-        layout = complete_city(demo_graph, *shipped, **kwargs)
+        layout = complete_city(demo_graph, *shipped, GenerationOptions(**kwargs))
         assert not set(open_space) & set(layout.generated_blocks.tolist())
         assert not set(open_space) & set(np.array(layout.block)[np.array(layout.source) == "generated"].tolist())
-        filled = complete_city(demo_graph, *shipped, fill_open_space=True, **kwargs)
+        filled = complete_city(demo_graph, *shipped, GenerationOptions(fill_open_space=True, **kwargs))
         assert set(open_space) <= set(filled.generated_blocks.tolist())
 
 
 def test_completion_keeps_every_building_also_those_in_no_block(demo_graph, shipped):
     from engine.layout import complete_city
-    layout = complete_city(demo_graph, *shipped, keep_existing=True)
+    from engine.options import GenerationOptions
+    layout = complete_city(demo_graph, *shipped, GenerationOptions(keep_existing=True))
     kept = [i for i, s in enumerate(layout.source) if s in ("prior", "unassigned")]
     assert len(kept) == len(demo_graph.buildings)
     assert (demo_graph.building_block < 0).sum() == sum(s == "unassigned" for s in layout.source) > 0

@@ -107,10 +107,13 @@ def test_level_major_logits_are_the_logits_reordered():
 
 def test_decoding_in_chunks_gives_the_same_layout(monkeypatch, tiny_models, queens_window_graph):
     from engine import layout as layout_module
+    from engine.options import GenerationOptions
     bvae, gmae, _, _, _ = tiny_models
-    whole = layout_module.complete_city(queens_window_graph, bvae, gmae, keep_existing=False, prior_fraction=0.0)
+    whole = layout_module.complete_city(queens_window_graph, bvae, gmae,
+                                        GenerationOptions(keep_existing=False, prior_fraction=0.0))
     monkeypatch.setattr(layout_module, "DECODE_CHUNK", 7)
-    parts = layout_module.complete_city(queens_window_graph, bvae, gmae, keep_existing=False, prior_fraction=0.0)
+    parts = layout_module.complete_city(queens_window_graph, bvae, gmae,
+                                        GenerationOptions(keep_existing=False, prior_fraction=0.0))
     # the same up to float32 rounding (matrix products of other batch sizes): GEOS may cut such a footprint
     # into another list of vertices (a collinear one more or less), so areas are compared, not vertices
     assert len(whole.footprints) > 0 and parts.block == whole.block
@@ -122,11 +125,13 @@ def test_decoding_in_chunks_gives_the_same_layout(monkeypatch, tiny_models, quee
 @pytest.mark.parametrize("batch, workers", [(64, 2), (8, 3), (8, 5)])
 def test_worker_processes_give_the_same_layout(monkeypatch, tiny_models, queens_window_graph, batch, workers):
     from engine import layout as layout_module
+    from engine.options import GenerationOptions
     bvae, gmae, _, _, _ = tiny_models
     monkeypatch.setattr(layout_module, "DECODE_BATCH", batch)        # small batches: several rounds of turns
     monkeypatch.setattr(layout_module, "DECODE_CHUNK", 4 * batch)
-    run = lambda n: layout_module.complete_city(queens_window_graph, bvae, gmae, keep_existing=False,
-                                                prior_fraction=0.3, seed=2, workers=n)
+    run = lambda n: layout_module.complete_city(queens_window_graph, bvae, gmae,
+                                                GenerationOptions(keep_existing=False, prior_fraction=0.3, seed=2,
+                                                                  workers=n))
     one, split = run(1), run(workers)
     assert len(one.generated_blocks) > batch * (workers - 1)          # every process decodes some blocks
     assert len(one.footprints) > 0 and split.block == one.block and split.source == one.source
@@ -154,11 +159,12 @@ def test_drawn_bins_are_the_counts_of_cumulative_sums_below_the_draw():
 def test_gmae_trains_and_completes_a_city(tmp_path, tiny_models, queens_window_graph):
     from osgeo import ogr
     from engine.layout import complete_city, open_space_blocks, write_layout
+    from engine.options import GenerationOptions
     from engine.schema import BUILDING_FIELDS
     bvae, gmae, codes, meta, _ = tiny_models
     open_space = open_space_blocks(queens_window_graph)              # parks, water: left empty
     assert meta["history"] and meta["history"][-1]["step"] == 30
-    layout = complete_city(queens_window_graph, bvae, gmae, keep_existing=True, seed=0)
+    layout = complete_city(queens_window_graph, bvae, gmae, GenerationOptions(keep_existing=True, seed=0))
     sources = np.array(layout.source)
     occupied = queens_window_graph.n_buildings_per_block > 0         # completion keeps every existing building
     assert int((sources == "prior").sum()) == int(queens_window_graph.n_buildings_per_block[occupied].sum())
@@ -170,13 +176,15 @@ def test_gmae_trains_and_completes_a_city(tmp_path, tiny_models, queens_window_g
     names = [layer.GetLayerDefn().GetFieldDefn(i).GetName() for i in range(layer.GetLayerDefn().GetFieldCount())]
     coho = names[:len(BUILDING_FIELDS)]                              # then the kept buildings' OSM tags
     assert coho == [name for name, _ in BUILDING_FIELDS] and max(len(n) for n in coho) <= 10   # Shapefile-ready
-    generation = complete_city(queens_window_graph, bvae, gmae, keep_existing=False, prior_fraction=0.0, seed=0)
+    generation = complete_city(queens_window_graph, bvae, gmae,
+                               GenerationOptions(keep_existing=False, prior_fraction=0.0, seed=0))
     assert set(generation.source) <= {"generated"}
     assert len(generation.generated_blocks) == queens_window_graph.n_blocks - open_space.sum()
 
 
 def test_super_nodes_steer_but_never_appear(tiny_models, queens_window_graph):
     from engine.layout import complete_city
+    from engine.options import GenerationOptions
     from engine.style import StyleSource, with_super_nodes
     bvae, gmae, codes, _, _ = tiny_models
     source = StyleSource.from_codes(codes, occupied=queens_window_graph.n_buildings_per_block > 0)
@@ -187,8 +195,8 @@ def test_super_nodes_steer_but_never_appear(tiny_models, queens_window_graph):
     n = queens_window_graph.n_blocks
     assert len(q) == n + 3 * n and p[n:].all() and not g[n:].any()
     assert all(i < n <= j for i, j in edges[len(codes.edges):])          # each super node joins one block
-    layout = complete_city(queens_window_graph, bvae, gmae, keep_existing=False, prior_fraction=0.0,
-                           style=source, style_strength=3)
+    layout = complete_city(queens_window_graph, bvae, gmae,
+                           GenerationOptions(keep_existing=False, prior_fraction=0.0, style_strength=3), style=source)
     assert max(layout.block) < n and len(layout.generated_blocks) == n
 
 
@@ -213,6 +221,7 @@ def test_nearest_rows_equal_a_full_comparison_ties_to_the_lower_index(queens_win
 
 def test_baselines_generate_every_block_and_copy_takes_the_nearest_shape(tiny_models, queens_window_graph):
     from engine.layout import complete_city, nearest_rows
+    from engine.options import GenerationOptions
     bvae, gmae, codes, _, _ = tiny_models
     bank = gmae.bank
     assert len(bank.s) == int((codes.has_code & (codes.split == 0)).sum()) and bank.q.shape[1] == 8
@@ -226,13 +235,13 @@ def test_baselines_generate_every_block_and_copy_takes_the_nearest_shape(tiny_mo
     assert np.allclose(np.take_along_axis(d, rows, 1)[:, -1], np.sort(d, axis=1)[:, 3])
     n = queens_window_graph.n_blocks
     for method in ("copy", "independent", "random"):
-        layout = complete_city(queens_window_graph, bvae, gmae, keep_existing=False, prior_fraction=0.5,
-                               method=method, seed=1)
+        layout = complete_city(queens_window_graph, bvae, gmae,
+                               GenerationOptions(keep_existing=False, prior_fraction=0.5, method=method, seed=1))
         prior_blocks = {b for b, s in zip(layout.block, layout.source) if s == "prior"}
         assert not prior_blocks & set(layout.generated_blocks.tolist())
         assert len(prior_blocks) + len(layout.generated_blocks) == n
-        again = complete_city(queens_window_graph, bvae, gmae, keep_existing=False, prior_fraction=0.5,
-                              method=method, seed=1)
+        again = complete_city(queens_window_graph, bvae, gmae,
+                              GenerationOptions(keep_existing=False, prior_fraction=0.5, method=method, seed=1))
         assert [f.wkb for f in again.footprints] == [f.wkb for f in layout.footprints]
 
 
@@ -312,6 +321,7 @@ def test_pool_codes_come_from_the_candidates_and_keep_the_priors(tiny_models, qu
     one under the GMAE's prediction; priors keep theirs; one candidate gives the copy baseline's codes."""
     from engine.generate import CodePool, pick_from_pool
     from engine.layout import complete_city, nearest_rows
+    from engine.options import GenerationOptions
     bvae, gmae, codes, _, _ = tiny_models
     pool_q = gmae.bank.q
     options = nearest_rows(codes.s, gmae.bank.s, 3)
@@ -333,10 +343,11 @@ def test_pool_codes_come_from_the_candidates_and_keep_the_priors(tiny_models, qu
         scores = [logp[i, np.arange(pool_q.shape[1]), pool_q[k]].mean() for k in options[b]]
         assert np.isclose(score[i], max(scores), atol=1e-5)
         assert np.array_equal(picked[i], pool_q[options[b][int(np.argmax(scores))]])
-    one = complete_city(queens_window_graph, bvae, gmae, keep_existing=False, prior_fraction=0.0,
-                        candidates=1, seed=1)                               # pool: the default
-    copy = complete_city(queens_window_graph, bvae, gmae, keep_existing=False, prior_fraction=0.0,
-                         method="copy", seed=1)
+    one = complete_city(queens_window_graph, bvae, gmae,
+                        GenerationOptions(keep_existing=False, prior_fraction=0.0, candidates=1,
+                                          seed=1))                               # pool: the default
+    copy = complete_city(queens_window_graph, bvae, gmae,
+                         GenerationOptions(keep_existing=False, prior_fraction=0.0, method="copy", seed=1))
     assert [f.wkb for f in one.footprints] == [f.wkb for f in copy.footprints]
 
 

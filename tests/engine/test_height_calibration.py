@@ -20,9 +20,12 @@ def block_means(layout, heights):
 @pytest.fixture(scope="module")
 def layouts(demo_graph, shipped):  # noqa: F811
     from engine.layout import complete_city
+    from engine.options import GenerationOptions
     bvae, gmae = shipped
-    return [complete_city(demo_graph, bvae, gmae, keep_existing=False, prior_fraction=0.5, seed=1,
-                          calibrate_heights=calibrate) for calibrate in (True, False)]
+    return [complete_city(demo_graph, bvae, gmae,
+                          GenerationOptions(keep_existing=False, prior_fraction=0.5, seed=1,
+                                            calibrate_heights=calibrate)) for calibrate in (True,
+                          False)]
 
 
 def test_generated_heights_follow_the_known_heights_around_them(demo_graph, layouts):  # noqa: F811

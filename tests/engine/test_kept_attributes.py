@@ -46,11 +46,12 @@ def reference():
 def completed(demo_graph, tmp_path_factory):
     """The demo completed by the shipped models, its kept heights filled, written as the CLI writes it."""
     from engine.layout import complete_city, fill_kept_heights, write_layout
+    from engine.options import GenerationOptions
     from engine.resources import shipped_model
     from engine.train_bvae import load_model
     from engine.train_gmae import load_gmae
     layout = complete_city(demo_graph, load_model(shipped_model("bvae.pt")), load_gmae(shipped_model("gmae.pt")),
-                           keep_existing=True)
+                           GenerationOptions(keep_existing=True))
     fill_kept_heights(demo_graph, layout)
     path = str(tmp_path_factory.mktemp("layout") / "completed.gpkg")
     write_layout(path, demo_graph, layout)

@@ -88,9 +88,12 @@ def test_shifts_inside_move_each_footprint_as_little_as_it_needs():
 def test_generated_city_has_no_overlap_and_nothing_outside(tiny_models, queens_window_graph):
     from engine.evaluate import evaluate_layout
     from engine.layout import complete_city
+    from engine.options import GenerationOptions
     bvae, gmae, _, _, _ = tiny_models
-    layouts = {tidy: complete_city(queens_window_graph, bvae, gmae, keep_existing=False, prior_fraction=0.0,
-                                   tidy=tidy) for tidy in (False, True)}
+    layouts = {tidy: complete_city(queens_window_graph, bvae, gmae,
+                                   GenerationOptions(keep_existing=False, prior_fraction=0.0,
+                                                     tidy=tidy)) for tidy in (False,
+                                   True)}
     scores = {}
     for tidy, layout in layouts.items():
         generated = {int(b): True for b in layout.generated_blocks}

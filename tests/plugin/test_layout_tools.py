@@ -98,9 +98,23 @@ def test_generate_layout_with_a_style_city(coho_provider, helsinki_pbf, tiny_mod
         run_tool("coho:generatewithstyle", {"ROADS": f"{helsinki_pbf}|layername=lines", "OUTPUT": "memory:"})
 
 
-def test_layout_tools_offer_every_engine_method_and_schedule():
-    from coho_qgis.processing.layout_tool import LayoutTool
-    from engine.generate import SCHEDULES
-    from engine.layout import CODE_SOURCES, METHODS
-    assert LayoutTool.METHODS == METHODS and LayoutTool.SCHEDULES == SCHEDULES
-    assert LayoutTool.CODE_SOURCES == CODE_SOURCES and LayoutTool.CODE_CHOICES[1:] == CODE_SOURCES
+def test_the_tools_defaults_are_the_engines_and_each_parameter_reaches_the_options(coho_provider):
+    """Issue 28: one options object; a tool left at its defaults runs the engine's default options, and a
+    parameter the user changes reaches them (the Processing tools' one binding)."""
+    from qgis.core import QgsApplication, QgsProcessingContext
+    from coho_qgis.engine.options import GenerationOptions      # the plugin's copy of the engine
+    context = QgsProcessingContext()
+    for tool, fixed in (("coho:completelayout", {}), ("coho:generatelayout", {"keep_existing": False}),
+                        ("coho:regeneratearea", {"variants": 3})):
+        algorithm = QgsApplication.processingRegistry().createAlgorithmById(tool)
+        defaults = {d.name(): d.defaultValue() for d in algorithm.parameterDefinitions()}
+        assert algorithm.generation_options(defaults, context, **fixed) == GenerationOptions(**fixed), tool
+        changed = {**defaults, "STEPS": 5, "SCHEDULE": 2, "SEED": 7, "METHOD": 2, "CODES": 2, "TIDY": False,
+                   "CALIBRATE_HEIGHTS": False, "FILL_HEIGHTS": False}
+        assert algorithm.generation_options(changed, context, **fixed) == GenerationOptions(
+            steps=5, schedule="log", seed=7, method="copy", codes_from="bins", tidy=False, calibrate_heights=False,
+            fill_kept_heights=False, **fixed), tool
+    complete = QgsApplication.processingRegistry().createAlgorithmById("coho:completelayout")
+    defaults = {d.name(): d.defaultValue() for d in complete.parameterDefinitions()}
+    assert complete.generation_options({**defaults, "ADAPT": True, "FILL_OPEN_SPACE": True}, context) == \
+        GenerationOptions(adapt=True, fill_open_space=True)

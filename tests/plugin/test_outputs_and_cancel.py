@@ -109,6 +109,7 @@ def test_a_cancelled_run_raises_and_writes_nothing(coho_provider, roads_gpkg, tm
 
 def test_the_progress_callback_changes_no_building_and_stops_the_work(helsinki_graph):
     from engine.layout import DECODE_BATCH, complete_city
+    from engine.options import GenerationOptions
     from engine.progress import Cancelled
     from engine.resources import shipped_model
     from engine.train_bvae import load_model
@@ -116,8 +117,8 @@ def test_the_progress_callback_changes_no_building_and_stops_the_work(helsinki_g
     bvae, gmae = load_model(shipped_model("bvae.pt")), load_gmae(shipped_model("gmae.pt"))
     for keep in (True, False):
         calls = []
-        plain = complete_city(helsinki_graph, bvae, gmae, keep_existing=keep, seed=5)
-        watched = complete_city(helsinki_graph, bvae, gmae, keep_existing=keep, seed=5,
+        plain = complete_city(helsinki_graph, bvae, gmae, GenerationOptions(keep_existing=keep, seed=5))
+        watched = complete_city(helsinki_graph, bvae, gmae, GenerationOptions(keep_existing=keep, seed=5),
                                 progress=lambda f, m: calls.append((f, m)))
         assert len(plain.footprints) > 100 and watched.block == plain.block and watched.source == plain.source
         assert np.array_equal(watched.height, plain.height, equal_nan=True) and watched.step == plain.step
@@ -138,5 +139,5 @@ def test_the_progress_callback_changes_no_building_and_stops_the_work(helsinki_g
             if sum(m.startswith(stage) for m in seen) == nth:
                 raise Cancelled()
         with pytest.raises(Cancelled):
-            complete_city(helsinki_graph, bvae, gmae, keep_existing=False, progress=stop)
+            complete_city(helsinki_graph, bvae, gmae, GenerationOptions(keep_existing=False), progress=stop)
         assert sum(m.startswith(stage) for m in seen) == nth and seen[-1].startswith(stage)   # no call after

@@ -75,7 +75,7 @@ def test_qgis_process_interrupted_by_ctrl_c_fails_and_writes_nothing(tmp_path, q
     process, lines, sent = generate(), [], None
     for line in process.stdout:                  # the step texts say when generation runs
         lines.append(line)
-        if sent is None and line.startswith("generation step 3 of"):
+        if sent is None and "generation step 3 of" in line:     # after the bar's dots, maybe
             process.send_signal(signal.SIGINT)
             sent = time.monotonic()
     process.wait(timeout=60)

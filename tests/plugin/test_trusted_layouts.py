@@ -319,13 +319,14 @@ def test_city_codes_report_progress_can_be_cancelled_and_are_the_same(queens_win
 
 def test_completion_reports_its_encoding_stage(helsinki_graph):
     from engine.layout import complete_city
+    from engine.options import GenerationOptions
     from engine.resources import shipped_model
     from engine.train_bvae import load_model
     from engine.train_gmae import load_gmae
     bvae = load_model(shipped_model("bvae.pt"))
     gmae = load_gmae(shipped_model("gmae.pt"), bvae=bvae)
     messages = []
-    complete_city(helsinki_graph, bvae, gmae, steps=2, progress=lambda f, m: messages.append((f, m)))
+    complete_city(helsinki_graph, bvae, gmae, GenerationOptions(steps=2), progress=lambda f, m: messages.append((f, m)))
     encoding = [f for f, m in messages if m == "encoding blocks"]
     first_step = next(k for k, (_, m) in enumerate(messages) if m.startswith("generation step"))
     assert len(encoding) >= 3 and all(f <= 0.1 for f in encoding)     # 16 blocks a piece, then the batch
