@@ -109,11 +109,11 @@ gmae-card:  ## the GMAE's model card from its file and make heldout's JSON
 
 ablate-bvae:  ## the block VAE ablation (backbone, slot-wise or pooled readout), Queens, 25 epochs each: a table
 	mkdir -p out/eval
-	$(OPENBLAS_ENV) $(PY) scripts/bvae_ablation.py > out/eval/bvae_ablation.md
+	$(OPENBLAS_ENV) $(PY) studies/bvae_ablation.py > out/eval/bvae_ablation.md
 
 ablate:  ## the GMAE ablation (backbone, depth, mask range, schedule, T) on held-out cells: a table (about 30 min)
 	mkdir -p out/eval
-	$(OPENBLAS_ENV) $(PY) scripts/gmae_ablation.py --json out/eval/ablation.json > out/eval/ablation.md
+	$(OPENBLAS_ENV) $(PY) studies/gmae_ablation.py --json out/eval/ablation.json > out/eval/ablation.md
 	cat out/eval/ablation.md
 
 HELDOUT_ARGS ?= --cities $(HELDOUT_CITIES) --fractions 0 0.5 --seeds 1 --resamples 200

@@ -5,7 +5,7 @@ Where a city has no tagged height and no levels (Monaco's extract, 99 % of Vanco
 them: each block holding buildings to fill is encoded with every height hidden (as a block of such a
 city is), its own code decoded, and each building takes the height its slot decodes to. A building the
 codec left out of its block's slots (more buildings than slots) takes the median of its block's decoded
-heights; a building in no block takes the median of its city's decoded block medians. Measured against the flat default in docs/heights.md (``scripts/height_study.py
+heights; a building in no block takes the median of its city's decoded block medians. Measured against the flat default in docs/heights.md (``studies/height_study.py
 --bvae``).
 """
 

@@ -11,7 +11,7 @@ where ``m`` is the median of the layout's generated heights. The level comes fro
 (taller for a larger footprint in a denser block, as the block VAE reads it) from the model, at a quarter of
 its log spread: the model's variation tells real heights apart only weakly, and more of it costs accuracy.
 ``height_src`` then says ``calibrated``. ``STRENGTH`` and ``NEIGHBOURS`` were chosen on training cities
-and are measured on the held-out ones in docs/heights.md (``scripts/height_calibration_study.py``).
+and are measured on the held-out ones in docs/heights.md (``studies/height_calibration_study.py``).
 """
 
 from __future__ import annotations

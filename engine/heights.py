@@ -20,7 +20,7 @@ city median is used. Where nothing is known, a ``fallback`` reading (the block V
 ``engine.decoded_heights``) is used where the caller gives one, else ``DEFAULT_HEIGHT_M``. ``height_src``
 then says ``predicted``, ``city median``, ``block VAE`` or ``default``.
 
-Measured in docs/heights.md (``scripts/height_study.py``).
+Measured in docs/heights.md (``studies/height_study.py``).
 """
 
 from __future__ import annotations

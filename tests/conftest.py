@@ -76,16 +76,18 @@ def queens_window_graph(queens_pbf):
 
 
 @pytest.fixture(scope="session")
-def tiny_models(tmp_path_factory, queens_window_graph):
+def tiny_models(tmp_path_factory, helsinki_graph):
+    """A tiny block VAE and GMAE trained on the demo city (Helsinki), so that the tests of the models run on a
+    fresh clone: (bvae, gmae, the city's codes, the GMAE's meta, their folder)."""
     from engine.bvae import BVAEConfig
     from engine.bvae_data import encode_graphs
     from engine.train_bvae import TrainConfig, load_model, train_bvae
     from engine.train_gmae import GMAETrainConfig, city_codes, load_gmae, train_gmae
     folder = tmp_path_factory.mktemp("models")
-    train_bvae(encode_graphs([queens_window_graph]), str(folder / "bvae.pt"),
+    train_bvae(encode_graphs([helsinki_graph]), str(folder / "bvae.pt"),
                BVAEConfig(hidden=16, heads=2, depth=1, latent=8, cond=16), TrainConfig(epochs=2, batch=16, threads=1))
     bvae = load_model(str(folder / "bvae.pt"))
-    codes = city_codes(queens_window_graph, bvae)
+    codes = city_codes(helsinki_graph, bvae)
     meta = train_gmae([codes], bvae, str(folder / "gmae.pt"),
                       train=GMAETrainConfig(steps=30, batch=4, eval_every=10, threads=1))
     return bvae, load_gmae(str(folder / "gmae.pt")), codes, meta, folder

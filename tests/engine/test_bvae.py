@@ -14,8 +14,9 @@ from engine.train_bvae import TrainConfig, load_model, train_bvae
 
 
 @pytest.fixture(scope="module")
-def queens_arrays(queens_window_graph):
-    return encode_graphs([queens_window_graph])
+def city_arrays(helsinki_graph):
+    """The demo city's encoded blocks (on a fresh clone too)."""
+    return encode_graphs([helsinki_graph])
 
 
 def test_spatial_split_keeps_cells_whole(queens_window_graph):
@@ -31,23 +32,23 @@ def test_spatial_split_keeps_cells_whole(queens_window_graph):
     assert shares == pytest.approx(SPLIT_SHARES, abs=0.03)
 
 
-def test_encoded_arrays(queens_arrays, queens_window_graph):
-    a = queens_arrays
+def test_encoded_arrays(city_arrays, helsinki_graph):
+    a = city_arrays
     assert a.slots.shape[1:] == (240, 9) and a.mask.shape[1:] == (16, 16) and a.frame.shape[1] == 13
-    assert len(a) == int((queens_window_graph.known & ~queens_window_graph.at_edge).sum())
+    assert len(a) == int((helsinki_graph.known & ~helsinki_graph.at_edge).sum())
     assert a.mask.mean() > 0.8                                           # the axis frame mostly lies inside
     assert set(np.unique(a.split)) <= {TRAIN, VAL, TEST, -1}     # -1: a cell not well mapped
 
 
-def test_dataset_file_round_trip(tmp_path, queens_arrays):
+def test_dataset_file_round_trip(tmp_path, city_arrays):
     path = str(tmp_path / "blocks.npz")
-    queens_arrays.save(path)
+    city_arrays.save(path)
     back = BlockArrays.load(path)
-    assert np.array_equal(back.slots, queens_arrays.slots, equal_nan=True) and back.cities == queens_arrays.cities
+    assert np.array_equal(back.slots, city_arrays.slots, equal_nan=True) and back.cities == city_arrays.cities
 
 
-def test_model_features_invert(queens_arrays):
-    slots = queens_arrays.slots
+def test_model_features_invert(city_arrays):
+    slots = city_arrays.slots
     norm = Normaliser.fit(slots, 6, 40)
     t = model_inputs(slots, norm)
     logits = np.where(t["exists"] > 0.5, 10.0, -10.0)
@@ -98,8 +99,8 @@ def test_dimq_equal_percentile_bins():
     assert sample_sigma(bank, 7, np.random.default_rng(1)).shape == (7, 3)
 
 
-def test_tiny_training_run_learns_and_writes_a_loadable_model(tmp_path, queens_arrays):
-    arrays = queens_arrays
+def test_tiny_training_run_learns_and_writes_a_loadable_model(tmp_path, city_arrays):
+    arrays = city_arrays
     path = str(tmp_path / "bvae.pt")
     config = BVAEConfig(hidden=16, heads=2, depth=2, latent=8, cond=16)
     meta = train_bvae(arrays, path, config, TrainConfig(epochs=4, batch=16, lr=3e-3, threads=1))
@@ -115,13 +116,13 @@ def test_tiny_training_run_learns_and_writes_a_loadable_model(tmp_path, queens_a
         assert torch.equal(v, w), k
 
 
-def test_interrupted_training_resumes_to_the_same_model(tmp_path, queens_arrays, monkeypatch):
+def test_interrupted_training_resumes_to_the_same_model(tmp_path, city_arrays, monkeypatch):
     from engine import train_bvae as module
     config, train = BVAEConfig(hidden=16, heads=2, depth=1, latent=8, cond=16), TrainConfig(epochs=3, batch=32,
                                                                                               threads=1)
-    train_bvae(queens_arrays, str(tmp_path / "whole.pt"), config, train, checkpoint=str(tmp_path / "w.ckpt"))
+    train_bvae(city_arrays, str(tmp_path / "whole.pt"), config, train, checkpoint=str(tmp_path / "w.ckpt"))
     original, calls = module.losses, {"n": 0}
-    per_epoch = int(np.ceil((queens_arrays.split == TRAIN).sum() / train.batch))
+    per_epoch = int(np.ceil((city_arrays.split == TRAIN).sum() / train.batch))
 
     def interrupted(*args):
         calls["n"] += 1
@@ -131,9 +132,9 @@ def test_interrupted_training_resumes_to_the_same_model(tmp_path, queens_arrays,
 
     monkeypatch.setattr(module, "losses", interrupted)
     with pytest.raises(KeyboardInterrupt):
-        train_bvae(queens_arrays, str(tmp_path / "resumed.pt"), config, train, checkpoint=str(tmp_path / "r.ckpt"))
+        train_bvae(city_arrays, str(tmp_path / "resumed.pt"), config, train, checkpoint=str(tmp_path / "r.ckpt"))
     monkeypatch.setattr(module, "losses", original)
-    train_bvae(queens_arrays, str(tmp_path / "resumed.pt"), config, train, checkpoint=str(tmp_path / "r.ckpt"),
+    train_bvae(city_arrays, str(tmp_path / "resumed.pt"), config, train, checkpoint=str(tmp_path / "r.ckpt"),
                resume=True)
     whole, resumed = load_model(str(tmp_path / "whole.pt")), load_model(str(tmp_path / "resumed.pt"))
     for key, value in whole.model.state_dict().items():
@@ -166,27 +167,27 @@ def tiny_step(arrays, **changes):
     return model, out, parts
 
 
-def test_row_count_head_decides_existence(queens_arrays):
+def test_row_count_head_decides_existence(city_arrays):
     """With row counts, a row's first n columns exist, n predicted per row; it trains without errors."""
-    model, out, parts = tiny_step(queens_arrays, row_counts=True)
+    model, out, parts = tiny_step(city_arrays, row_counts=True)
     assert float(parts["counts"]) > 0
     live = model.existence(out).view(8, 6, 40) > 0
     counts = live.sum(-1)
     assert torch.equal(live, torch.arange(40)[None, None, :] < counts[..., None])   # a prefix of each row
 
 
-def test_evaluation_rows_on_a_tiny_model(tmp_path, queens_arrays, queens_window_graph):
+def test_evaluation_rows_on_a_tiny_model(tmp_path, city_arrays, helsinki_graph):
     from engine.bvae_eval import evaluate_bvae
     path = str(tmp_path / "tiny.pt")
-    train_bvae(queens_arrays, path, BVAEConfig(hidden=16, heads=2, depth=1, latent=8, cond=16),
+    train_bvae(city_arrays, path, BVAEConfig(hidden=16, heads=2, depth=1, latent=8, cond=16),
                TrainConfig(epochs=2, batch=16, threads=1))
-    results = evaluate_bvae(load_model(path), [queens_window_graph], train_arrays=queens_arrays, levels=(5, 20),
+    results = evaluate_bvae(load_model(path), [helsinki_graph], train_arrays=city_arrays, levels=(5, 20),
                             kmeans_k=8, vq_epochs=1, split=TRAIN, refine_steps=3)
     assert set(results) == {"codec", "bvae", "dimq_l5", "dimq_l20", "dimq_l20_tidied", "bvae_refined",
                             "dimq_l20_refined", "kmeans", "vq"}
     for row in results.values():
         assert {"pos_err_pct", "count_err_pct", "coverage_err_pct"} <= set(row) and row["n_test_blocks"] > 10
-        assert row["by_city"]["queens-window"]["pos_err_pct"] == pytest.approx(row["pos_err_pct"])
+        assert row["by_city"]["helsinki"]["pos_err_pct"] == pytest.approx(row["pos_err_pct"])
     tidied = results["dimq_l20_tidied"]        # as generation writes them: inside the block, no overlaps
     assert tidied["overlap_pct"] < 1e-6 and tidied["out_block_pct"] < 1e-6
     codec = results["codec"]                   # the codec's round trip: every building in its slot, no model
@@ -222,23 +223,23 @@ def test_well_mapped_cells_leave_sparsely_mapped_blocks_as_context(queens_window
     assert (split[cells != biggest] >= 0).sum() > 0
 
 
-def test_refining_mu_lowers_the_reconstruction_loss_and_leaves_the_model_as_it_was(tmp_path, queens_arrays):
+def test_refining_mu_lowers_the_reconstruction_loss_and_leaves_the_model_as_it_was(tmp_path, city_arrays):
     from engine.bvae import reconstruction_loss
     from engine.train_bvae import encode_all, refine_mu, to_tensors
     path = str(tmp_path / "tiny.pt")
-    train_bvae(queens_arrays, path, BVAEConfig(hidden=16, heads=2, depth=1, latent=8, cond=16),
+    train_bvae(city_arrays, path, BVAEConfig(hidden=16, heads=2, depth=1, latent=8, cond=16),
                TrainConfig(epochs=2, batch=16, threads=1))
     loaded = load_model(path)
     model = loaded.model
-    index = np.arange(min(40, len(queens_arrays)))
-    mu, _ = encode_all(model, queens_arrays, index, loaded.norm, loaded.codec)
+    index = np.arange(min(40, len(city_arrays)))
+    mu, _ = encode_all(model, city_arrays, index, loaded.norm, loaded.codec)
     before = [p.detach().clone() for p in model.parameters()]
     first = next(model.parameters())
     first.requires_grad_(False)                                      # mixed flags come back as they were
     model.train(True)
     with torch.inference_mode():                                     # a caller in inference mode
-        refined = refine_mu(model, queens_arrays, index, mu, loaded.norm, loaded.codec, steps=20)
-    t = to_tensors(queens_arrays, index, loaded.norm, loaded.codec)
+        refined = refine_mu(model, city_arrays, index, mu, loaded.norm, loaded.codec, steps=20)
+    t = to_tensors(city_arrays, index, loaded.norm, loaded.codec)
 
     def reconstruction(z):
         model.train(False)
@@ -250,22 +251,22 @@ def test_refining_mu_lowers_the_reconstruction_loss_and_leaves_the_model_as_it_w
     assert refined.shape == mu.shape and reconstruction(refined) < reconstruction(mu) - 0.1
     assert all(torch.equal(a, b) for a, b in zip(before, model.parameters()))       # decoder frozen
     assert not first.requires_grad and all(p.requires_grad for p in list(model.parameters())[1:])
-    again = refine_mu(model, queens_arrays, index, mu, loaded.norm, loaded.codec, steps=20)
+    again = refine_mu(model, city_arrays, index, mu, loaded.norm, loaded.codec, steps=20)
     assert np.array_equal(again, refined)                            # deterministic
-    assert np.array_equal(refine_mu(model, queens_arrays, index, mu, loaded.norm, loaded.codec, steps=0), mu)
+    assert np.array_equal(refine_mu(model, city_arrays, index, mu, loaded.norm, loaded.codec, steps=0), mu)
 
 
-def test_training_with_refined_targets_logs_their_loss(tmp_path, queens_arrays):
-    meta = train_bvae(queens_arrays, str(tmp_path / "tiny.pt"),
+def test_training_with_refined_targets_logs_their_loss(tmp_path, city_arrays):
+    meta = train_bvae(city_arrays, str(tmp_path / "tiny.pt"),
                       BVAEConfig(hidden=16, heads=2, depth=1, latent=8, cond=16),
                       TrainConfig(epochs=1, batch=16, threads=1, refine_steps=2))
     assert meta["history"][0]["train_refine"] > 0 and np.isfinite(meta["history"][0]["train_total"])
 
 
-def test_dropping_buildings_keeps_the_others_packed_in_order(queens_arrays):
+def test_dropping_buildings_keeps_the_others_packed_in_order(city_arrays):
     """The augmentation removes about its share of the buildings; the rest keep their features and order,
     packed at the start of their rows."""
-    slots = queens_arrays.slots
+    slots = city_arrays.slots
     dropped = drop_buildings(slots, 6, 40, 0.2, np.random.default_rng(0))
     before, after = slots[..., F["exists"]] > 0.5, dropped[..., F["exists"]] > 0.5
     assert 0.75 < after.sum() / before.sum() < 0.85
@@ -281,10 +282,10 @@ def test_dropping_buildings_keeps_the_others_packed_in_order(queens_arrays):
     assert np.array_equal(drop_buildings(slots, 6, 40, 0.0, np.random.default_rng(0)), slots, equal_nan=True)
 
 
-def test_a_predicted_built_share_scales_the_decoded_sizes(queens_arrays):
+def test_a_predicted_built_share_scales_the_decoded_sizes(city_arrays):
     """Decoding with a block's log built share gives back that share (up to the scaling limit), by one size
     factor per block; blocks without buildings are left as they are."""
-    slots = queens_arrays.slots
+    slots = city_arrays.slots
     norm = Normaliser.fit(slots, 6, 40)
     t = model_inputs(slots, norm)
     logits, shape_logits = np.where(t["exists"] > 0.5, 10.0, -10.0), np.eye(6)[t["shape"]] * 10
@@ -300,8 +301,8 @@ def test_a_predicted_built_share_scales_the_decoded_sizes(queens_arrays):
     assert np.allclose(built_share(far)[t["built"]], 1.5 ** 2 * share[t["built"]], rtol=1e-3)   # the limit
 
 
-def test_block_heads_train_and_the_count_head_decides_how_many_exist(queens_arrays):
-    model, out, parts = tiny_step(queens_arrays, share_head=True, block_count=True)
+def test_block_heads_train_and_the_count_head_decides_how_many_exist(city_arrays):
+    model, out, parts = tiny_step(city_arrays, share_head=True, block_count=True)
     assert float(parts["share"]) > 0 and float(parts["block_count"]) > 0
     assert model.share_head[0].weight.grad.abs().sum() > 0
     out["log_count"] = torch.log1p(torch.tensor([0.0, 1, 2, 3, 5, 8, 13, 240]))

@@ -54,10 +54,10 @@ def test_generation_keeps_priors_and_fills_every_block():
     assert np.all(one.step[~prior] == 1)
 
 
-def test_city_codes_and_communities(tiny_models, queens_window_graph):
+def test_city_codes_and_communities(tiny_models, helsinki_graph):
     from engine.train_gmae import batch_of_communities
     bvae, _, codes, _, _ = tiny_models
-    assert codes.q.shape == (queens_window_graph.n_blocks, 8)
+    assert codes.q.shape == (helsinki_graph.n_blocks, 8)
     assert np.all(codes.q[codes.has_code] >= 0) and np.all(codes.q[~codes.has_code] == -1)
     batch = batch_of_communities([codes], np.random.default_rng(0), 3, 500.0)
     assert batch["targets"].any() and torch.all(batch["masked"][batch["targets"]])
@@ -105,14 +105,14 @@ def test_level_major_logits_are_the_logits_reordered():
         assert torch.allclose(model.logits_by_level(features), model.logits(features).transpose(1, 2), atol=1e-6)
 
 
-def test_decoding_in_chunks_gives_the_same_layout(monkeypatch, tiny_models, queens_window_graph):
+def test_decoding_in_chunks_gives_the_same_layout(monkeypatch, tiny_models, helsinki_graph):
     from engine import layout as layout_module
     from engine.options import GenerationOptions
     bvae, gmae, _, _, _ = tiny_models
-    whole = layout_module.complete_city(queens_window_graph, bvae, gmae,
+    whole = layout_module.complete_city(helsinki_graph, bvae, gmae,
                                         GenerationOptions(keep_existing=False, prior_fraction=0.0))
     monkeypatch.setattr(layout_module, "DECODE_CHUNK", 7)
-    parts = layout_module.complete_city(queens_window_graph, bvae, gmae,
+    parts = layout_module.complete_city(helsinki_graph, bvae, gmae,
                                         GenerationOptions(keep_existing=False, prior_fraction=0.0))
     # the same up to float32 rounding (matrix products of other batch sizes): GEOS may cut such a footprint
     # into another list of vertices (a collinear one more or less), so areas are compared, not vertices
@@ -122,14 +122,14 @@ def test_decoding_in_chunks_gives_the_same_layout(monkeypatch, tiny_models, quee
                for a, b in zip(whole.footprints, parts.footprints))
 
 
-@pytest.mark.parametrize("batch, workers", [(64, 2), (8, 3), (8, 5)])
-def test_worker_processes_give_the_same_layout(monkeypatch, tiny_models, queens_window_graph, batch, workers):
+@pytest.mark.parametrize("batch, workers", [(24, 2), (8, 3), (8, 5)])
+def test_worker_processes_give_the_same_layout(monkeypatch, tiny_models, helsinki_graph, batch, workers):
     from engine import layout as layout_module
     from engine.options import GenerationOptions
     bvae, gmae, _, _, _ = tiny_models
     monkeypatch.setattr(layout_module, "DECODE_BATCH", batch)        # small batches: several rounds of turns
     monkeypatch.setattr(layout_module, "DECODE_CHUNK", 4 * batch)
-    run = lambda n: layout_module.complete_city(queens_window_graph, bvae, gmae,
+    run = lambda n: layout_module.complete_city(helsinki_graph, bvae, gmae,
                                                 GenerationOptions(keep_existing=False, prior_fraction=0.3, seed=2,
                                                                   workers=n))
     one, split = run(1), run(workers)
@@ -156,55 +156,56 @@ def test_drawn_bins_are_the_counts_of_cumulative_sums_below_the_draw():
     assert torch.allclose(frequency, probabilities[0], atol=0.02)      # draws follow the distribution
 
 
-def test_gmae_trains_and_completes_a_city(tmp_path, tiny_models, queens_window_graph):
+def test_gmae_trains_and_completes_a_city(tmp_path, tiny_models, helsinki_graph):
     from osgeo import ogr
     from engine.layout import complete_city, open_space_blocks, write_layout
     from engine.options import GenerationOptions
     from engine.schema import BUILDING_FIELDS
     bvae, gmae, codes, meta, _ = tiny_models
-    open_space = open_space_blocks(queens_window_graph)              # parks, water: left empty
+    open_space = open_space_blocks(helsinki_graph)              # parks, water: left empty
     assert meta["history"] and meta["history"][-1]["step"] == 30
-    layout = complete_city(queens_window_graph, bvae, gmae, GenerationOptions(keep_existing=True, seed=0))
+    layout = complete_city(helsinki_graph, bvae, gmae, GenerationOptions(keep_existing=True, seed=0))
     sources = np.array(layout.source)
-    occupied = queens_window_graph.n_buildings_per_block > 0         # completion keeps every existing building
-    assert int((sources == "prior").sum()) == int(queens_window_graph.n_buildings_per_block[occupied].sum())
+    occupied = helsinki_graph.n_buildings_per_block > 0         # completion keeps every existing building
+    assert int((sources == "prior").sum()) == int(helsinki_graph.n_buildings_per_block[occupied].sum())
     assert set(layout.generated_blocks.tolist()) == set(np.flatnonzero(~occupied & ~open_space).tolist())
     path = str(tmp_path / "out.gpkg")
-    write_layout(path, queens_window_graph, layout)
+    write_layout(path, helsinki_graph, layout)
     data = ogr.Open(path)
     layer = data.GetLayerByName("buildings")
     names = [layer.GetLayerDefn().GetFieldDefn(i).GetName() for i in range(layer.GetLayerDefn().GetFieldCount())]
     coho = names[:len(BUILDING_FIELDS)]                              # then the kept buildings' OSM tags
     assert coho == [name for name, _ in BUILDING_FIELDS] and max(len(n) for n in coho) <= 10   # Shapefile-ready
-    generation = complete_city(queens_window_graph, bvae, gmae,
+    generation = complete_city(helsinki_graph, bvae, gmae,
                                GenerationOptions(keep_existing=False, prior_fraction=0.0, seed=0))
     assert set(generation.source) <= {"generated"}
-    assert len(generation.generated_blocks) == queens_window_graph.n_blocks - open_space.sum()
+    assert len(generation.generated_blocks) == helsinki_graph.n_blocks - open_space.sum()
 
 
-def test_super_nodes_steer_but_never_appear(tiny_models, queens_window_graph):
+def test_super_nodes_steer_but_never_appear(tiny_models, helsinki_graph):
     from engine.layout import complete_city
     from engine.options import GenerationOptions
     from engine.style import StyleSource, with_super_nodes
     bvae, gmae, codes, _, _ = tiny_models
-    source = StyleSource.from_codes(codes, occupied=queens_window_graph.n_buildings_per_block > 0)
-    prior = np.zeros(queens_window_graph.n_blocks, bool)
+    source = StyleSource.from_codes(codes, occupied=helsinki_graph.n_buildings_per_block > 0)
+    prior = np.zeros(helsinki_graph.n_blocks, bool)
     generate = ~prior
     q, p, g, s, edges, xy = with_super_nodes(codes.q, prior, generate, codes.s, [tuple(e) for e in codes.edges],
                                              codes.centroids, source, 3, np.random.default_rng(0))
-    n = queens_window_graph.n_blocks
+    n = helsinki_graph.n_blocks
     assert len(q) == n + 3 * n and p[n:].all() and not g[n:].any()
     assert all(i < n <= j for i, j in edges[len(codes.edges):])          # each super node joins one block
-    layout = complete_city(queens_window_graph, bvae, gmae,
-                           GenerationOptions(keep_existing=False, prior_fraction=0.0, style_strength=3), style=source)
+    layout = complete_city(helsinki_graph, bvae, gmae,
+                           GenerationOptions(keep_existing=False, prior_fraction=0.0, style_strength=3, fill_open_space=True),
+                           style=source)
     assert max(layout.block) < n and len(layout.generated_blocks) == n
 
 
-def test_nearest_rows_equal_a_full_comparison_ties_to_the_lower_index(queens_window_graph):
+def test_nearest_rows_equal_a_full_comparison_ties_to_the_lower_index(helsinki_graph):
     from engine.errors import InputError
     from engine.gmae import shape_inputs
     from engine.layout import nearest_rows
-    s = shape_inputs(queens_window_graph.features)
+    s = shape_inputs(helsinki_graph.features)
     # exact ties: the even rows of 0..6 of s three times over, the odd ones twice, rows 7 and 9 eight times and
     # row 8 nine times (more ties than the k-d tree's candidates: the full comparison decides)
     pool = np.concatenate([s[::2], s[:7], s[:7], np.repeat(s[7:10], 8, axis=0)])
@@ -219,7 +220,7 @@ def test_nearest_rows_equal_a_full_comparison_ties_to_the_lower_index(queens_win
         nearest_rows(broken, pool, 4)
 
 
-def test_baselines_generate_every_block_and_copy_takes_the_nearest_shape(tiny_models, queens_window_graph):
+def test_baselines_generate_every_block_and_copy_takes_the_nearest_shape(tiny_models, helsinki_graph):
     from engine.layout import complete_city, nearest_rows
     from engine.options import GenerationOptions
     bvae, gmae, codes, _, _ = tiny_models
@@ -233,15 +234,17 @@ def test_baselines_generate_every_block_and_copy_takes_the_nearest_shape(tiny_mo
     assert np.array_equal(rows[:, 0], np.arange(5))
     assert np.all(np.diff(np.take_along_axis(d, rows, 1), axis=1) >= 0)
     assert np.allclose(np.take_along_axis(d, rows, 1)[:, -1], np.sort(d, axis=1)[:, 3])
-    n = queens_window_graph.n_blocks
+    n = helsinki_graph.n_blocks
     for method in ("copy", "independent", "random"):
-        layout = complete_city(queens_window_graph, bvae, gmae,
-                               GenerationOptions(keep_existing=False, prior_fraction=0.5, method=method, seed=1))
+        layout = complete_city(helsinki_graph, bvae, gmae,
+                               GenerationOptions(keep_existing=False, prior_fraction=0.5, method=method, seed=1,
+                                                fill_open_space=True))
         prior_blocks = {b for b, s in zip(layout.block, layout.source) if s == "prior"}
         assert not prior_blocks & set(layout.generated_blocks.tolist())
         assert len(prior_blocks) + len(layout.generated_blocks) == n
-        again = complete_city(queens_window_graph, bvae, gmae,
-                              GenerationOptions(keep_existing=False, prior_fraction=0.5, method=method, seed=1))
+        again = complete_city(helsinki_graph, bvae, gmae,
+                              GenerationOptions(keep_existing=False, prior_fraction=0.5, method=method, seed=1,
+                                                fill_open_space=True))
         assert [f.wkb for f in again.footprints] == [f.wkb for f in layout.footprints]
 
 
@@ -261,10 +264,10 @@ def test_copy_draws_among_its_candidates(tiny_models):
     assert np.array_equal(drawn, copy_rows(s, pool_s, 4, np.random.default_rng(2)))
 
 
-def test_independent_ignores_the_neighbours(tiny_models, queens_window_graph):
+def test_independent_ignores_the_neighbours(tiny_models, helsinki_graph):
     from engine.generate import scheduled_generation
     bvae, gmae, codes, _, _ = tiny_models
-    n = queens_window_graph.n_blocks
+    n = helsinki_graph.n_blocks
     prior = codes.has_code.copy()
     prior[: n // 2] = False
     first = scheduled_generation(gmae, codes.q, prior, ~prior, codes.s, [], codes.centroids, 1, seed=3)
@@ -316,7 +319,7 @@ def test_gmae_training_resumes_to_the_same_model(tmp_path, tiny_models):
         assert torch.allclose(value, resumed.state_dict()[key]), key
 
 
-def test_pool_codes_come_from_the_candidates_and_keep_the_priors(tiny_models, queens_window_graph):
+def test_pool_codes_come_from_the_candidates_and_keep_the_priors(tiny_models, helsinki_graph):
     """--codes-from pool: every generated block's code is one of its candidates' real codes, the most likely
     one under the GMAE's prediction; priors keep theirs; one candidate gives the copy baseline's codes."""
     from engine.generate import CodePool, pick_from_pool
@@ -343,13 +346,12 @@ def test_pool_codes_come_from_the_candidates_and_keep_the_priors(tiny_models, qu
         scores = [logp[i, np.arange(pool_q.shape[1]), pool_q[k]].mean() for k in options[b]]
         assert np.isclose(score[i], max(scores), atol=1e-5)
         assert np.array_equal(picked[i], pool_q[options[b][int(np.argmax(scores))]])
-    one = complete_city(queens_window_graph, bvae, gmae,
+    one = complete_city(helsinki_graph, bvae, gmae,
                         GenerationOptions(keep_existing=False, prior_fraction=0.0, candidates=1,
                                           seed=1))                               # pool: the default
-    copy = complete_city(queens_window_graph, bvae, gmae,
+    copy = complete_city(helsinki_graph, bvae, gmae,
                          GenerationOptions(keep_existing=False, prior_fraction=0.0, method="copy", seed=1))
     assert [f.wkb for f in one.footprints] == [f.wkb for f in copy.footprints]
-
 
 
 def test_gmae_training_on_two_threads_is_deterministic(tmp_path, tiny_models, queens_pbf):

@@ -85,19 +85,19 @@ def test_shifts_inside_move_each_footprint_as_little_as_it_needs():
         assert (a is None and b is None) or np.array_equal(a, b)
 
 
-def test_generated_city_has_no_overlap_and_nothing_outside(tiny_models, queens_window_graph):
+def test_generated_city_has_no_overlap_and_nothing_outside(tiny_models, helsinki_graph):
     from engine.evaluate import evaluate_layout
     from engine.layout import complete_city
     from engine.options import GenerationOptions
     bvae, gmae, _, _, _ = tiny_models
-    layouts = {tidy: complete_city(queens_window_graph, bvae, gmae,
+    layouts = {tidy: complete_city(helsinki_graph, bvae, gmae,
                                    GenerationOptions(keep_existing=False, prior_fraction=0.0,
                                                      tidy=tidy)) for tidy in (False,
                                    True)}
     scores = {}
     for tidy, layout in layouts.items():
         generated = {int(b): True for b in layout.generated_blocks}
-        scores[tidy] = evaluate_layout(queens_window_graph, list(zip(layout.footprints, layout.block,
+        scores[tidy] = evaluate_layout(helsinki_graph, list(zip(layout.footprints, layout.block,
                                                                      layout.height)), generated)
     assert scores[True]["overlap_pct"] < 1e-6 and scores[True]["out_block_pct"] < 1e-6
     assert len(layouts[True].footprints) <= len(layouts[False].footprints)

@@ -1,7 +1,7 @@
 """Generated heights in completion: the block VAE's as decoded against those calibrated to the city's known
 heights (``engine.height_calibration``), docs/heights.md.
 
-Usage: /usr/bin/python3 scripts/height_calibration_study.py CITY.gpkg [CITY.gpkg ...] [--fraction 0.5]
+Usage: /usr/bin/python3 studies/height_calibration_study.py CITY.gpkg [CITY.gpkg ...] [--fraction 0.5]
        [--seeds 1 2 3 4] [--strengths 0.25] [--resamples 2000] [--json OUT]
 
 Each city is generated with a share ``--fraction`` of its occupied blocks kept (the default method and
@@ -12,6 +12,8 @@ buildings against the mean real height of its real ones (block MAE, m). Rows: th
 generated building. With one strength, the 95 % interval of the calibrated MAE minus the block VAE's,
 from a paired bootstrap over 1 km cells (seeds pooled). Choose strengths on training cities; report on
 held-out ones.
+
+The table it reproduces: docs/heights.md, "Generated buildings in completion: calibrated to the city's known heights".
 """
 
 from __future__ import annotations

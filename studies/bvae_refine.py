@@ -1,11 +1,13 @@
 """The block VAE's amortisation gap, as a table: decoded layouts of the encoder's mu against mu refined by
 K Adam steps through the frozen decoder (``engine.train_bvae.refine_mu``), on a city's test and train blocks.
 
-Usage: /usr/bin/python3 scripts/bvae_refine.py [--city out/cities/queens.gpkg] [--model resources/models/bvae.pt]
+Usage: /usr/bin/python3 studies/bvae_refine.py [--city out/cities/queens.gpkg] [--model resources/models/bvae.pt]
        [--steps 10 30 50 200] [--train-blocks 200]
 Rows: the continuous mu (``bvae``), mu refined by K steps, and the refined mu through DIM-Q with a training
 sigma times noise (as generation decodes a code); each with the six reconstruction metrics of ``bvae-eval``
 against the real buildings, and the seconds the refinement took.
+
+The table it reproduces: docs/bvae.md, "The encoder's gap (version 0.6.0)".
 """
 
 from __future__ import annotations

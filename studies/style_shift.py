@@ -1,9 +1,11 @@
 """Semantic manipulation, measured: block statistics of Queens generated from roads with super nodes from a
 style city, at several strengths, beside the style city's own statistics (markdown on stdout).
 
-Usage: /usr/bin/python3 scripts/style_shift.py [--target queens] [--sources vancouver,liechtenstein]
+Usage: /usr/bin/python3 studies/style_shift.py [--target queens] [--sources vancouver,liechtenstein]
        [--strengths 0,1,2,4,8] [--png docs/img/style_shift.png]   (city graphs from make cities, the shipped
        models)
+
+The table it reproduces: docs/style.md, "Measured: Queens generated from its roads, styled by two other cities".
 """
 
 from __future__ import annotations

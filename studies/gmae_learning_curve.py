@@ -1,7 +1,7 @@
 """The GMAE's learning curve: how much it learns from how many training blocks, and what that does to the
 layouts the code pool writes.
 
-Usage: /usr/bin/python3 scripts/gmae_learning_curve.py [--shares 0.25 0.5 1] [--seeds 0 1] [--steps 600]
+Usage: /usr/bin/python3 studies/gmae_learning_curve.py [--shares 0.25 0.5 1] [--seeds 0 1] [--steps 600]
        [--bvae MODEL] [--gmae MODEL] [--out out/study/learning_curve]   (city graphs from make cities)
 
 Each run trains the GMAE as ``make train-gmae`` does (weight decay 0.01, isolation 0.1), but ``--steps``
@@ -11,6 +11,8 @@ and then, given the full code bank of the training cities (the pool's candidates
 by |CTS| / WD-5D / WD-CO of ``gmae_pool`` on the validation cells of three cities (F = 0 and 0.5, 2 seeds),
 with one torch thread as ``generate`` and ``heldout_eval.py`` score. The last row scores the shipped GMAE
 the same way.
+
+The table it reproduces: docs/gmae.md, "How much it learns from how much data (the models of 0.10.0)".
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """How well missing heights are predicted (docs/heights.md): every building with a tagged height (not
 derived from levels), its whole 1 km cell hidden in turn (cross-validation over cells).
 
-Usage: /usr/bin/python3 scripts/height_study.py CITY.gpkg [CITY.gpkg ...] [--folds 5] [--resamples 2000]
+Usage: /usr/bin/python3 studies/height_study.py CITY.gpkg [CITY.gpkg ...] [--folds 5] [--resamples 2000]
        [--base city|nearest] [--json OUT]
 
 The cells are dealt into folds; for each fold the heights and levels of every building in its cells are
@@ -12,6 +12,8 @@ feature) against levels x 3 m, on the buildings that have both. With ``--bvae MO
 where nothing is known (every height and level hidden): the block VAE's reading
 (``engine.decoded_heights``) against the flat default, on every building with a tagged height or levels. MAE and median absolute error in metres; the 95 %
 interval of the MAE difference against the better baseline from a bootstrap over the cells.
+
+The table it reproduces: docs/heights.md, "How good it is"; docs/heights.md, "A city where nothing is known (setting c)".
 """
 
 from __future__ import annotations

@@ -1,12 +1,14 @@
 """The GMAE ablation in the structure of the paper's Tab. 3, on held-out cells, as a markdown table.
 
-Usage: OPENBLAS_CORETYPE=SkylakeX /usr/bin/python3 scripts/gmae_ablation.py [--steps 600] [--seeds 3]
+Usage: OPENBLAS_CORETYPE=SkylakeX /usr/bin/python3 studies/gmae_ablation.py [--steps 600] [--seeds 3]
        [--json out/eval/ablation.json]   (``make ablate``)
 
 Every trained variant (backbone GAT / GCN / SAGE, depth 1-4, mask-ratio range) trains on the same cities,
 codes (the shipped block VAE), seed and budget, far smaller than the shipped model's; generation variants
 (schedule, T = 1 / 12 / 20) use the base variant. Each row: generation from roads alone (F = 0) of Queens
 and Liechtenstein, scored on their held-out test cells, mean over seeds.
+
+The table it reproduces: docs/gmae-ablation.md, "GMAE ablation (the structure of the paper's Tab. 3)"; docs/gmae.md, "Ablation (the structure of the paper's Tab. 3)".
 """
 
 from __future__ import annotations

@@ -1,10 +1,12 @@
 """A study: fine-tune the block VAE's decoder on de-quantised codes, the way generation decodes them.
 
-Usage: OPENBLAS_CORETYPE=SkylakeX /usr/bin/python3 scripts/bvae_dimq_finetune.py [--model M] [--epochs E]
+Usage: OPENBLAS_CORETYPE=SkylakeX /usr/bin/python3 studies/bvae_dimq_finetune.py [--model M] [--epochs E]
        [--lr LR] [--threads N] [-o OUT.pt] [--log LOG.jsonl]
 The encoder, the condition and the DIM-Q bins stay as they are (so every block keeps its code and the GMAE
 trained on them stays valid); only the decoder learns, from z = de-quantised mu plus a training sigma times
 noise. Reads the training cities of ``make train`` (out/cities/*.gpkg, cached in out/train/blocks.npz).
+
+The table it reproduces: docs/bvae.md, "Studies of version 0.9.3 (not kept)".
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@ the latent meets the slots (slot-wise or pooled readout), and the settings that 
 existence weight, KL weight, latent size, dropout and weight decay, a row-count head, the codec's spread
 columns, the width of the encoder's readout, mu regressed onto refined codes in training).
 
-Usage: OPENBLAS_CORETYPE=SkylakeX /usr/bin/python3 scripts/bvae_ablation.py [--city out/cities/queens.gpkg]
+Usage: OPENBLAS_CORETYPE=SkylakeX /usr/bin/python3 studies/bvae_ablation.py [--city out/cities/queens.gpkg]
        [--epochs 25] [--only NAME ...] [--threads 2] [--refine-steps K] [--keep DIR] [--seed S]
 Each variant trains on the city's training cells with the same seed (``--seed``: the weights' and
 sampling's; the split is always seed 0's) and settings and is scored on its test
@@ -11,6 +11,8 @@ cells (the bvae row: the continuous mu; the dimq_l20 row: the shipped codebook's
 dimq_l20_tidied: its footprints as generation writes them; with --refine-steps also bvae_refined and
 dimq_l20_refined, mu refined through the decoder). A relative comparison, far smaller than the shipped
 model's training.
+
+The table it reproduces: docs/bvae.md, "Ablation: backbone and readout"; docs/bvae.md, "What limits the codes (version 0.4.0)".
 """
 
 from __future__ import annotations

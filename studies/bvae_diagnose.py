@@ -3,7 +3,9 @@ test cells (does it fit what it learned from?), and how much of the position err
 decoded building count differs from the real one (with packed columns a wrong count shifts every nominal
 place of the row).
 
-Usage: /usr/bin/python3 scripts/bvae_diagnose.py [--model resources/models/bvae.pt] [--city out/cities/queens.gpkg]
+Usage: /usr/bin/python3 studies/bvae_diagnose.py [--model resources/models/bvae.pt] [--city out/cities/queens.gpkg]
+
+The table it reproduces: docs/bvae.md, "What limits the codes (version 0.4.0)".
 """
 
 from __future__ import annotations

@@ -2,12 +2,14 @@
 default pool, K = 4, tidied), and for every generated block of the held-out cells its K candidates' codes
 decoded in its own frame and their buildings counted (existence above the threshold, before tidying).
 
-Usage: /usr/bin/python3 scripts/pool_density.py [--cities liechtenstein queens] [--split test|val]
+Usage: /usr/bin/python3 studies/pool_density.py [--cities liechtenstein queens] [--split test|val]
        [--fractions 0 0.5] [--seeds 0 1]   (shipped models, city graphs from make cities)
 
 Columns: the blocks' real building count, what generation wrote, the picked candidate's decoded count, the
 candidates' mean / fewest / most, and how often the pick is the candidate with the most buildings (ties
 count as the most); chance is about 1 / K.
+
+The table it reproduces: docs/gmae.md, "The pool's choice leans to its densest candidate (version 0.9.3)".
 """
 
 from __future__ import annotations

@@ -2,11 +2,13 @@
 block's own code is set among the codes of its K - 1 shape-nearest training blocks (the pool that generation
 chooses from), and ``generate.pick_from_pool`` (the shipped scoring) picks one. Chance is 1 / K.
 
-Usage: /usr/bin/python3 scripts/pool_choice.py [--candidates 2 4 8] [--batches 25] [--seed 7]
+Usage: /usr/bin/python3 studies/pool_choice.py [--candidates 2 4 8] [--batches 25] [--seed 7]
        (shipped models, city graphs from make cities)
 
 "with context": the block's 500 m community, 55 % of its validation blocks masked (as for the validation
 loss); "shape alone": the same blocks with every edge removed. The own code is the last candidate, so a tie never favours it.
+
+The table it reproduces: docs/gmae.md, "What the GMAE's choice adds (version 0.8.0)".
 """
 
 from __future__ import annotations

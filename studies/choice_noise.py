@@ -1,10 +1,12 @@
 """The schedule's ranking noise and sampling temperature against |CTS| and WD-CO (held-out cells, F = 0).
 
-Usage: /usr/bin/python3 scripts/choice_noise.py [--cities queens liechtenstein] [--seeds 3]
+Usage: /usr/bin/python3 studies/choice_noise.py [--cities queens liechtenstein] [--seeds 3]
        [--settings 0:1 1:1 3:1 10:1 3:1.3 3:1.7 3:2.5]   (NOISE:TEMPERATURE pairs; shipped models)
        [--split test|val] [--codes-from bins|pool] [--tidy]
 Defaults: the held-out test cells, COHO's drawn bins, untidied output (the first study's settings); choose
 settings with --split val.
+
+The table it reproduces: docs/gmae.md, "Generation".
 """
 
 from __future__ import annotations

@@ -1,8 +1,10 @@
 """The socio-economic probe on Queens for three indicators and both classifiers (markdown on stdout).
 
-Usage: /usr/bin/python3 scripts/probe_table.py   (out/cities/queens.gpkg from make cities, shipped models)
+Usage: /usr/bin/python3 studies/probe_table.py   (out/cities/queens.gpkg from make cities, shipped models)
 Each row is ``python3 -m engine probe`` with the same arguments: tertile split, 5-fold cross-validation
 grouped by tract; balanced accuracy / ROC AUC out of fold.
+
+The table it reproduces: docs/probe.md, "Queens, with the shipped models (2026-12-21, version 0.10.0)".
 """
 
 from __future__ import annotations

@@ -1,6 +1,8 @@
 """Codec round trip of prepared cities over several slot grids, as a markdown table.
 
-Usage: /usr/bin/python3 scripts/codec_sweep.py [--cities out/cities] [--grids 4x30,5x40,6x40,8x40] NAME ...
+Usage: /usr/bin/python3 studies/codec_sweep.py [--cities out/cities] [--grids 4x30,5x40,6x40,8x40] NAME ...
+
+The table it reproduces: docs/codec.md, "Choosing the grid".
 """
 
 from __future__ import annotations
