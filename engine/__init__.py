@@ -11,9 +11,11 @@ The package reads as its pipeline, one module a stage:
 7. ``citygraph``   the whole ``prepare`` stage and its GeoPackage file
 8. ``codec``       canonical block frame, medial axis (``medial_axis``) and slot grid, both ways
 9. ``metrics``     the reconstruction metrics of the paper's Tab. 2 (``codec_eval`` for the codec)
-10. ``bvae``       the block VAE (``bvae_data`` its arrays, ``train_bvae`` its training, ``bvae_eval`` Tab. 2)
+10. ``bvae``       the block VAE (``bvae_data`` its arrays, ``bvae_model`` its file and encoding, ``train_bvae``
+                   its training, ``bvae_eval`` Tab. 2)
 11. ``dimq``       dimensional quantisation of the latent (``vq`` the codebook baseline)
-12. ``gmae``       the graph masked autoencoder (``train_gmae`` its codes, communities and training)
+12. ``gmae``       the graph masked autoencoder (``gmae_model`` a city's codes and the model file,
+                   ``train_gmae`` communities and training; generation imports neither training module)
 13. ``generate``   priority-scheduled generation (``layout`` completion / generation to footprints; ``options``
                    the options of a run, ``layout_run`` a whole run: adapting, variants, kept heights;
                    ``adapt`` the GMAE fine-tuned on a city, ``area`` the blocks a redesign regenerates)

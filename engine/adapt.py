@@ -12,7 +12,7 @@ be empty), with the training's masked loss:
   evaluations without a new lowest, or at ``steps``, or at ``seconds``).
 * **Code bank**: the city's known blocks join the shipped bank, so that generation (the code pool and
   ``copy``) draws from this city's layouts too.
-* **One file**: the result is a GMAE file like the shipped one (``train_gmae.save_gmae``), with the sha256
+* **One file**: the result is a GMAE file like the shipped one (``gmae_model.save_gmae``), with the sha256
   of the block VAE it goes with (``check_pair`` holds), and in its ``meta`` an ``adapted`` record: city,
   blocks used and held aside, steps, seconds, the held-aside loss before and after.
 
@@ -91,7 +91,8 @@ def adapt_gmae(graph: CityGraph, bvae, gmae, config: AdaptConfig = AdaptConfig()
 
 def _adapt(graph, bvae, gmae, config: AdaptConfig, progress: ProgressCallback, codes):
     import torch
-    from .train_gmae import CodeBank, batch_of_communities, batches_loss, check_pair, city_codes, masked_loss
+    from .train_gmae import batch_of_communities, batches_loss, masked_loss
+    from .gmae_model import CodeBank, check_pair, city_codes
     check_pair(gmae, bvae)
     started = time.monotonic()
     torch.manual_seed(config.seed)

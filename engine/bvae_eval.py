@@ -28,7 +28,7 @@ from .errors import InputError
 from .metrics import METRIC_KEYS, ReconstructionMetrics, metric_values
 from .runtime import torch_threads
 from .tidy import block_footprints
-from .train_bvae import LoadedBVAE, encode_all, refine_mu
+from .bvae_model import LoadedBVAE, encode_all, refine_mu
 
 
 #: ``split`` for every scored block of the cities (a held-out city: all its well-mapped cells)

@@ -25,6 +25,7 @@ from .files import (Interrupted, atomic_path, check_destinations, clear_interrup
                     outputs_complete, pending_interrupt, raise_if_interrupted, remove_live_temporaries, same_file,
                     start_run, write_json)
 from .forked import WorkerError
+from .options import GenerationOptions
 from .progress import TerminalBar, silent
 from .resources import shipped_model
 from .runtime import available_cores
@@ -355,7 +356,7 @@ def run_bvae_eval(args) -> int:
     from .bvae_data import TEST, VAL, BlockArrays
     from .bvae_eval import ALL, evaluate_bvae
     from .metrics import METRIC_KEYS
-    from .train_bvae import REFINE_STEPS, load_model
+    from .bvae_model import REFINE_STEPS, load_model
     check_destinations([("--json", args.json)], list(args.cities) + [args.model] + [args.train_blocks or ""])
     loaded = load_model(args.model)
     graphs = [read_city_graph(c) for c in args.cities]
@@ -415,8 +416,9 @@ def add_train_gmae(p: argparse.ArgumentParser) -> None:
 
 
 def run_train_gmae(args) -> int:
-    from .train_bvae import load_model
-    from .train_gmae import GMAETrainConfig, city_codes, train_gmae
+    from .bvae_model import load_model
+    from .train_gmae import GMAETrainConfig, train_gmae
+    from .gmae_model import city_codes
     from .distributed import shard, start, stop
     check_destinations([("-o", args.output), ("--checkpoint", args.checkpoint or args.output + ".ckpt"),
                         ("--log", args.log)], list(args.cities) + [args.bvae])
@@ -459,13 +461,13 @@ def _model_paths(args) -> List[str]:
 
 def _load_models(args, gmae_needed: bool = True):
     """The (block VAE, GMAE) of ``--bvae`` / ``--model``, the shipped ones by default; GMAE None if not needed."""
-    from .train_bvae import load_model
-    from .train_gmae import load_gmae
+    from .bvae_model import load_model
+    from .gmae_model import load_gmae
     bvae_path = args.bvae or shipped_model("bvae.pt")
     bvae = load_model(bvae_path)
     if not gmae_needed:
         return bvae, None
-    # a GMAE only with the block VAE whose codes it was trained on (train_gmae.check_pair)
+    # a GMAE only with the block VAE whose codes it was trained on (gmae_model.check_pair)
     return bvae, load_gmae(args.model or shipped_model("gmae.pt"), bvae=bvae, bvae_path=bvae_path)
 
 
@@ -489,7 +491,7 @@ def add_adapt(p: argparse.ArgumentParser) -> None:
 
 def run_adapt(args) -> int:
     from .adapt import AdaptConfig, adapt_gmae
-    from .train_gmae import save_gmae
+    from .gmae_model import save_gmae
     check_destinations([("-o", args.output)], [args.city] + _model_paths(args))
     bvae, gmae = _load_models(args)
     graph = read_city_graph(args.city)
@@ -570,9 +572,8 @@ def add_generate(p: argparse.ArgumentParser) -> None:
     p.set_defaults(run=run_generate)
 
 
-def generation_options(args) -> "GenerationOptions":
+def generation_options(args) -> GenerationOptions:
     """The run's options from the ``generate`` arguments: the command line's one binding of them."""
-    from .options import GenerationOptions
     style_strength = args.style_strength if args.style_from else 0
     workers = min(MAX_WORKERS, available_cores()) if args.workers is None else args.workers
     # without --prior-fraction this is completion (--keep-existing, the default)
@@ -613,7 +614,7 @@ def run_generate(args) -> int:
     style = None
     if args.style_from:
         from .style import StyleSource
-        from .train_gmae import city_codes
+        from .gmae_model import city_codes
         other = read_city_graph(args.style_from)
         style = StyleSource.from_codes(city_codes(other, bvae, options.seed), args.style_blocks,
                                        other.n_buildings_per_block > 0)

@@ -19,7 +19,7 @@ from .bvae_data import encode_graphs
 from .bvae_eval import decode_latents
 from .citygraph import CityGraph
 from .codec import F
-from .train_bvae import LoadedBVAE, encode_all
+from .bvae_model import LoadedBVAE, encode_all
 
 #: the lowest and highest height the block VAE's reading may give, m (a decoded log height far outside the
 #: training heights is clipped here)

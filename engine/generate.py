@@ -26,7 +26,7 @@ from .gmae import GMAE
 from .graph_layers import TableNeighbours
 from .options import CHOICE_NOISE, SCHEDULES
 from .progress import ProgressCallback
-from .train_gmae import graph_tensors
+from .gmae_model import graph_tensors
 
 #: blocks whose bin probabilities are held at once: bounds the memory of a step (the logits of 50 k blocks
 #: would take 2.6 GB) and keeps each pass within the CPU's caches

@@ -47,8 +47,8 @@ from .heights import HeightOptions, fit_predict, levels_of
 from .runtime import collector_paused
 from .schema import BLOCK_FIELDS, BUILDING_FIELDS, HEIGHT_SOURCES, attribute_names, variant_layers
 from .tidy import block_footprints
-from .train_bvae import LoadedBVAE
-from .train_gmae import city_codes
+from .bvae_model import LoadedBVAE
+from .gmae_model import city_codes
 
 #: generated blocks decoded at once: bounds the memory of their frames and slot grids in a large city (whole
 #: decoding batches, so that splitting the work keeps every batch as it is)

@@ -17,7 +17,7 @@ from .citygraph import CityGraph
 from .layout import Layout, Stopwatch, complete_city, fill_kept_heights
 from .options import GenerationOptions
 from .progress import ProgressCallback, substep
-from .train_bvae import LoadedBVAE
+from .bvae_model import LoadedBVAE
 
 #: the share of the progress a run's adaptation takes, where asked for
 ADAPT_SHARE = 0.25

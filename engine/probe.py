@@ -23,7 +23,7 @@ from .crs import srs_from_user
 from .errors import InputError
 from .geometry import points_in_polygons
 from .gmae import GMAE
-from .train_gmae import CityCodes, graph_tensors
+from .gmae_model import CityCodes, graph_tensors
 from .graph_layers import TableNeighbours
 
 CLASSIFIERS = ("svm", "xgboost")
@@ -186,7 +186,7 @@ def grouped_cv(features: np.ndarray, labels: Labels, kind: str = "svm", folds: i
 def probe_city(graph: CityGraph, labels: Labels, bvae, gmae: GMAE, kind: str = "svm", seed: int = 0) -> Dict:
     """Scores of the three feature sets and the GMAE probe's out-of-fold output per block."""
     from .gmae import shape_inputs
-    from .train_gmae import city_codes
+    from .gmae_model import city_codes
     codes = city_codes(graph, bvae, seed)
     sets = {"gmae": gmae_features(gmae, codes), "shape_only": shape_inputs(graph.features),
             "building_stats": building_stats(graph)}

@@ -14,7 +14,7 @@ from typing import List, Optional, Sequence, Tuple
 import numpy as np
 
 from .errors import InputError
-from .train_gmae import CityCodes
+from .gmae_model import CityCodes
 
 SUPER_DISTANCE_M = 100.0
 

@@ -13,7 +13,7 @@ import torch
 
 from .bvae import losses
 from .bvae_data import BlockArrays
-from .train_bvae import LoadedBVAE, encode_all, to_tensors
+from .bvae_model import LoadedBVAE, encode_all, to_tensors
 
 
 def nearest_code(mu: np.ndarray, codebook: np.ndarray) -> np.ndarray:

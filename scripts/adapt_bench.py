@@ -81,7 +81,7 @@ def run_rows(graph, partial, hidden, bvae, gmae, seed: int) -> Dict:
     from engine.evaluate import evaluate_layout
     from engine.layout import complete_city
     from engine.options import GenerationOptions
-    from engine.train_gmae import CodeBank
+    from engine.gmae_model import CodeBank
     from heldout_eval import block_terms
     clock = time.monotonic()
     adapted, record = adapt_gmae(partial, bvae, gmae, AdaptConfig(seed=seed))
@@ -111,8 +111,8 @@ def main() -> int:
     from engine.citygraph import read_city_graph
     from engine.resources import shipped_model
     from engine.runtime import use_threads
-    from engine.train_bvae import load_model
-    from engine.train_gmae import load_gmae
+    from engine.bvae_model import load_model
+    from engine.gmae_model import load_gmae
     from heldout_eval import COMPARED, bootstrap
     from prepare_cities import HELDOUT_CITIES
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -38,7 +38,7 @@ def main() -> int:
     from engine.citygraph import read_city_graph
     from engine.codec import decode_block
     from engine.runtime import use_threads
-    from engine.train_bvae import encode_all, load_model
+    from engine.bvae_model import encode_all, load_model
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--city", default=str(ROOT / "out" / "cities" / "queens.gpkg"))
     parser.add_argument("--model", default=str(ROOT / "resources" / "models" / "bvae.pt"))

@@ -195,8 +195,8 @@ def run_city(spec: str, bvae, gmae, options: dict) -> Dict[str, np.ndarray]:
 def run_cities(specs: List[str], options: dict) -> Dict[str, np.ndarray]:
     """``run_city`` of each city in turn (one worker of ``forked_map``; one torch thread)."""
     from engine.runtime import use_threads
-    from engine.train_bvae import load_model
-    from engine.train_gmae import load_gmae
+    from engine.bvae_model import load_model
+    from engine.gmae_model import load_gmae
     use_threads(1)
     bvae, gmae = load_model(options["bvae"]), load_gmae(options["model"])
     out: Dict[str, np.ndarray] = {}

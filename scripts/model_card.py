@@ -106,7 +106,7 @@ def threads(meta: dict) -> str:
 
 def main() -> int:
     sys.path.insert(0, str(ROOT))
-    from engine.train_bvae import REFINE_STEPS, load_model
+    from engine.bvae_model import REFINE_STEPS, load_model
     model_path, test_path, heldout_path, blocks_path = sys.argv[1:5]
     test, heldout = json.load(open(test_path)), json.load(open(heldout_path))
     refine_steps = test.get("bvae_refined", {}).get("refine_steps", REFINE_STEPS)

@@ -28,7 +28,7 @@ import sys
 import zlib
 from itertools import combinations
 from pathlib import Path
-from typing import Dict, List
+from typing import Dict, List, Optional
 
 import numpy as np
 
@@ -42,12 +42,17 @@ ROWS = (DEFAULT,) + BASELINES
 
 
 
-def draw_areas(graph, count: int, rng: np.random.Generator, test_only: bool = False) -> List[np.ndarray]:
+def draw_areas(graph, count: int, rng: np.random.Generator, test_only: bool = False,
+               split_wanted: Optional[int] = None) -> List[np.ndarray]:
     """``count`` pairs (area, its neighbouring area) of block indices: 10 to 40 nearest occupied well-mapped
-    blocks around a random one (of the test cells only with ``test_only``), and the next as many."""
+    blocks around a random one (of the test cells only with ``test_only``, or of the cells of
+    ``split_wanted``), and the next as many."""
     from engine.bvae_data import TEST, block_split
     split = block_split(graph)
-    usable = np.flatnonzero(((split == TEST) if test_only else (split >= 0)) & (graph.n_buildings_per_block > 0))
+    if test_only:
+        split_wanted = TEST
+    chosen = (split == split_wanted) if split_wanted is not None else (split >= 0)
+    usable = np.flatnonzero(chosen & (graph.n_buildings_per_block > 0))
     pairs = []
     for _ in range(count):
         size = int(rng.integers(10, 41))
@@ -144,8 +149,8 @@ def main() -> int:
     from engine.citygraph import read_city_graph
     from engine.resources import shipped_model
     from engine.runtime import use_threads
-    from engine.train_bvae import load_model
-    from engine.train_gmae import load_gmae
+    from engine.bvae_model import load_model
+    from engine.gmae_model import load_gmae
     from prepare_cities import HELDOUT_CITIES
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cities", nargs="+", default=list(HELDOUT_CITIES))

@@ -57,7 +57,8 @@ def main() -> int:
     from engine.bvae_eval import evaluate_bvae
     from engine.citygraph import read_city_graph
     from engine.codec import CodecConfig
-    from engine.train_bvae import TrainConfig, load_model, train_bvae
+    from engine.train_bvae import TrainConfig, train_bvae
+    from engine.bvae_model import load_model
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--city", default=str(ROOT / "out" / "cities" / "queens.gpkg"))
     parser.add_argument("--epochs", type=int, default=25)

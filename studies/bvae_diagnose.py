@@ -27,7 +27,7 @@ def main() -> int:
     from engine.citygraph import read_city_graph
     from engine.codec import F, block_frame
     from engine.resources import shipped_model
-    from engine.train_bvae import encode_all, load_model
+    from engine.bvae_model import encode_all, load_model
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--model", default=shipped_model("bvae.pt"))
     parser.add_argument("--city", default=str(ROOT / "out" / "cities" / "queens.gpkg"))

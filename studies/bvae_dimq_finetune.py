@@ -32,8 +32,9 @@ from engine.citygraph import read_city_graph  # noqa: E402
 from engine.dimq import sigma_noise  # noqa: E402
 from engine.progress import ProgressCallback, silent  # noqa: E402
 from prepare_cities import TRAINING_CITIES as CITIES  # noqa: E402
-from engine.train_bvae import (LoadedBVAE, calibrate_threshold, encode_all, load_model, save_model,  # noqa: E402
-                               set_determinism, to_tensors)
+from engine.train_bvae import set_determinism  # noqa: E402
+from engine.bvae_model import (LoadedBVAE, calibrate_threshold, encode_all, load_model, save_model,  # noqa: E402
+                               to_tensors)
 
 
 

@@ -1,5 +1,5 @@
 """The block VAE's amortisation gap, as a table: decoded layouts of the encoder's mu against mu refined by
-K Adam steps through the frozen decoder (``engine.train_bvae.refine_mu``), on a city's test and train blocks.
+K Adam steps through the frozen decoder (``engine.bvae_model.refine_mu``), on a city's test and train blocks.
 
 Usage: /usr/bin/python3 studies/bvae_refine.py [--city out/cities/queens.gpkg] [--model resources/models/bvae.pt]
        [--steps 10 30 50 200] [--train-blocks 200]
@@ -30,7 +30,7 @@ def main() -> int:
     from engine.bvae_eval import decode_latents, layout_metrics
     from engine.citygraph import read_city_graph
     from engine.dimq import sigma_noise
-    from engine.train_bvae import encode_all, load_model, refine_mu
+    from engine.bvae_model import encode_all, load_model, refine_mu
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--city", default=str(ROOT / "out" / "cities" / "queens.gpkg"))
     parser.add_argument("--model", default=str(ROOT / "resources" / "models" / "bvae.pt"))

@@ -29,8 +29,8 @@ def main() -> int:
     from engine.layout import complete_city
     from engine.options import GenerationOptions
     from engine.resources import shipped_model
-    from engine.train_bvae import load_model
-    from engine.train_gmae import load_gmae
+    from engine.bvae_model import load_model
+    from engine.gmae_model import load_gmae
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cities", nargs="+", default=["queens", "liechtenstein"])
     parser.add_argument("--seeds", type=int, default=3)

@@ -40,8 +40,9 @@ def main() -> int:
     from engine.citygraph import read_city_graph
     from engine.gmae import GMAEConfig
     from engine.resources import shipped_model
-    from engine.train_bvae import load_model
-    from engine.train_gmae import GMAETrainConfig, city_codes, load_gmae, train_gmae
+    from engine.bvae_model import load_model
+    from engine.train_gmae import GMAETrainConfig, train_gmae
+    from engine.gmae_model import city_codes, load_gmae
     from heldout_eval import score_heldout
     from prepare_cities import TRAINING_CITIES as CITIES
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -59,9 +59,9 @@ def main() -> int:
     from engine.citygraph import read_city_graph
     from engine.resources import shipped_model
     from engine.runtime import use_threads
-    from engine.train_bvae import load_model
-    from engine.train_gmae import (CodeBank, GMAETrainConfig, batches_loss, city_codes, load_gmae, train_gmae,
-                                   validation_batches)
+    from engine.bvae_model import load_model
+    from engine.train_gmae import GMAETrainConfig, batches_loss, train_gmae, validation_batches
+    from engine.gmae_model import CodeBank, city_codes, load_gmae
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--shares", nargs="+", type=float, default=[0.25, 0.5, 1.0])
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1])

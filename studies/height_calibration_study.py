@@ -93,8 +93,8 @@ def main() -> int:
     parser.add_argument("--resamples", type=int, default=2000)
     parser.add_argument("--json")
     args = parser.parse_args()
-    from engine.train_bvae import load_model
-    from engine.train_gmae import load_gmae
+    from engine.bvae_model import load_model
+    from engine.gmae_model import load_gmae
     use_threads()
     bvae, gmae = load_model(shipped_model("bvae.pt")), load_gmae(shipped_model("gmae.pt"))
     names = [MODEL] + [f"calibrated {s:g}" for s in args.strengths] + [MEDIAN]

@@ -192,7 +192,7 @@ def main() -> int:
 def report_unknown_cities(args) -> int:
     """Setting (c)'s table (and JSON)."""
     from engine.runtime import use_threads
-    from engine.train_bvae import load_model
+    from engine.bvae_model import load_model
     use_threads()
     bvae = load_model(args.bvae)
     results = [study_unknown_city(c, bvae, args.resamples) for c in args.cities]

@@ -31,8 +31,9 @@ def main() -> int:
     from engine.graph_layers import TableNeighbours
     from engine.layout import nearest_rows
     from engine.resources import shipped_model
-    from engine.train_bvae import load_model
-    from engine.train_gmae import batch_of_communities, city_codes, graph_tensors, load_gmae
+    from engine.bvae_model import load_model
+    from engine.train_gmae import batch_of_communities
+    from engine.gmae_model import city_codes, graph_tensors, load_gmae
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--candidates", nargs="+", type=int, default=[2, 4, 8])
     parser.add_argument("--batches", type=int, default=25, help="batches of 16 communities")

@@ -32,8 +32,8 @@ def main() -> int:
     from engine.options import GenerationOptions
     from engine.resources import shipped_model
     from engine.runtime import use_threads
-    from engine.train_bvae import load_model
-    from engine.train_gmae import load_gmae
+    from engine.bvae_model import load_model
+    from engine.gmae_model import load_gmae
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cities", nargs="+", default=["liechtenstein", "queens"])
     parser.add_argument("--split", choices=("test", "val"), default="test")

@@ -31,8 +31,8 @@ def main() -> int:
     from engine.citygraph import read_city_graph
     from engine.probe import label_blocks, probe_city, read_labels
     from engine.resources import shipped_model
-    from engine.train_bvae import load_model
-    from engine.train_gmae import load_gmae
+    from engine.bvae_model import load_model
+    from engine.gmae_model import load_gmae
     torch.set_num_threads(2)
     bvae, gmae = load_model(shipped_model("bvae.pt")), load_gmae(shipped_model("gmae.pt"))
     graph = read_city_graph(str(ROOT / "out" / "cities" / "queens.gpkg"))

@@ -24,8 +24,8 @@ def main() -> int:
     from engine.layout import complete_city
     from engine.options import GenerationOptions
     from engine.style import StyleSource
-    from engine.train_bvae import load_model
-    from engine.train_gmae import city_codes, load_gmae
+    from engine.bvae_model import load_model
+    from engine.gmae_model import city_codes, load_gmae
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--target", default="queens")
     parser.add_argument("--sources", default="vancouver,liechtenstein")

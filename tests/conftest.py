@@ -81,8 +81,10 @@ def tiny_models(tmp_path_factory, helsinki_graph):
     fresh clone: (bvae, gmae, the city's codes, the GMAE's meta, their folder)."""
     from engine.bvae import BVAEConfig
     from engine.bvae_data import encode_graphs
-    from engine.train_bvae import TrainConfig, load_model, train_bvae
-    from engine.train_gmae import GMAETrainConfig, city_codes, load_gmae, train_gmae
+    from engine.train_bvae import TrainConfig, train_bvae
+    from engine.bvae_model import load_model
+    from engine.train_gmae import GMAETrainConfig, train_gmae
+    from engine.gmae_model import city_codes, load_gmae
     folder = tmp_path_factory.mktemp("models")
     train_bvae(encode_graphs([helsinki_graph]), str(folder / "bvae.pt"),
                BVAEConfig(hidden=16, heads=2, depth=1, latent=8, cond=16), TrainConfig(epochs=2, batch=16, threads=1))

@@ -191,7 +191,7 @@ class FillMissingHeights(CohoAlgorithm):
         from ..engine.decoded_heights import decoded_heights
         from ..engine.errors import InputError
         from ..engine.resources import shipped_model
-        from ..engine.train_bvae import load_model
+        from ..engine.bvae_model import load_model
         feedback.pushInfo("No height is known in this city: the shipped block VAE reads them from the footprints")
         try:
             return partial(decoded_heights, graph, load_model(shipped_model("bvae.pt")))

@@ -56,12 +56,12 @@ class ModelTool(CohoAlgorithm):
 
     def models(self, parameters, context, gmae_needed: bool = True):
         """(block VAE, GMAE) of the model parameters, the shipped ones by default; the GMAE only with the block
-        VAE whose codes it was trained on (``engine.train_gmae.check_pair``, as the command line), None where
+        VAE whose codes it was trained on (``engine.gmae_model.check_pair``, as the command line), None where
         not needed (the random baseline)."""
         self.load_native_modules()           # before the engine's imports (``threads``)
         from ..engine.errors import InputError
-        from ..engine.train_bvae import load_model
-        from ..engine.train_gmae import load_gmae
+        from ..engine.bvae_model import load_model
+        from ..engine.gmae_model import load_gmae
         from ..engine.resources import shipped_model
         bvae_path = self.parameterAsFile(parameters, self.BVAE_MODEL, context) or shipped_model("bvae.pt")
         gmae_path = self.parameterAsFile(parameters, self.GMAE_MODEL, context) or shipped_model("gmae.pt")

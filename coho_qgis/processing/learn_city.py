@@ -60,7 +60,7 @@ class LearnFromCity(ModelTool):
         from ..engine.adapt import AdaptConfig, adapt_gmae, adapted_line
         from ..engine.errors import InputError
         from ..engine.progress import Cancelled
-        from ..engine.train_gmae import save_gmae
+        from ..engine.gmae_model import save_gmae
         output = self.parameterAsFileOutput(parameters, self.OUTPUT, context)
         bvae, gmae = self.models(parameters, context)
         graph, _, _ = city_inputs.city_graph(self, parameters, context, feedback, progress_end=self.GRAPH_END)

@@ -141,7 +141,7 @@ def style_source(algorithm, parameters, context, feedback, bvae, seed: int, prog
     from ..engine.errors import InputError
     from ..engine.progress import Cancelled
     from ..engine.style import StyleSource
-    from ..engine.train_gmae import city_codes
+    from ..engine.gmae_model import city_codes
     other = style_graph(algorithm, parameters, context, feedback, progress_end * 2 / 3)
     if feedback.isCanceled():
         raise city_inputs.cancelled()

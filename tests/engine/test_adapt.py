@@ -20,7 +20,7 @@ QUICK = dict(steps=20, eval_every=5, batch=4, aside_batches=2)
 def test_adapting_is_deterministic_keeps_the_best_weights_and_writes_a_paired_file(demo_graph, shipped,  # noqa: F811
                                                                                   tmp_path):
     from engine.adapt import AdaptConfig, adapt_gmae, known_block_count
-    from engine.train_gmae import load_gmae, save_gmae
+    from engine.gmae_model import load_gmae, save_gmae
     bvae, gmae = shipped
     config = AdaptConfig(seed=3, **QUICK)
     first, record = adapt_gmae(demo_graph, bvae, gmae, config)

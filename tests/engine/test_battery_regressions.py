@@ -103,7 +103,7 @@ def test_a_model_whose_codec_grid_is_absurd_is_refused(tmp_path):
     import torch
     from engine.errors import InputError
     from engine.resources import shipped_model
-    from engine.train_bvae import load_model
+    from engine.bvae_model import load_model
     payload = torch.load(shipped_model("bvae.pt"), weights_only=True)
     payload["codec"] = json.dumps({**json.loads(payload["codec"]), "rows": 10 ** 7})
     path = tmp_path / "absurd.pt"

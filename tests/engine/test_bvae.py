@@ -10,7 +10,8 @@ from engine.bvae_data import SPLIT_SHARES, TEST, TRAIN, VAL, BlockArrays, Normal
 from engine.codec import F, CodecConfig, decode_block, encode_block
 from engine.dimq import DimQ, sample_sigma
 from engine.errors import InputError
-from engine.train_bvae import TrainConfig, load_model, train_bvae
+from engine.train_bvae import TrainConfig, train_bvae
+from engine.bvae_model import load_model
 
 
 @pytest.fixture(scope="module")
@@ -157,7 +158,7 @@ def test_bad_model_files(tmp_path):
 def tiny_step(arrays, **changes):
     """A tiny model with ``changes`` to its config, one forward and backward pass over 8 real blocks."""
     from engine.bvae import BVAE, losses
-    from engine.train_bvae import to_tensors
+    from engine.bvae_model import to_tensors
     config = BVAEConfig(hidden=16, heads=2, depth=1, latent=8, cond=16, **changes)
     model = BVAE(config, 15)
     t = to_tensors(arrays, np.arange(8), Normaliser.fit(arrays.slots, 6, 40), CodecConfig())
@@ -225,7 +226,7 @@ def test_well_mapped_cells_leave_sparsely_mapped_blocks_as_context(queens_window
 
 def test_refining_mu_lowers_the_reconstruction_loss_and_leaves_the_model_as_it_was(tmp_path, city_arrays):
     from engine.bvae import reconstruction_loss
-    from engine.train_bvae import encode_all, refine_mu, to_tensors
+    from engine.bvae_model import encode_all, refine_mu, to_tensors
     path = str(tmp_path / "tiny.pt")
     train_bvae(city_arrays, path, BVAEConfig(hidden=16, heads=2, depth=1, latent=8, cond=16),
                TrainConfig(epochs=2, batch=16, threads=1))

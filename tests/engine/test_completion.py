@@ -18,8 +18,8 @@ def demo_graph():
 @pytest.fixture(scope="module")
 def shipped():
     from engine.resources import shipped_model
-    from engine.train_bvae import load_model
-    from engine.train_gmae import load_gmae
+    from engine.bvae_model import load_model
+    from engine.gmae_model import load_gmae
     return load_model(shipped_model("bvae.pt")), load_gmae(shipped_model("gmae.pt"))
 
 

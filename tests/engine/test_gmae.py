@@ -69,7 +69,7 @@ def test_fixed_inputs_computed_once_give_the_same_features(tiny_models):
     """Scheduled generation computes the embedded shapes and the distance bias once for all its steps: the
     context features are bit for bit those of computing them at every call."""
     from engine.graph_layers import TableNeighbours
-    from engine.train_gmae import graph_tensors
+    from engine.gmae_model import graph_tensors
     _, gmae, codes, _, _ = tiny_models
     masked = np.random.default_rng(3).random(len(codes.q)) < 0.6
     base = graph_tensors(codes.q, masked | ~codes.has_code, codes.s, [tuple(e) for e in codes.edges], codes.centroids)
@@ -283,7 +283,8 @@ def test_independent_ignores_the_neighbours(tiny_models, helsinki_graph):
 def test_gmae_training_resumes_to_the_same_model(tmp_path, tiny_models):
     import torch
     from engine.model_file import load_checkpoint
-    from engine.train_gmae import GMAETrainConfig, load_gmae, train_gmae
+    from engine.train_gmae import GMAETrainConfig, train_gmae
+    from engine.gmae_model import load_gmae
     bvae, _, codes, _, _ = tiny_models
     config = GMAETrainConfig(steps=20, batch=3, eval_every=10, threads=1)
     train_gmae([codes], bvae, str(tmp_path / "whole.pt"), train=config, checkpoint=str(tmp_path / "w.ckpt"))
@@ -359,7 +360,8 @@ def test_gmae_training_on_two_threads_is_deterministic(tmp_path, tiny_models, qu
     failed three times of three then. It shows on graphs this big, not on the Queens window."""
     import torch
     from engine.citygraph import prepare
-    from engine.train_gmae import GMAETrainConfig, city_codes, load_gmae, train_gmae
+    from engine.train_gmae import GMAETrainConfig, train_gmae
+    from engine.gmae_model import city_codes, load_gmae
     bvae = tiny_models[0]
     codes = city_codes(prepare([queens_pbf], name="queens"), bvae)
     config = GMAETrainConfig(steps=15, batch=16, eval_every=15, threads=2)

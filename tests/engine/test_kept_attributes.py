@@ -48,8 +48,8 @@ def completed(demo_graph, tmp_path_factory):
     from engine.layout import complete_city, fill_kept_heights, write_layout
     from engine.options import GenerationOptions
     from engine.resources import shipped_model
-    from engine.train_bvae import load_model
-    from engine.train_gmae import load_gmae
+    from engine.bvae_model import load_model
+    from engine.gmae_model import load_gmae
     layout = complete_city(demo_graph, load_model(shipped_model("bvae.pt")), load_gmae(shipped_model("gmae.pt")),
                            GenerationOptions(keep_existing=True))
     fill_kept_heights(demo_graph, layout)

@@ -61,7 +61,34 @@ def test_running_the_pipeline_loads_no_qt(tmp_path):
 def test_shipped_models_are_found_and_load():
     """The models `make train` committed are where the engine looks for them, and they load."""
     from engine.resources import shipped_model
-    from engine.train_bvae import load_model
-    from engine.train_gmae import load_gmae
+    from engine.bvae_model import load_model
+    from engine.gmae_model import load_gmae
     bvae, gmae = load_model(shipped_model("bvae.pt")), load_gmae(shipped_model("gmae.pt"))
     assert gmae.config.dims == bvae.model.config.latent and gmae.config.levels == bvae.dimq.levels
+
+
+def modules_named(path: Path):
+    """Every module ``path`` imports, at any level and inside functions too (relative ones by their name)."""
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if isinstance(node, ast.Import):
+            yield from (alias.name.split(".")[-1] for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            yield (node.module or "").split(".")[-1]
+            if node.module in (None, "engine"):                   # from . import x / from engine import x
+                yield from (alias.name for alias in node.names)
+
+
+#: the modules that generate a layout from trained models (issue 28: none of them imports training)
+GENERATION = ("generate", "layout", "layout_run", "options", "bvae_model", "gmae_model", "gmae", "bvae",
+              "decoded_heights", "height_calibration", "heights", "style", "area", "evaluate")
+
+
+def test_generation_and_the_plugin_import_nothing_from_training():
+    """Only adapting (``engine.adapt``, a fine-tuning, which the layout tools start where asked) reaches the
+    training modules."""
+    training = {"train_bvae", "train_gmae"}
+    paths = [ENGINE / f"{name}.py" for name in GENERATION]
+    plugin = ENGINE.parent / "coho_qgis"
+    paths += [p for p in plugin.rglob("*.py") if p.relative_to(plugin).parts[0] != "engine"]   # not its link
+    offenders = [(str(p.relative_to(ENGINE.parent)), m) for p in paths for m in modules_named(p) if m in training]
+    assert offenders == []

@@ -157,8 +157,8 @@ def test_completion_keeps_them_and_generates_nothing_there(limited):
     from shapely.ops import unary_union
     from engine.layout import complete_city
     from engine.resources import shipped_model
-    from engine.train_bvae import load_model
-    from engine.train_gmae import load_gmae
+    from engine.bvae_model import load_model
+    from engine.gmae_model import load_gmae
     layout = complete_city(limited, load_model(shipped_model("bvae.pt")), load_gmae(shipped_model("gmae.pt")))
     outside = set(np.flatnonzero(limited.building_block < 0).tolist())
     unassigned = [layout.origin[k] for k, s in enumerate(layout.source) if s == "unassigned"]

@@ -97,7 +97,7 @@ def test_a_truncated_block_cache_is_encoded_again(city, tmp_path):
     assert result.returncode == 0 and "Traceback" not in result.stderr, result.stderr
     again = BlockArrays.load(str(cache))
     assert again.cities == whole.cities and (again.slots == whole.slots).all()
-    from engine.train_bvae import load_model
+    from engine.bvae_model import load_model
     load_model(str(tmp_path / "second.pt"))                # a whole, valid model file
     assert temporaries(tmp_path) == []
 

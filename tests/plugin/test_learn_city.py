@@ -13,8 +13,8 @@ from tests.plugin.test_trusted_layouts import Log, helsinki, provider, rows, run
 
 def test_learn_from_this_city_writes_a_model_complete_layout_takes(provider, helsinki, tmp_path):  # noqa: F811
     from engine.resources import shipped_model
-    from engine.train_bvae import load_model
-    from engine.train_gmae import load_gmae
+    from engine.bvae_model import load_model
+    from engine.gmae_model import load_gmae
     model = tmp_path / "helsinki.pt"
     log = Log()
     result = run_tool("coho:learnfromcity", {**helsinki, "STEPS": 10, "OUTPUT": str(model)}, log)

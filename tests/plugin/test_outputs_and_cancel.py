@@ -112,8 +112,8 @@ def test_the_progress_callback_changes_no_building_and_stops_the_work(helsinki_g
     from engine.options import GenerationOptions
     from engine.progress import Cancelled
     from engine.resources import shipped_model
-    from engine.train_bvae import load_model
-    from engine.train_gmae import load_gmae
+    from engine.bvae_model import load_model
+    from engine.gmae_model import load_gmae
     bvae, gmae = load_model(shipped_model("bvae.pt")), load_gmae(shipped_model("gmae.pt"))
     for keep in (True, False):
         calls = []

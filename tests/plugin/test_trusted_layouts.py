@@ -291,8 +291,8 @@ def test_city_codes_report_progress_can_be_cancelled_and_are_the_same(queens_win
     import time
     from engine.progress import Cancelled
     from engine.resources import shipped_model
-    from engine.train_bvae import load_model
-    from engine.train_gmae import city_codes
+    from engine.bvae_model import load_model
+    from engine.gmae_model import city_codes
     bvae = load_model(shipped_model("bvae.pt"))
     graph = queens_window_graph
     plain = city_codes(graph, bvae)
@@ -321,8 +321,8 @@ def test_completion_reports_its_encoding_stage(helsinki_graph):
     from engine.layout import complete_city
     from engine.options import GenerationOptions
     from engine.resources import shipped_model
-    from engine.train_bvae import load_model
-    from engine.train_gmae import load_gmae
+    from engine.bvae_model import load_model
+    from engine.gmae_model import load_gmae
     bvae = load_model(shipped_model("bvae.pt"))
     gmae = load_gmae(shipped_model("gmae.pt"), bvae=bvae)
     messages = []
