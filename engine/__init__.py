@@ -16,7 +16,8 @@ The package reads as its pipeline, one module a stage:
 11. ``dimq``       dimensional quantisation of the latent (``vq`` the codebook baseline)
 12. ``gmae``       the graph masked autoencoder (``gmae_model`` a city's codes and the model file,
                    ``train_gmae`` communities and training; generation imports neither training module)
-13. ``generate``   priority-scheduled generation (``layout`` completion / generation to footprints; ``options``
+13. ``generate``   priority-scheduled generation (``layout`` completion / generation to footprints,
+                   ``layout_file`` its rows and GeoPackage; ``options``
                    the options of a run, ``layout_run`` a whole run: adapting, variants, kept heights;
                    ``adapt`` the GMAE fine-tuned on a city, ``area`` the blocks a redesign regenerates)
 14. ``evaluate``   the generation metrics of Tab. 1

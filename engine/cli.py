@@ -587,7 +587,7 @@ def generation_options(args) -> GenerationOptions:
 
 
 def run_generate(args) -> int:
-    from .layout import write_layouts
+    from .layout_file import write_layouts
     from .layout_run import run_layouts
     check_destinations([("-o", args.output), ("--png", args.png), ("--timings", args.timings)],
                        [args.city, args.style_from, _path_of(args.regenerate_area)] + _model_paths(args))

@@ -2,11 +2,11 @@
 run's ``engine.options.GenerationOptions`` built from the parameters (``LayoutTool.generation_options``, the
 Processing tools' one binding), ``engine.layout_run.run_layouts`` run on them, and the buildings output.
 
-The buildings output is the command line's: the fields of ``engine.layout.building_fields`` (those of
+The buildings output is the command line's: the fields of ``engine.layout_file.building_fields`` (those of
 ``engine.schema.BUILDING_FIELDS``, their text fields ``engine.schema.STRING_WIDTH`` wide, so a Shapefile keeps
 them; then any input attributes the city graph's buildings carry, at the format's default width, so that no
 kept building's long value is refused), written row by row from
-``engine.layout.building_rows``, with the kept buildings' missing heights predicted by
+``engine.layout_file.building_rows``, with the kept buildings' missing heights predicted by
 ``engine.layout.fill_kept_heights`` (docs/outputs.md).
 """
 
@@ -192,7 +192,7 @@ class LayoutTool(ModelTool):
         """One layout of ``options`` written to the buildings output (``layouts`` has the arguments)."""
         from .. import qgis_io
         from ..engine import schema
-        from ..engine.layout import building_fields, building_rows
+        from ..engine.layout_file import building_fields, building_rows
         from ..styles import write_style_beside
         graph, working, output_crs, run, _ = self.layouts(parameters, context, feedback, options, style, None,
                                                           models, progress_start)

@@ -80,7 +80,7 @@ class RegenerateArea(LayoutTool):
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
         self.load_native_modules()           # before the engine's imports (``threads``)
         from ..engine.errors import InputError
-        from ..engine.layout import write_layouts
+        from ..engine.layout_file import write_layouts
         from ..engine.schema import variant_layers
         from ..styles import write_style_beside
         output = self.parameterAsFileOutput(parameters, self.OUTPUT_VARIANTS, context)

@@ -158,7 +158,8 @@ def test_drawn_bins_are_the_counts_of_cumulative_sums_below_the_draw():
 
 def test_gmae_trains_and_completes_a_city(tmp_path, tiny_models, helsinki_graph):
     from osgeo import ogr
-    from engine.layout import complete_city, open_space_blocks, write_layout
+    from engine.layout import complete_city, open_space_blocks
+    from engine.layout_file import write_layout
     from engine.options import GenerationOptions
     from engine.schema import BUILDING_FIELDS
     bvae, gmae, codes, meta, _ = tiny_models

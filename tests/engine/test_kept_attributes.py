@@ -45,7 +45,8 @@ def reference():
 @pytest.fixture(scope="module")
 def completed(demo_graph, tmp_path_factory):
     """The demo completed by the shipped models, its kept heights filled, written as the CLI writes it."""
-    from engine.layout import complete_city, fill_kept_heights, write_layout
+    from engine.layout import complete_city, fill_kept_heights
+    from engine.layout_file import write_layout
     from engine.options import GenerationOptions
     from engine.resources import shipped_model
     from engine.bvae_model import load_model
@@ -136,7 +137,7 @@ def layout_rows(path: str):
 
 
 def test_completed_layout_keeps_count_ids_and_attributes_of_every_building(demo_graph, reference, completed):
-    from engine.layout import attribute_fields, kept_attributes
+    from engine.layout_file import attribute_fields, kept_attributes
     from engine.schema import BUILDING_FIELDS
     layout, path = completed
     names, rows = layout_rows(path)
@@ -161,7 +162,7 @@ def test_completed_layout_keeps_count_ids_and_attributes_of_every_building(demo_
 
 
 def test_building_rows_without_attributes_are_the_coho_fields(demo_graph, completed):
-    from engine.layout import building_fields, building_rows
+    from engine.layout_file import building_fields, building_rows
     from engine.schema import BUILDING_FIELDS
     layout, _ = completed
     assert building_fields(demo_graph, attributes=False) == list(BUILDING_FIELDS)
@@ -184,7 +185,8 @@ def test_every_field_of_a_geopackage_layer_is_kept_with_its_type(tmp_path):
     """Not OSM: the demo's buildings as a GeoPackage layer with typed fields (whole number, real, text,
     date, and names that collide with COHO's) keep every field, NULL included, as GDAL gives it."""
     from engine.citygraph import prepare, read_city_graph, write_city_graph
-    from engine.layout import Layout, append_existing, write_layout
+    from engine.layout import Layout, append_existing
+    from engine.layout_file import write_layout
     gdal.UseExceptions()
     roads = str(tmp_path / "roads.gpkg")
     gdal.VectorTranslate(roads, demo_pbf(), layers=["lines"], layerName="roads", format="GPKG")
