@@ -25,7 +25,7 @@ from .files import (Interrupted, atomic_path, check_destinations, clear_interrup
                     outputs_complete, pending_interrupt, raise_if_interrupted, remove_live_temporaries, same_file,
                     start_run, write_json)
 from .forked import WorkerError
-from .options import GenerationOptions
+from .options import MAX_VARIANTS, GenerationOptions
 from .progress import TerminalBar, silent
 from .resources import shipped_model
 from .runtime import available_cores
@@ -507,8 +507,8 @@ def run_adapt(args) -> int:
 
 @command("generate", "complete or generate a city's building layout")
 def add_generate(p: argparse.ArgumentParser) -> None:
-    from .options import CANDIDATES, CODE_SOURCES, COPY_CANDIDATES, MAX_VARIANTS, METHODS, SCHEDULES, \
-        STYLE_STRENGTH, GenerationOptions as Defaults
+    from .options import CANDIDATES, CODE_SOURCES, COPY_CANDIDATES, METHODS, SCHEDULES, STYLE_STRENGTH
+    Defaults = GenerationOptions
     p.description = ("Keep the priors (blocks with buildings, or a share of them) and generate "
                      "every other block by priority-scheduled GMAE generation; write buildings "
                      "with heights.")
@@ -656,7 +656,8 @@ def add_evaluate(p: argparse.ArgumentParser) -> None:
                      "are known in the real city (docs/metrics.md).")
     p.add_argument("--real", required=True, metavar="CITY.gpkg", help="the city graph file")
     p.add_argument("--generated", required=True, metavar="OUT.gpkg", help="the output of 'generate'")
-    p.add_argument("--variant", type=_count(1, 50), help="which variant of a file of several (generate --variants)")
+    p.add_argument("--variant", type=_count(1, MAX_VARIANTS),
+                   help="which variant of a file of several (generate --variants)")
     p.add_argument("--json", metavar="OUT.json")
     p.set_defaults(run=run_evaluate)
 
@@ -723,7 +724,7 @@ def add_plot(p: argparse.ArgumentParser) -> None:
     p.add_argument("layouts", nargs="+", metavar="LAYOUT.gpkg")
     p.add_argument("--titles", help="comma-separated panel titles for the layouts (default: file names)")
     p.add_argument("--blocks", type=_count(1), default=60, help="how many central blocks to draw (60)")
-    p.add_argument("--variant", type=_count(1, 50), help="which variant of layout files of several")
+    p.add_argument("--variant", type=_count(1, MAX_VARIANTS), help="which variant of layout files of several")
     p.add_argument("-o", "--output", required=True, metavar="OUT.png")
     p.set_defaults(run=run_plot)
 

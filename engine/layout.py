@@ -75,9 +75,7 @@ def choose_priors(graph: CityGraph, has_code: np.ndarray, keep_existing: bool, p
     if keep_existing:
         return graph.n_buildings_per_block > 0
     occupied = (graph.n_buildings_per_block > 0) & has_code
-    fraction = 0.0 if prior_fraction is None else prior_fraction
-    if not 0.0 <= fraction <= 1.0:
-        raise InputError(f"--prior-fraction must be between 0 and 1, not {fraction}")
+    fraction = 0.0 if prior_fraction is None else prior_fraction       # from 0 to 1 (GenerationOptions)
     candidates = np.flatnonzero(occupied)
     prior = np.zeros(graph.n_blocks, dtype=bool)
     prior[rng.choice(candidates, size=int(round(fraction * len(candidates))), replace=False)] = True

@@ -35,7 +35,6 @@ sys.path.insert(0, str(ROOT / "scripts"))
 
 ROWS = ("adapted", "adapted (city pool)", "shipped", "shipped (city pool)", "copy (city)", "copy (bank + city)",
         "independent")
-REAL_HEIGHT_SOURCES = ("height", "building:height", "levels")
 
 
 def hidden_part(graph, share: float) -> np.ndarray:
@@ -44,8 +43,7 @@ def hidden_part(graph, share: float) -> np.ndarray:
     cells = split_cells(graph.centroids)
     scored = (block_split(graph) >= 0) & (graph.n_buildings_per_block > 0)
     unique = np.unique(cells[scored])
-    west = [c for c in unique]
-    west.sort(key=lambda c: (graph.centroids[cells == c, 0].mean(), c))
+    west = sorted(unique, key=lambda c: (graph.centroids[cells == c, 0].mean(), c))
     chosen = west[:max(1, int(round(share * len(unique))))]
     return scored & np.isin(cells, chosen)
 
@@ -82,7 +80,7 @@ def run_rows(graph, partial, hidden, bvae, gmae, seed: int) -> Dict:
     from engine.layout import complete_city
     from engine.options import GenerationOptions
     from engine.gmae_model import CodeBank
-    from heldout_eval import block_terms
+    from heldout_eval import REAL_HEIGHT_SOURCES, block_terms
     clock = time.monotonic()
     adapted, record = adapt_gmae(partial, bvae, gmae, AdaptConfig(seed=seed))
     record["whole_seconds"] = round(time.monotonic() - clock, 1)

@@ -42,15 +42,12 @@ ROWS = (DEFAULT,) + BASELINES
 
 
 
-def draw_areas(graph, count: int, rng: np.random.Generator, test_only: bool = False,
-               split_wanted: Optional[int] = None) -> List[np.ndarray]:
+def draw_areas(graph, count: int, rng: np.random.Generator, split_wanted: Optional[int] = None) -> List[np.ndarray]:
     """``count`` pairs (area, its neighbouring area) of block indices: 10 to 40 nearest occupied well-mapped
-    blocks around a random one (of the test cells only with ``test_only``, or of the cells of
-    ``split_wanted``), and the next as many."""
-    from engine.bvae_data import TEST, block_split
+    blocks around a random one (of the cells of split ``split_wanted`` only, e.g. ``TEST``, where given),
+    and the next as many."""
+    from engine.bvae_data import block_split
     split = block_split(graph)
-    if test_only:
-        split_wanted = TEST
     chosen = (split == split_wanted) if split_wanted is not None else (split >= 0)
     usable = np.flatnonzero(chosen & (graph.n_buildings_per_block > 0))
     pairs = []
@@ -81,12 +78,13 @@ def run_city(graph, test_only: bool, bvae, gmae, args) -> Dict:
     from engine.evaluate import known_layouts, wd_5d
     from engine.layout import complete_city
     from engine.options import GenerationOptions
+    from engine.bvae_data import TEST
     from heldout_eval import REAL_HEIGHT_SOURCES
     runs: Dict[str, list] = {name: [] for name in ROWS}
     real, _ = known_layouts(graph, {})
     real_height = np.isin(np.array(graph.height_sources, dtype=object), REAL_HEIGHT_SOURCES)
     spread_made, spread_real, real_heights = [], [], []
-    for blocks, neighbours in draw_areas(graph, args.areas, np.random.default_rng(0), test_only):
+    for blocks, neighbours in draw_areas(graph, args.areas, np.random.default_rng(0), TEST if test_only else None):
         area = np.zeros(graph.n_blocks, dtype=bool)
         area[blocks] = True
         variants = [complete_city(graph, bvae, gmae, GenerationOptions(seed=s),

@@ -491,17 +491,18 @@ class CohoDock(QDockWidget):
 
     def add_variants(self, path: str) -> None:
         """Add each layout variant of the file ``path`` (layers buildings, buildings_2, ...) styled by height."""
+        from osgeo import ogr
+        from ..engine.evaluate import layout_variants
         from ..engine.schema import variant_layers
-        k = 1
-        while True:
+        data = ogr.Open(path)
+        count = 0 if data is None else layout_variants(data)
+        data = None                                      # closed before QGIS opens its layers
+        for k in range(1, count + 1):
             layer = QgsVectorLayer(f"{path}|layername={variant_layers(k)[0]}", f"variant {k}", "ogr")
-            if not layer.isValid():
-                break
             layer.setCustomProperty("coho/result", True)
             style_buildings(layer)
             QgsProject.instance().addMapLayer(layer)
             self.log.appendPlainText(f"Added variant {k}: {layer.featureCount()} features ({path})")
-            k += 1
 
 
 def _is_file(value) -> bool:

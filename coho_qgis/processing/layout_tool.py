@@ -128,7 +128,7 @@ class LayoutTool(ModelTool):
 
     def method(self, parameters, context) -> str:
         return self.METHODS[self.parameterAsEnum(parameters, self.METHOD, context)] \
-            if self.parameterDefinition(self.METHOD) is not None else "gmae"
+            if self.has(self.METHOD) else Defaults.method
 
     def has(self, name: str) -> bool:
         return self.parameterDefinition(name) is not None

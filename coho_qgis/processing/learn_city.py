@@ -51,7 +51,8 @@ class LearnFromCity(ModelTool):
                                              minValue=1, maxValue=100000)
         steps.setFlags(steps.flags() | QgsProcessingParameterDefinition.FlagAdvanced)
         self.addParameter(steps)
-        self.addParameter(QgsProcessingParameterNumber(self.SEED, "Random seed", defaultValue=0, minValue=0))
+        self.addParameter(QgsProcessingParameterNumber(self.SEED, "Random seed", defaultValue=AdaptConfig.seed,
+                                                       minValue=0))
         self.addParameter(QgsProcessingParameterFileDestination(self.OUTPUT, "Adapted GMAE model",
                                                                 "COHO GMAE model (*.pt)"))
 

@@ -95,8 +95,7 @@ class RegenerateArea(LayoutTool):
         except InputError as err:
             raise QgsProcessingException(str(err)) from err
         layouts, variants, seed = run.layouts, options.variants, options.seed
-        generated = sorted(set(int(b) for b in layouts[0].generated_blocks))
-        feedback.pushInfo(f"Regenerated {len(generated)} of the area's {int(area.sum())} blocks (the others are known "
+        feedback.pushInfo(f"Regenerated {len(layouts[0].generated_blocks)} of the area's {int(area.sum())} blocks (the others are known "
                           f"to be empty) in {variants} variants, seeds {seed} to {seed + variants - 1}; every other "
                           f"building kept: {sum(o >= 0 for o in layouts[0].origin)}")
         for k in range(1, variants + 1):
