@@ -10,10 +10,12 @@ from qgis.core import (QgsCoordinateReferenceSystem, QgsCoordinateTransform, Qgs
                        QgsProject, QgsRectangle)
 from qgis.PyQt.QtCore import QVariant
 
-from .engine import crs as engine_crs
-from .engine.sources import (POLYGON_FIELDS, SourceData, add_building, attributes_json, building_source_id, building_tags, add_landuse, add_road,
-                             is_tunnel, note_attribute_fields, parse_other_tags, polygon_role, polygons_of,
-                             quiet_geometry_messages)
+from .engine.reading import crs as engine_crs
+from .engine.reading.osm_tags import (POLYGON_FIELDS, attributes_json, building_source_id, building_tags,
+                                      is_tunnel, parse_other_tags, polygon_role)
+from .engine.reading.source_data import SourceData
+from .engine.reading.sources import add_building, add_landuse, add_road, note_attribute_fields
+from .engine.reading.ogr_layers import polygons_of, quiet_geometry_messages
 
 QVARIANT = {"int": QVariant.Int, "int64": QVariant.LongLong, "real": QVariant.Double, "str": QVariant.String}
 
@@ -36,11 +38,11 @@ def writes_shapefile(algorithm, parameters, key: str, context) -> bool:
 def shapefile_renames(algorithm, parameters, key: str, context, names: Sequence[str],
                       before: Sequence[str] = ()) -> Dict[str, str]:
     """{name: its Shapefile name} of the fields ``names`` a Shapefile destination ``key`` could not keep
-    (``engine.schema.shapefile_names``; ``before``: the layer's fields ahead of them, kept as they are);
+    (``engine.generation.schema.shapefile_names``; ``before``: the layer's fields ahead of them, kept as they are);
     empty for any other destination."""
     if not writes_shapefile(algorithm, parameters, key, context):
         return {}
-    from .engine.schema import shapefile_names
+    from .engine.generation.schema import shapefile_names
     return {old: new for old, new in zip(names, shapefile_names(names, before)) if old != new}
 
 
@@ -61,7 +63,7 @@ def working_crs(source: QgsFeatureSource, label: str,
                 centre_lonlat: Optional[Tuple[float, float]] = None) -> QgsCoordinateReferenceSystem:
     """The local metric CRS the engine works in: the source's own if metric, else its UTM zone at the centre
     of its extent, or at ``centre_lonlat`` (WGS 84 longitude, latitude: the main data's centre that the
-    stray rule found, ``engine.sources.find_strays``) where given."""
+    stray rule found, ``engine.reading.strays.find_strays``) where given."""
     crs = require_crs(source, label)
     if source.featureCount() == 0:
         raise QgsProcessingException(f"{label} is empty: it has no features")
@@ -102,7 +104,7 @@ def read_features(data: SourceData, source: QgsFeatureSource, role: str, to_work
     looks at ``feedback.isCanceled()``). ``feature_parts`` (buildings), if given, receives for each feature
     read as a building its feature id -> the range of its parts in ``data.buildings`` (empty where its
     geometry held no usable polygon)."""
-    from .engine.progress import Cancelled
+    from .engine.common.progress import Cancelled
     with quiet_geometry_messages():
         try:
             _read(data, source, role, to_working, feedback, road_field, set(road_classes), progress, feature_parts)
@@ -145,7 +147,7 @@ def plain_value(value):
 
 def is_osm_polygons(fields: QgsFields) -> bool:
     """Whether a layer's fields are those of GDAL's OSM multipolygons layer (``osm_way_id``, ``other_tags``),
-    whose buildings' attributes are read as the command line reads them (``engine.sources``)."""
+    whose buildings' attributes are read as the command line reads them (``engine.reading.sources``)."""
     names = {name.lower() for name in fields.names()}
     return {"osm_way_id", "other_tags"} <= names
 
@@ -154,7 +156,7 @@ def _read(data: SourceData, source: QgsFeatureSource, role: str, to_working: Qgs
           feedback, road_field: Optional[str], classes: set, progress,
           feature_parts: Optional[Dict[int, range]] = None) -> None:
     names = {f.name().lower(): f.name() for f in source.fields()}
-    # the buildings' input attributes (as engine.sources reads them): of an OSM layer the fields that are
+    # the buildings' input attributes (as engine.reading.sources reads them): of an OSM layer the fields that are
     # set, then the tags of other_tags unpacked, each as text; of any other layer every field (NULL: None)
     declared = [(f.name(), attribute_kind(f)) for f in source.fields()]
     osm = role == "buildings" and is_osm_polygons(source.fields())
@@ -268,9 +270,9 @@ def _text(feature: QgsFeature, field: Optional[str]) -> Optional[str]:
 def write_records(sink: QgsFeatureSink, fields: QgsFields, records, to_output: QgsCoordinateTransform,
                   feedback=None, progress=None, total: int = 0) -> int:
     """Write (shapely geometry or WKB, row) records to a sink in the output CRS; returns the count.
-    Cancelled (``feedback``), it raises ``engine.progress.Cancelled``; a feature the sink refuses raises
+    Cancelled (``feedback``), it raises ``engine.common.progress.Cancelled``; a feature the sink refuses raises
     QgsProcessingException: the sink holds part of the records (``Outputs.discard`` removes it). ``progress``: an engine callback, told the share of ``total`` written."""
-    from .engine.progress import Cancelled
+    from .engine.common.progress import Cancelled
     count = 0
     for geometry, row in records:
         if feedback is not None and feedback.isCanceled():
@@ -300,7 +302,7 @@ class Outputs:
     Used as ``with Outputs(algorithm, parameters, context) as outputs: dest = outputs.write(...)``. On
     leaving with an exception it removes what the run wrote: the file of a plain file destination (with
     its sidecars: a shapefile's .dbf, a GeoPackage's -wal), or the layer of an ``ogr:dbname=...
-    table=...`` destination (a memory layer goes with the run's context); ``engine.progress.Cancelled``
+    table=...`` destination (a memory layer goes with the run's context); ``engine.common.progress.Cancelled``
     leaves as ``city_inputs.cancelled()``, the QgsProcessingException of a cancelled run.
     """
 
@@ -315,7 +317,7 @@ class Outputs:
         if error is None:
             return False
         self.discard()
-        from .engine.progress import Cancelled
+        from .engine.common.progress import Cancelled
         if isinstance(error, Cancelled):
             from .processing.city_inputs import cancelled
             raise cancelled() from None

@@ -182,7 +182,7 @@ def write_style_beside(dest: Optional[str], qml: str = HEIGHT_QML,
     target = style_file_for(dest)
     if target is None:
         return None
-    from .engine.files import write_text
+    from .engine.common.files import write_text
     with open(qml, encoding="utf-8") as handle:
         write_text(target, with_aliases(handle.read(), aliases or {}))
     return target

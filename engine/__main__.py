@@ -5,7 +5,8 @@ interrupt during start-up (the imports) also ends with one ``error:`` line and e
 import signal
 import sys
 
-from .files import Interrupted, end_run, quiet_swallowed_interrupts, raise_if_interrupted, raise_interrupted
+from .common.files import (Interrupted, end_run, quiet_swallowed_interrupts, raise_if_interrupted,
+                           raise_interrupted)
 
 signal.signal(signal.SIGINT, raise_interrupted)
 signal.signal(signal.SIGTERM, raise_interrupted)

@@ -7,7 +7,7 @@ Usage: /usr/bin/python3 scripts/adapt_bench.py [--cities porto taipei reistersto
 For each city (``out/cities/CITY.gpkg``; by default the held-out cities, never trained on) and share, the
 1 km split cells holding its occupied well-mapped blocks are ordered west to east and the first ``share``
 of them is hidden: their blocks lose their buildings and are no longer known, as in a city mapped only in
-part. ``adapt`` (``engine.adapt``, its defaults, the seed) learns from the rest; each row then completes
+part. ``adapt`` (``engine.training.adapt``, its defaults, the seed) learns from the rest; each row then completes
 the city (``generate`` with the kept buildings) and the hidden occupied blocks are scored against the real
 buildings: |CTS|, WD-5D, WD-CO, Overlap and Out-Blk (``evaluate_layout``), and the mean generated height
 against the real one where the hidden blocks have real heights. Rows: ``adapted`` (the adapted GMAE, the
@@ -39,7 +39,7 @@ ROWS = ("adapted", "adapted (city pool)", "shipped", "shipped (city pool)", "cop
 
 def hidden_part(graph, share: float) -> np.ndarray:
     """(bool per block) the occupied well-mapped blocks of the westmost ``share`` of their 1 km cells."""
-    from engine.bvae_data import block_split, split_cells
+    from engine.models.bvae_data import block_split, split_cells
     cells = split_cells(graph.centroids)
     scored = (block_split(graph) >= 0) & (graph.n_buildings_per_block > 0)
     unique = np.unique(cells[scored])
@@ -51,7 +51,7 @@ def hidden_part(graph, share: float) -> np.ndarray:
 def without_buildings(graph, blocks: np.ndarray):
     """The city graph as a user with ``blocks`` unmapped would have it: their buildings gone, the blocks no
     longer known."""
-    from engine.polygon_store import PolygonStore
+    from engine.common.polygon_store import PolygonStore
     keep = np.flatnonzero(~np.isin(graph.building_block, np.flatnonzero(blocks)))
     store = PolygonStore()
     for i in keep:
@@ -75,11 +75,11 @@ def with_bank(gmae, bank):
 
 def run_rows(graph, partial, hidden, bvae, gmae, seed: int) -> Dict:
     """Every row's layout of ``partial`` scored on the hidden blocks, and the adaptation's record."""
-    from engine.adapt import AdaptConfig, adapt_gmae
-    from engine.evaluate import evaluate_layout
-    from engine.layout import complete_city
-    from engine.options import GenerationOptions
-    from engine.gmae_model import CodeBank
+    from engine.training.adapt import AdaptConfig, adapt_gmae
+    from engine.evaluation.evaluate import evaluate_layout
+    from engine.generation.layout import complete_city
+    from engine.generation.options import GenerationOptions
+    from engine.models.gmae_model import CodeBank
     from heldout_eval import REAL_HEIGHT_SOURCES, block_terms
     clock = time.monotonic()
     adapted, record = adapt_gmae(partial, bvae, gmae, AdaptConfig(seed=seed))
@@ -105,12 +105,12 @@ def run_rows(graph, partial, hidden, bvae, gmae, seed: int) -> Dict:
 
 
 def main() -> int:
-    from engine.bvae_data import split_cells
-    from engine.citygraph import read_city_graph
-    from engine.resources import shipped_model
-    from engine.runtime import use_threads
-    from engine.bvae_model import load_model
-    from engine.gmae_model import load_gmae
+    from engine.models.bvae_data import split_cells
+    from engine.graph.graph_file import read_city_graph
+    from engine.common.resources import shipped_model
+    from engine.common.runtime import use_threads
+    from engine.models.bvae_model import load_model
+    from engine.models.gmae_model import load_gmae
     from heldout_eval import COMPARED, bootstrap
     from prepare_cities import HELDOUT_CITIES
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])

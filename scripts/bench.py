@@ -33,12 +33,12 @@ def best_of(runs: int, work) -> float:
 def main() -> int:
     sys.path.insert(0, str(ROOT))
     import numpy as np
-    from engine.bvae_data import encode_graphs
-    from engine.bvae_eval import decode_latents
-    from engine.citygraph import read_city_graph
-    from engine.codec import decode_block
-    from engine.runtime import use_threads
-    from engine.bvae_model import encode_all, load_model
+    from engine.models.bvae_data import encode_graphs
+    from engine.models.bvae_model import decode_latents
+    from engine.graph.graph_file import read_city_graph
+    from engine.footprints.codec import decode_block
+    from engine.common.runtime import use_threads
+    from engine.models.bvae_model import encode_all, load_model
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--city", default=str(ROOT / "out" / "cities" / "queens.gpkg"))
     parser.add_argument("--model", default=str(ROOT / "resources" / "models" / "bvae.pt"))
@@ -67,7 +67,7 @@ def main() -> int:
         nonlocal slots
         slots = decode_latents(loaded, arrays, index, mu)
     rows["BVAE decode (mu -> slots)"] = (best_of(3, decode), len(index))
-    from engine.codec import block_frame
+    from engine.footprints.codec import block_frame
     frames = [block_frame(graph.blocks[int(arrays.block[i])], loaded.codec) for i in index]
 
     def footprints():

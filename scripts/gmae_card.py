@@ -85,8 +85,8 @@ def heights_rows(heights: dict) -> str:
 
 def main() -> int:
     sys.path.insert(0, str(ROOT))
-    from engine.layout import CANDIDATES
-    from engine.gmae_model import load_gmae
+    from engine.generation.options import CANDIDATES
+    from engine.models.gmae_model import load_gmae
     same_candidates = " (the pool's candidates: the pool without the GMAE's choice)" if CANDIDATES == 4 else ""
     model_path, heldout_path = sys.argv[1], sys.argv[2]
     model = load_gmae(model_path)

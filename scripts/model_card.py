@@ -83,7 +83,7 @@ def acceptance(test: dict, heldout: dict, row: str) -> str:
 
 def split_counts(blocks_path: str) -> str:
     """Blocks that hold buildings per city and split (train / validation / test / not well mapped)."""
-    from engine.bvae_data import BlockArrays
+    from engine.models.bvae_data import BlockArrays
     arrays = BlockArrays.load(blocks_path)
     occupied = arrays.slots[..., 0].sum(1) > 0
     lines = ["| city | training | validation | test | not well mapped (context only) |", "|---|---|---|---|---|"]
@@ -106,7 +106,7 @@ def threads(meta: dict) -> str:
 
 def main() -> int:
     sys.path.insert(0, str(ROOT))
-    from engine.bvae_model import REFINE_STEPS, load_model
+    from engine.models.bvae_model import REFINE_STEPS, load_model
     model_path, test_path, heldout_path, blocks_path = sys.argv[1:5]
     test, heldout = json.load(open(test_path)), json.load(open(heldout_path))
     refine_steps = test.get("bvae_refined", {}).get("refine_steps", REFINE_STEPS)

@@ -239,7 +239,7 @@ def main() -> int:
                 print(f"| {name} | failed: {reason} |" + " |" * (len(COLUMNS) + 1) + f" {source_label(name)} |",
                       flush=True)
                 continue
-            from engine.citygraph import read_city_graph  # noqa: E402  (after the timed run)
+            from engine.graph.graph_file import read_city_graph  # noqa: E402  (after the timed run)
             row = rows[name] = city_row(read_city_graph(output), seconds)
             cells = [f"{row[c]:.1f}" if isinstance(row[c], float) else str(row[c]) for c in COLUMNS]
             print(f"| {name} | " + " | ".join(cells) + f" | {seconds:.2f} | {1000 * seconds / row['blocks']:.2f} | "

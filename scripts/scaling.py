@@ -44,7 +44,7 @@ MEMORY_SAMPLES_S = 0.25
 def tiled(graphs):
     """One city graph of ``graphs`` side by side (the first one's CRS; block and building ids renumbered)."""
     from shapely.affinity import translate
-    from engine.citygraph import CityGraph
+    from engine.graph.citygraph import CityGraph
     if len(graphs) == 1:
         return graphs[0]
     parts, x, blocks_before, buildings_before = [], 0.0, 0, 0
@@ -109,7 +109,7 @@ def ratio_line(rows: dict, what: str) -> None:
 
 
 def mixed_series(sizes: List[str], folder: str) -> dict:
-    from engine.citygraph import read_city_graph, write_city_graph
+    from engine.graph.graph_file import read_city_graph, write_city_graph
     print("\n### Mixed cities: generate\n")
     print("| size | cities | blocks | buildings written | seconds | ms / block | peak RSS MB "
           "| peak PSS MB, all processes |")
@@ -129,7 +129,7 @@ def mixed_series(sizes: List[str], folder: str) -> dict:
 
 def tile_series(sizes: List[str], folder: str) -> dict:
     from osgeo import gdal, ogr
-    from engine.citygraph import read_city_graph, write_city_graph
+    from engine.graph.graph_file import read_city_graph, write_city_graph
     sys.path.insert(0, str(ROOT / "scripts"))
     from bench import timed
     gdal.UseExceptions()

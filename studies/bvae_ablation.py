@@ -52,13 +52,13 @@ DEFAULT = ("gat", "gcn", "sage", "gat-pooled")
 
 def main() -> int:
     sys.path.insert(0, str(ROOT))
-    from engine.bvae import BVAEConfig
-    from engine.bvae_data import encode_graphs
-    from engine.bvae_eval import evaluate_bvae
-    from engine.citygraph import read_city_graph
-    from engine.codec import CodecConfig
-    from engine.train_bvae import TrainConfig, train_bvae
-    from engine.bvae_model import load_model
+    from engine.models.bvae import BVAEConfig
+    from engine.models.bvae_data import encode_graphs
+    from engine.evaluation.bvae_eval import evaluate_bvae
+    from engine.graph.graph_file import read_city_graph
+    from engine.footprints.codec import CodecConfig
+    from engine.training.train_bvae import TrainConfig, train_bvae
+    from engine.models.bvae_model import load_model
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--city", default=str(ROOT / "out" / "cities" / "queens.gpkg"))
     parser.add_argument("--epochs", type=int, default=25)

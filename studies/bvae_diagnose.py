@@ -22,12 +22,13 @@ KEYS = ("overlap_pct", "out_block_pct", "pos_err_pct", "geom_err_pct", "count_er
 
 def main() -> int:
     sys.path.insert(0, str(ROOT))
-    from engine.bvae_data import TEST, TRAIN, encode_graphs
-    from engine.bvae_eval import decode_latents, evaluate_bvae
-    from engine.citygraph import read_city_graph
-    from engine.codec import F, block_frame
-    from engine.resources import shipped_model
-    from engine.bvae_model import encode_all, load_model
+    from engine.models.bvae_data import TEST, TRAIN, encode_graphs
+    from engine.models.bvae_model import decode_latents
+    from engine.evaluation.bvae_eval import evaluate_bvae
+    from engine.graph.graph_file import read_city_graph
+    from engine.footprints.codec import F, block_frame
+    from engine.common.resources import shipped_model
+    from engine.models.bvae_model import encode_all, load_model
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--model", default=shipped_model("bvae.pt"))
     parser.add_argument("--city", default=str(ROOT / "out" / "cities" / "queens.gpkg"))

@@ -26,15 +26,15 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "scripts"))
 
-from engine.bvae import reconstruction_loss  # noqa: E402
-from engine.bvae_data import TRAIN, VAL, BlockArrays, encode_graphs  # noqa: E402
-from engine.citygraph import read_city_graph  # noqa: E402
-from engine.dimq import sigma_noise  # noqa: E402
-from engine.progress import ProgressCallback, silent  # noqa: E402
+from engine.models.bvae import reconstruction_loss  # noqa: E402
+from engine.models.bvae_data import TRAIN, VAL, BlockArrays, encode_graphs  # noqa: E402
+from engine.graph.graph_file import read_city_graph  # noqa: E402
+from engine.models.dimq import sigma_noise  # noqa: E402
+from engine.common.progress import ProgressCallback, silent  # noqa: E402
 from prepare_cities import TRAINING_CITIES as CITIES  # noqa: E402
-from engine.train_bvae import set_determinism  # noqa: E402
-from engine.bvae_model import (LoadedBVAE, calibrate_threshold, encode_all, load_model, save_model,  # noqa: E402
-                               to_tensors)
+from engine.training.train_bvae import set_determinism  # noqa: E402
+from engine.models.bvae_model import (LoadedBVAE, calibrate_threshold, encode_all, load_model, save_model,
+                                      to_tensors)
 
 
 

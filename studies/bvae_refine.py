@@ -1,5 +1,5 @@
 """The block VAE's amortisation gap, as a table: decoded layouts of the encoder's mu against mu refined by
-K Adam steps through the frozen decoder (``engine.bvae_model.refine_mu``), on a city's test and train blocks.
+K Adam steps through the frozen decoder (``engine.models.bvae_model.refine_mu``), on a city's test and train blocks.
 
 Usage: /usr/bin/python3 studies/bvae_refine.py [--city out/cities/queens.gpkg] [--model resources/models/bvae.pt]
        [--steps 10 30 50 200] [--train-blocks 200]
@@ -26,11 +26,12 @@ KEYS = ("overlap_pct", "out_block_pct", "pos_err_pct", "geom_err_pct", "count_er
 def main() -> int:
     sys.path.insert(0, str(ROOT))
     import torch
-    from engine.bvae_data import TEST, TRAIN, encode_graphs
-    from engine.bvae_eval import decode_latents, layout_metrics
-    from engine.citygraph import read_city_graph
-    from engine.dimq import sigma_noise
-    from engine.bvae_model import encode_all, load_model, refine_mu
+    from engine.models.bvae_data import TEST, TRAIN, encode_graphs
+    from engine.models.bvae_model import decode_latents
+    from engine.evaluation.bvae_eval import layout_metrics
+    from engine.graph.graph_file import read_city_graph
+    from engine.models.dimq import sigma_noise
+    from engine.models.bvae_model import encode_all, load_model, refine_mu
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--city", default=str(ROOT / "out" / "cities" / "queens.gpkg"))
     parser.add_argument("--model", default=str(ROOT / "resources" / "models" / "bvae.pt"))

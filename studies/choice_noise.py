@@ -23,14 +23,14 @@ ROOT = Path(__file__).resolve().parents[1]
 def main() -> int:
     sys.path.insert(0, str(ROOT))
     import torch
-    from engine.bvae_data import TEST, VAL, block_split
-    from engine.citygraph import read_city_graph
-    from engine.evaluate import evaluate_layout
-    from engine.layout import complete_city
-    from engine.options import GenerationOptions
-    from engine.resources import shipped_model
-    from engine.bvae_model import load_model
-    from engine.gmae_model import load_gmae
+    from engine.models.bvae_data import TEST, VAL, block_split
+    from engine.graph.graph_file import read_city_graph
+    from engine.evaluation.evaluate import evaluate_layout
+    from engine.generation.layout import complete_city
+    from engine.generation.options import GenerationOptions
+    from engine.common.resources import shipped_model
+    from engine.models.bvae_model import load_model
+    from engine.models.gmae_model import load_gmae
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cities", nargs="+", default=["queens", "liechtenstein"])
     parser.add_argument("--seeds", type=int, default=3)

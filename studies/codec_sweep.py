@@ -23,9 +23,9 @@ CASES = ("n_blocks", "n_buildings", "blocks_chord_axis", "blocks_tiny", "blocks_
 
 def main() -> int:
     sys.path.insert(0, str(ROOT))
-    from engine.citygraph import read_city_graph
-    from engine.codec import CodecConfig
-    from engine.codec_eval import evaluate_codec
+    from engine.graph.graph_file import read_city_graph
+    from engine.footprints.codec import CodecConfig
+    from engine.evaluation.codec_eval import evaluate_codec
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("names", nargs="+")
     parser.add_argument("--cities", default=str(ROOT / "out" / "cities"))

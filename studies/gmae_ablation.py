@@ -36,13 +36,13 @@ GENERATION = {"T = 1": (1, "cosine"), "T = 20": (20, "cosine"), "linear, T = 12"
 def main() -> int:
     sys.path.insert(0, str(ROOT))
     sys.path.insert(0, str(ROOT / "scripts"))
-    from engine.bvae_data import TEST, block_split
-    from engine.citygraph import read_city_graph
-    from engine.gmae import GMAEConfig
-    from engine.resources import shipped_model
-    from engine.bvae_model import load_model
-    from engine.train_gmae import GMAETrainConfig, train_gmae
-    from engine.gmae_model import city_codes, load_gmae
+    from engine.models.bvae_data import TEST, block_split
+    from engine.graph.graph_file import read_city_graph
+    from engine.models.gmae import GMAEConfig
+    from engine.common.resources import shipped_model
+    from engine.models.bvae_model import load_model
+    from engine.training.train_gmae import GMAETrainConfig, train_gmae
+    from engine.models.gmae_model import city_codes, load_gmae
     from heldout_eval import score_heldout
     from prepare_cities import TRAINING_CITIES as CITIES
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -37,7 +37,7 @@ SCORING_SEEDS = 2
 def with_training_share(cities: Sequence, share: float, seed: int) -> List:
     """The cities with only a random ``share`` of each one's training cells left as training targets (the
     rest marked 3: neither training, validation nor test)."""
-    from engine.bvae_data import TRAIN, split_cells
+    from engine.models.bvae_data import TRAIN, split_cells
     rng = np.random.default_rng(100 + seed)
     kept = []
     for city in cities:
@@ -55,13 +55,13 @@ def main() -> int:
     sys.path.insert(0, str(ROOT / "scripts"))
     from heldout_eval import city_cells, score_heldout, summarise
     from prepare_cities import TRAINING_CITIES
-    from engine.bvae_data import TRAIN
-    from engine.citygraph import read_city_graph
-    from engine.resources import shipped_model
-    from engine.runtime import use_threads
-    from engine.bvae_model import load_model
-    from engine.train_gmae import GMAETrainConfig, batches_loss, train_gmae, validation_batches
-    from engine.gmae_model import CodeBank, city_codes, load_gmae
+    from engine.models.bvae_data import TRAIN
+    from engine.graph.graph_file import read_city_graph
+    from engine.common.resources import shipped_model
+    from engine.common.runtime import use_threads
+    from engine.models.bvae_model import load_model
+    from engine.training.train_gmae import GMAETrainConfig, batches_loss, train_gmae, validation_batches
+    from engine.models.gmae_model import CodeBank, city_codes, load_gmae
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--shares", nargs="+", type=float, default=[0.25, 0.5, 1.0])
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1])

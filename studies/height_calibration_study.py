@@ -1,5 +1,5 @@
 """Generated heights in completion: the block VAE's as decoded against those calibrated to the city's known
-heights (``engine.height_calibration``), docs/heights.md.
+heights (``engine.generation.height_calibration``), docs/heights.md.
 
 Usage: /usr/bin/python3 studies/height_calibration_study.py CITY.gpkg [CITY.gpkg ...] [--fraction 0.5]
        [--seeds 1 2 3 4] [--strengths 0.25] [--resamples 2000] [--json OUT]
@@ -29,14 +29,14 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from engine.bvae_data import split_cells  # noqa: E402
-from engine.citygraph import read_city_graph  # noqa: E402
-from engine.height_calibration import REAL_SOURCES, STRENGTH, calibrate_layout_heights  # noqa: E402
-from engine.layout import complete_city  # noqa: E402
-from engine.options import GenerationOptions
-from engine.resources import shipped_model  # noqa: E402
-from engine.runtime import use_threads  # noqa: E402
-from engine.schema import HEIGHT_SOURCES  # noqa: E402
+from engine.models.bvae_data import split_cells  # noqa: E402
+from engine.graph.graph_file import read_city_graph  # noqa: E402
+from engine.generation.height_calibration import REAL_SOURCES, STRENGTH, calibrate_layout_heights  # noqa: E402
+from engine.generation.layout import complete_city  # noqa: E402
+from engine.generation.options import GenerationOptions
+from engine.common.resources import shipped_model  # noqa: E402
+from engine.common.runtime import use_threads  # noqa: E402
+from engine.generation.schema import HEIGHT_SOURCES  # noqa: E402
 from height_study import bootstrap_interval  # noqa: E402
 
 MODEL, MEDIAN = "block VAE", "known median"
@@ -93,8 +93,8 @@ def main() -> int:
     parser.add_argument("--resamples", type=int, default=2000)
     parser.add_argument("--json")
     args = parser.parse_args()
-    from engine.bvae_model import load_model
-    from engine.gmae_model import load_gmae
+    from engine.models.bvae_model import load_model
+    from engine.models.gmae_model import load_gmae
     use_threads()
     bvae, gmae = load_model(shipped_model("bvae.pt")), load_gmae(shipped_model("gmae.pt"))
     names = [MODEL] + [f"calibrated {s:g}" for s in args.strengths] + [MEDIAN]

@@ -6,11 +6,11 @@ Usage: /usr/bin/python3 studies/height_study.py CITY.gpkg [CITY.gpkg ...] [--fol
 
 The cells are dealt into folds; for each fold the heights and levels of every building in its cells are
 hidden and predicted from the rest of the city. Setting (a): heights and levels hidden; the regressor
-(``engine.heights``) against the city median and the median of the adjacent blocks' known heights (the
+(``engine.generation.heights``) against the city median and the median of the adjacent blocks' known heights (the
 city median where they have none). Setting (b): heights hidden, levels kept: the regressor (levels a
 feature) against levels x 3 m, on the buildings that have both. With ``--bvae MODEL``, setting (c): a city
 where nothing is known (every height and level hidden): the block VAE's reading
-(``engine.decoded_heights``) against the flat default, on every building with a tagged height or levels. MAE and median absolute error in metres; the 95 %
+(``engine.generation.decoded_heights``) against the flat default, on every building with a tagged height or levels. MAE and median absolute error in metres; the 95 %
 interval of the MAE difference against the better baseline from a bootstrap over the cells.
 
 The table it reproduces: docs/heights.md, "How good it is"; docs/heights.md, "A city where nothing is known (setting c)".
@@ -28,11 +28,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from engine.bvae_data import split_cells  # noqa: E402
-from engine.citygraph import read_city_graph  # noqa: E402
-from engine.heights import (DEFAULT_HEIGHT_M, HeightContext, HeightOptions, adjacent_medians, fit_predict,  # noqa: E402
-                            levels_of)
-from engine.sources import STOREY_HEIGHT_M  # noqa: E402
+from engine.models.bvae_data import split_cells  # noqa: E402
+from engine.graph.graph_file import read_city_graph  # noqa: E402
+from engine.generation.heights import (DEFAULT_HEIGHT_M, HeightContext, HeightOptions, adjacent_medians,
+                                       fit_predict, levels_of)
+from engine.reading.osm_tags import STOREY_HEIGHT_M  # noqa: E402
 
 TAGGED = ("height", "building:height")
 ADJACENT = "adjacent blocks' median"
@@ -79,7 +79,7 @@ def tagged_buildings(graph) -> tuple:
 def study_unknown_city(path: str, bvae, resamples: int) -> Dict:
     """Setting (c): every height and level of the city hidden; the block VAE against the flat default, on
     every building with a real height (tagged, or levels x 3 m: nothing of either is seen)."""
-    from engine.decoded_heights import decoded_heights
+    from engine.generation.decoded_heights import decoded_heights
     graph = read_city_graph(path)
     cells, _ = tagged_buildings(graph)
     targets = np.flatnonzero(np.isfinite(graph.heights) & (graph.building_block >= 0))
@@ -191,8 +191,8 @@ def main() -> int:
 
 def report_unknown_cities(args) -> int:
     """Setting (c)'s table (and JSON)."""
-    from engine.runtime import use_threads
-    from engine.bvae_model import load_model
+    from engine.common.runtime import use_threads
+    from engine.models.bvae_model import load_model
     use_threads()
     bvae = load_model(args.bvae)
     results = [study_unknown_city(c, bvae, args.resamples) for c in args.cities]

@@ -25,15 +25,15 @@ ROOT = Path(__file__).resolve().parents[1]
 def main() -> int:
     sys.path.insert(0, str(ROOT))
     import torch
-    from engine.bvae_data import VAL
-    from engine.citygraph import read_city_graph
-    from engine.generate import CodePool, pick_from_pool
-    from engine.graph_layers import TableNeighbours
-    from engine.layout import nearest_rows
-    from engine.resources import shipped_model
-    from engine.bvae_model import load_model
-    from engine.train_gmae import batch_of_communities
-    from engine.gmae_model import city_codes, graph_tensors, load_gmae
+    from engine.models.bvae_data import VAL
+    from engine.graph.graph_file import read_city_graph
+    from engine.generation.generate import CodePool, pick_from_pool
+    from engine.models.graph_layers import TableNeighbours
+    from engine.generation.layout import nearest_rows
+    from engine.common.resources import shipped_model
+    from engine.models.bvae_model import load_model
+    from engine.training.train_gmae import batch_of_communities
+    from engine.models.gmae_model import city_codes, graph_tensors, load_gmae
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--candidates", nargs="+", type=int, default=[2, 4, 8])
     parser.add_argument("--batches", type=int, default=25, help="batches of 16 communities")

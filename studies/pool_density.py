@@ -26,14 +26,14 @@ ROOT = Path(__file__).resolve().parents[1]
 def main() -> int:
     sys.path.insert(0, str(ROOT))
     sys.path.insert(0, str(ROOT / "scripts"))
-    import engine.generate as generation
+    import engine.generation.generate as generation
     from heldout_eval import city_cells, print_header
-    from engine.layout import complete_city, decode_codes
-    from engine.options import GenerationOptions
-    from engine.resources import shipped_model
-    from engine.runtime import use_threads
-    from engine.bvae_model import load_model
-    from engine.gmae_model import load_gmae
+    from engine.generation.layout import complete_city, decode_codes
+    from engine.generation.options import GenerationOptions
+    from engine.common.resources import shipped_model
+    from engine.common.runtime import use_threads
+    from engine.models.bvae_model import load_model
+    from engine.models.gmae_model import load_gmae
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cities", nargs="+", default=["liechtenstein", "queens"])
     parser.add_argument("--split", choices=("test", "val"), default="test")

@@ -28,11 +28,11 @@ FEATURES = ("gmae", "shape_only", "building_stats")
 def main() -> int:
     sys.path.insert(0, str(ROOT))
     import torch
-    from engine.citygraph import read_city_graph
-    from engine.probe import label_blocks, probe_city, read_labels
-    from engine.resources import shipped_model
-    from engine.bvae_model import load_model
-    from engine.gmae_model import load_gmae
+    from engine.graph.graph_file import read_city_graph
+    from engine.evaluation.probe import label_blocks, probe_city, read_labels
+    from engine.common.resources import shipped_model
+    from engine.models.bvae_model import load_model
+    from engine.models.gmae_model import load_gmae
     torch.set_num_threads(2)
     bvae, gmae = load_model(shipped_model("bvae.pt")), load_gmae(shipped_model("gmae.pt"))
     graph = read_city_graph(str(ROOT / "out" / "cities" / "queens.gpkg"))

@@ -26,14 +26,14 @@ sys.path.insert(0, str(ROOT / "scripts"))
 
 
 def main() -> int:
-    from engine.bvae_data import VAL
-    from engine.bvae_model import load_model
-    from engine.citygraph import read_city_graph
-    from engine.gmae_model import load_gmae
-    from engine.layout import complete_city
-    from engine.options import GenerationOptions
-    from engine.resources import shipped_model
-    from engine.runtime import use_threads
+    from engine.models.bvae_data import VAL
+    from engine.models.bvae_model import load_model
+    from engine.graph.graph_file import read_city_graph
+    from engine.models.gmae_model import load_gmae
+    from engine.generation.layout import complete_city
+    from engine.generation.options import GenerationOptions
+    from engine.common.resources import shipped_model
+    from engine.common.runtime import use_threads
     from heldout_eval import compared_metrics
     from regen_bench import draw_areas, scored
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])

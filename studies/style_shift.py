@@ -20,12 +20,12 @@ ROOT = Path(__file__).resolve().parents[1]
 def main() -> int:
     sys.path.insert(0, str(ROOT))
     import numpy as np
-    from engine.citygraph import read_city_graph
-    from engine.layout import complete_city
-    from engine.options import GenerationOptions
-    from engine.style import StyleSource
-    from engine.bvae_model import load_model
-    from engine.gmae_model import city_codes, load_gmae
+    from engine.graph.graph_file import read_city_graph
+    from engine.generation.layout import complete_city
+    from engine.generation.options import GenerationOptions
+    from engine.generation.style import StyleSource
+    from engine.models.bvae_model import load_model
+    from engine.models.gmae_model import city_codes, load_gmae
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--target", default="queens")
     parser.add_argument("--sources", default="vancouver,liechtenstein")

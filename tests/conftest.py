@@ -64,14 +64,14 @@ def queens_pbf() -> str:
 
 @pytest.fixture(scope="session")
 def helsinki_graph(helsinki_pbf):
-    from engine.citygraph import prepare
+    from engine.graph.citygraph import prepare
     return prepare([helsinki_pbf], name="helsinki")
 
 
 @pytest.fixture(scope="session")
 def queens_window_graph(queens_pbf):
-    from engine.citygraph import PrepareOptions, prepare
-    from engine.sources import ReadOptions
+    from engine.graph.citygraph import PrepareOptions, prepare
+    from engine.reading.source_data import ReadOptions
     return prepare([queens_pbf], name="queens-window", options=PrepareOptions(read=ReadOptions(bbox_lonlat=QUEENS_WINDOW)))
 
 
@@ -79,12 +79,12 @@ def queens_window_graph(queens_pbf):
 def tiny_models(tmp_path_factory, helsinki_graph):
     """A tiny block VAE and GMAE trained on the demo city (Helsinki), so that the tests of the models run on a
     fresh clone: (bvae, gmae, the city's codes, the GMAE's meta, their folder)."""
-    from engine.bvae import BVAEConfig
-    from engine.bvae_data import encode_graphs
-    from engine.train_bvae import TrainConfig, train_bvae
-    from engine.bvae_model import load_model
-    from engine.train_gmae import GMAETrainConfig, train_gmae
-    from engine.gmae_model import city_codes, load_gmae
+    from engine.models.bvae import BVAEConfig
+    from engine.models.bvae_data import encode_graphs
+    from engine.training.train_bvae import TrainConfig, train_bvae
+    from engine.models.bvae_model import load_model
+    from engine.training.train_gmae import GMAETrainConfig, train_gmae
+    from engine.models.gmae_model import city_codes, load_gmae
     folder = tmp_path_factory.mktemp("models")
     train_bvae(encode_graphs([helsinki_graph]), str(folder / "bvae.pt"),
                BVAEConfig(hidden=16, heads=2, depth=1, latent=8, cond=16), TrainConfig(epochs=2, batch=16, threads=1))

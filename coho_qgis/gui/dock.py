@@ -152,9 +152,9 @@ class CohoDock(QDockWidget):
         self.buildings.setToolTip("Building footprints; from an OSM file its 'multipolygons' layer")
         self.blocks = self._layer_box(QgsMapLayerProxyModel.PolygonLayer)
         self.blocks.setToolTip("Block polygons instead of blocks from the roads (e.g. census blocks)")
-        from ..engine.assign import KNOWN_POLICIES
-        from ..engine.blocks import BlockOptions
-        from ..engine.sources import DEFAULT_ROAD_CLASSES
+        from ..engine.graph.assign import KNOWN_POLICIES
+        from ..engine.graph.blocks import BlockOptions
+        from ..engine.reading.osm_tags import DEFAULT_ROAD_CLASSES
         defaults = BlockOptions()
         self.road_classes = QLineEdit(",".join(DEFAULT_ROAD_CLASSES), body)
         self.min_area = self._area_box(defaults.min_area_m2)
@@ -492,8 +492,8 @@ class CohoDock(QDockWidget):
     def add_variants(self, path: str) -> None:
         """Add each layout variant of the file ``path`` (layers buildings, buildings_2, ...) styled by height."""
         from osgeo import ogr
-        from ..engine.evaluate import layout_variants
-        from ..engine.schema import variant_layers
+        from ..engine.evaluation.evaluate import layout_variants
+        from ..engine.generation.schema import variant_layers
         data = ogr.Open(path)
         count = 0 if data is None else layout_variants(data)
         data = None                                      # closed before QGIS opens its layers

@@ -3,7 +3,7 @@ and import its native modules on the thread that prepares the run (``threads``).
 
 An OUTPUT naming the GeoPackage (or shapefile, OSM file, model file ...) that holds one of the inputs
 would be overwritten by QGIS's writer before a single feature is read: the input is gone. Every
-destination parameter is compared with every input's file by file identity (``engine.files.same_file``)
+destination parameter is compared with every input's file by file identity (``engine.common.files.same_file``)
 in ``checkParameterValues`` (the Toolbox dialog, ``processing.run`` and ``qgis_process`` call it) and again
 in ``prepareAlgorithm`` (every run, the dock's included, before ``processAlgorithm``).
 """
@@ -27,7 +27,7 @@ FILE_TYPES = ("file",)
 
 
 def same_file(a: str, b: str) -> bool:
-    from ..engine.files import same_file as by_identity       # device and inode; links followed
+    from ..engine.common.files import same_file as by_identity       # device and inode; links followed
     return by_identity(a, b)
 
 

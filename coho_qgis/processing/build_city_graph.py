@@ -62,8 +62,8 @@ class BuildCityGraph(CohoAlgorithm):
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
         self.load_native_modules()           # before the engine's imports (``threads``)
         from .. import qgis_io
-        from ..engine.citygraph import (BLOCK_FIELDS, BUILDING_FIELDS, EDGE_FIELDS, block_records, building_records,
-                                        edge_records)
+        from ..engine.graph.graph_file import (BLOCK_FIELDS, BUILDING_FIELDS, EDGE_FIELDS, block_records,
+                                               building_records, edge_records)
         graph, working, output_crs = city_inputs.city_graph(self, parameters, context, feedback, progress_end=85.0)
         back = qgis_io.transform(working, output_crs)
         results = {}
@@ -79,8 +79,8 @@ class BuildCityGraph(CohoAlgorithm):
                     results[key] = dest
             graph_file = self.parameterAsFileOutput(parameters, self.OUTPUT_GRAPH, context)
             if graph_file:
-                from ..engine.citygraph import write_city_graph
-                from ..engine.errors import InputError
+                from ..engine.graph.graph_file import write_city_graph
+                from ..engine.common.errors import InputError
                 if feedback.isCanceled():
                     raise city_inputs.cancelled()
                 feedback.setProgressText("writing the city graph file")

@@ -18,7 +18,7 @@ ROADS, BUILDINGS, BLOCKS = "ROADS", "BUILDINGS", "BLOCKS"
 ROAD_FIELD, ROAD_CLASSES, MIN_AREA, MAX_AREA, EMPTY_BLOCKS = ("ROAD_FIELD", "ROAD_CLASSES", "MIN_AREA", "MAX_AREA",
                                                               "EMPTY_BLOCKS")
 SNAP = "SNAP"
-#: how each of ``engine.assign.KNOWN_POLICIES`` reads in the tools (a policy missing here shows its own word)
+#: how each of ``engine.graph.assign.KNOWN_POLICIES`` reads in the tools (a policy missing here shows its own word)
 POLICY_LABELS = {"auto": "decided from land use and neighbours", "known": "known to be empty",
                  "unknown": "unmapped (unknown)"}
 #: what the tools say about OSM files (the dock and the help texts)
@@ -27,14 +27,14 @@ OSM_LAYERS = ("From an OSM file (.osm.pbf): its 'lines' layer is the roads, its 
 
 
 def empty_policies() -> tuple:
-    """``engine.assign.KNOWN_POLICIES``, in the order of the EMPTY_BLOCKS choices."""
-    from ..engine.assign import KNOWN_POLICIES
+    """``engine.graph.assign.KNOWN_POLICIES``, in the order of the EMPTY_BLOCKS choices."""
+    from ..engine.graph.assign import KNOWN_POLICIES
     return tuple(KNOWN_POLICIES)
 
 
 def add_city_parameters(algorithm, blocks: bool = True, buildings_label: str = "Buildings") -> None:
-    from ..engine.blocks import MAX_SNAP_M, BlockOptions
-    from ..engine.sources import DEFAULT_ROAD_CLASSES
+    from ..engine.graph.blocks import MAX_SNAP_M, BlockOptions
+    from ..engine.reading.osm_tags import DEFAULT_ROAD_CLASSES
     defaults = BlockOptions()
     algorithm.addParameter(QgsProcessingParameterFeatureSource(
         ROADS, "Roads (centrelines; OSM: the 'lines' layer)", [QgsProcessing.TypeVectorLine], optional=blocks))
@@ -90,7 +90,7 @@ def engine_progress(feedback, start: float = 0.0, end: float = 100.0):
     cancelled. The engine may call it often: the bar moves by whole tenths of a percent, a step's text is
     sent when it changes."""
     from qgis.PyQt.QtCore import QCoreApplication
-    from ..engine.progress import Cancelled
+    from ..engine.common.progress import Cancelled
     shown = {"value": None, "text": None, "events": time.monotonic()}
     events = _delivers_signals_here()
 
@@ -127,7 +127,7 @@ def unchecked_source(algorithm, parameters, name: str, context):
 def block_options(algorithm, parameters, context):
     """The engine's ``BlockOptions`` of the MIN_AREA, MAX_AREA and SNAP parameters (its defaults where absent)."""
     from dataclasses import replace
-    from ..engine.blocks import BlockOptions
+    from ..engine.graph.blocks import BlockOptions
     options = BlockOptions()
     if algorithm.parameterDefinition(MIN_AREA) is not None:
         options = replace(options, min_area_m2=algorithm.parameterAsDouble(parameters, MIN_AREA, context))
@@ -161,8 +161,8 @@ def city_graph(algorithm, parameters, context, feedback, progress_end: float = 1
 
 def prepare_options(algorithm, parameters, context):
     """The engine's ``PrepareOptions`` of the algorithm's block parameters."""
-    from ..engine.assign import KnownOptions
-    from ..engine.citygraph import PrepareOptions
+    from ..engine.graph.assign import KnownOptions
+    from ..engine.graph.citygraph import PrepareOptions
     policy = empty_policies()[algorithm.parameterAsEnum(parameters, EMPTY_BLOCKS, context)] \
         if algorithm.parameterDefinition(EMPTY_BLOCKS) is not None else "auto"
     return PrepareOptions(blocks=block_options(algorithm, parameters, context), known=KnownOptions(policy=policy))
@@ -178,9 +178,9 @@ def graph_of_sources(roads, buildings, blocks, options, feedback, road_field: st
         require(["numpy", "shapely", "osgeo"])
     except MissingDependency as err:
         raise QgsProcessingException(str(err)) from err
-    from ..engine.citygraph import build_city_graph
-    from ..engine.errors import InputError
-    from ..engine.progress import Cancelled
+    from ..engine.graph.citygraph import build_city_graph
+    from ..engine.common.errors import InputError
+    from ..engine.common.progress import Cancelled
     if roads is None and blocks is None:
         raise QgsProcessingException("Give a roads layer (or a blocks layer instead)")
     base, label = (blocks, "The blocks layer") if blocks is not None else (roads, "The roads layer")
@@ -192,10 +192,10 @@ def graph_of_sources(roads, buildings, blocks, options, feedback, road_field: st
     parts = {} if feature_parts is not None else None
     data = _read_sources(roads, buildings, blocks, working, output_crs, feedback, road_field, classes,
                          progress_start, read_end, parts)
-    # the stray rule (engine.sources.find_strays), as the command line applies it: features far from the
+    # the stray rule (engine.reading.strays.find_strays), as the command line applies it: features far from the
     # main data are left out, the working CRS chosen at the main data's centre (the layers read again there
     # where the strays had moved it)
-    from ..engine.sources import drop_strays, find_strays
+    from ..engine.reading.strays import drop_strays, find_strays
     strays = find_strays(data)
     if strays.count and strays.centre_lonlat is not None:
         try:
@@ -241,7 +241,7 @@ def graph_of_sources(roads, buildings, blocks, options, feedback, road_field: st
 
 
 def stray_warning(data, strays) -> str:
-    """What the feedback says of the stray features left out (``engine.sources.drop_strays``'s report)."""
+    """What the feedback says of the stray features left out (``engine.reading.strays.drop_strays``'s report)."""
     words = [(data.report.get(f"{word}_stray_dropped", 0), word) for word in ("roads", "buildings", "landuse",
                                                                               "blocks")]
     kinds = ", ".join(f"{n} {word}" for n, word in words if n)
@@ -260,7 +260,8 @@ def _read_sources(roads, buildings, blocks, working, output_crs, feedback, road_
     """The layers read into a ``SourceData`` in the ``working`` CRS, each layer's features recorded
     (``SourceData.layer_ranges``, for the stray rule); cancelled: raises ``cancelled()``."""
     from .. import qgis_io
-    from ..engine.sources import POLYGON_KINDS, SourceData
+    from ..engine.reading.strays import POLYGON_KINDS
+    from ..engine.reading.source_data import SourceData
     data = SourceData(source_crs=output_crs.authid() or output_crs.toWkt(), working_crs=working.toWkt())
     split = (progress_start + read_end) / 2 if buildings is not None else read_end
 

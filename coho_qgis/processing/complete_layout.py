@@ -6,7 +6,7 @@ from qgis.core import QgsProcessingParameterBoolean
 
 from . import city_inputs
 from .layout_tool import OUTPUT_HELP, LayoutTool
-from ..engine.options import GenerationOptions as Defaults
+from ..engine.generation.options import GenerationOptions as Defaults
 
 
 class CompleteLayout(LayoutTool):

@@ -19,9 +19,9 @@ KEPT_SOURCES = ("prior", "unassigned")
 
 
 def open_space_blocks(graph) -> list:
-    """The open-space blocks (``engine.assign.open_space_blocks``, the engine's one rule) as block ids."""
+    """The open-space blocks (``engine.graph.assign.open_space_blocks``, the engine's one rule) as block ids."""
     import numpy as np
-    from ..engine.assign import open_space_blocks as open_space_mask
+    from ..engine.graph.assign import open_space_blocks as open_space_mask
     return [int(b) for b in np.flatnonzero(open_space_mask(graph))]
 
 
@@ -71,7 +71,7 @@ class EvaluateLayout(CohoAlgorithm):
         buildings per block, as base64 PNG text (the report is one self-contained file)."""
         import base64
         import io
-        from ..engine.plots import Panel, plot_panels, real_panel
+        from ..engine.evaluation.plots import Panel, plot_panels, real_panel
         generated = Panel("layout", [b[0] for b in buildings], [b[2] for b in buildings],
                           [b[3] or "generated" for b in buildings])
         buffer = io.BytesIO()
@@ -81,11 +81,11 @@ class EvaluateLayout(CohoAlgorithm):
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
         self.load_native_modules()           # before the engine's imports (``threads``)
         from .. import qgis_io
-        from ..engine.errors import InputError
-        from ..engine.evaluate import evaluate_layout
-        from ..engine.assign import assign_to_faces, building_centroids
-        from ..engine.files import write_text
-        from ..engine.sources import SourceData
+        from ..engine.common.errors import InputError
+        from ..engine.evaluation.evaluate import evaluate_layout
+        from ..engine.graph.assign import assign_to_faces, building_centroids
+        from ..engine.common.files import write_text
+        from ..engine.reading.source_data import SourceData
         graph, working, _ = city_inputs.city_graph(self, parameters, context, feedback, progress_end=50.0)
         generated_source = city_inputs.unchecked_source(self, parameters, self.GENERATED, context)
         if generated_source is None:

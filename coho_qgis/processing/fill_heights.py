@@ -1,10 +1,10 @@
 """Processing algorithm *Fill missing heights*: the buildings layer as it is, every building with a height.
 
 The buildings are read into the city graph of the roads (or of a blocks layer), whose heights
-``engine.heights.fill_missing_heights`` completes: a tagged height (``height`` / ``building:height``) is kept,
+``engine.generation.heights.fill_missing_heights`` completes: a tagged height (``height`` / ``building:height``) is kept,
 ``building:levels`` gives levels x 3 m, every other one is predicted from its footprint and the city's known
 heights (``predicted``; ``city median`` in a city with too few known heights; in a city without any, the
-shipped block VAE's reading, ``block VAE``, see ``engine.decoded_heights``). The output is a
+shipped block VAE's reading, ``block VAE``, see ``engine.generation.decoded_heights``). The output is a
 copy of the input's building features with all their fields, plus ``height`` (m) and ``height_src`` (how).
 A feature whose geometry is several polygons takes the height of its largest part.
 """
@@ -103,10 +103,10 @@ class FillMissingHeights(CohoAlgorithm):
         self.load_native_modules()           # before the engine's imports (``threads``)
         from collections import Counter
         from .. import qgis_io
-        from ..engine.errors import InputError
-        from ..engine.heights import fill_missing_heights
-        from ..engine.progress import Cancelled
-        from ..engine.schema import HEIGHT_SOURCES, STRING_WIDTH
+        from ..engine.common.errors import InputError
+        from ..engine.generation.heights import fill_missing_heights
+        from ..engine.common.progress import Cancelled
+        from ..engine.generation.schema import HEIGHT_SOURCES, STRING_WIDTH
         from ..styles import write_style_beside
         source = city_inputs.unchecked_source(self, parameters, city_inputs.BUILDINGS, context)
         if source is None:
@@ -177,21 +177,21 @@ class FillMissingHeights(CohoAlgorithm):
 
     def extra_inputs(self, parameters, context):
         """The shipped block VAE is read in a city without any known height: an input too."""
-        from ..engine.resources import shipped_model
+        from ..engine.common.resources import shipped_model
         return (("Block VAE model (shipped)", shipped_model("bvae.pt")),)
 
     def block_vae_reading(self, graph, feedback):
         """``fill_missing_heights``' fallback for a city without any known height: the shipped block VAE's
-        reading (``engine.decoded_heights``); None where some height is known (it is not needed then)."""
+        reading (``engine.generation.decoded_heights``); None where some height is known (it is not needed then)."""
         import numpy as np
         if np.isfinite(np.asarray(graph.heights, dtype=float)).any():
             return None
         from functools import partial
         self.load_native_modules(LAYOUT_MODULES)        # torch, imported as threads explains
-        from ..engine.decoded_heights import decoded_heights
-        from ..engine.errors import InputError
-        from ..engine.resources import shipped_model
-        from ..engine.bvae_model import load_model
+        from ..engine.generation.decoded_heights import decoded_heights
+        from ..engine.common.errors import InputError
+        from ..engine.common.resources import shipped_model
+        from ..engine.models.bvae_model import load_model
         feedback.pushInfo("No height is known in this city: the shipped block VAE reads them from the footprints")
         try:
             return partial(decoded_heights, graph, load_model(shipped_model("bvae.pt")))

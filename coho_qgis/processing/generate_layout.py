@@ -6,7 +6,7 @@ from qgis.core import QgsProcessingParameterNumber
 
 from . import city_inputs, style_city
 from .layout_tool import OUTPUT_HELP, LayoutTool
-from ..engine.options import STYLE_STRENGTH
+from ..engine.generation.options import STYLE_STRENGTH
 
 
 class GenerateLayout(LayoutTool):

@@ -1,13 +1,13 @@
 """What *Complete layout*, *Generate layout* and *Regenerate area* share: models, schedule, block options, the
-run's ``engine.options.GenerationOptions`` built from the parameters (``LayoutTool.generation_options``, the
-Processing tools' one binding), ``engine.layout_run.run_layouts`` run on them, and the buildings output.
+run's ``engine.generation.options.GenerationOptions`` built from the parameters (``LayoutTool.generation_options``, the
+Processing tools' one binding), ``engine.generation.layout_run.run_layouts`` run on them, and the buildings output.
 
-The buildings output is the command line's: the fields of ``engine.layout_file.building_fields`` (those of
-``engine.schema.BUILDING_FIELDS``, their text fields ``engine.schema.STRING_WIDTH`` wide, so a Shapefile keeps
+The buildings output is the command line's: the fields of ``engine.generation.layout_file.building_fields`` (those of
+``engine.generation.schema.BUILDING_FIELDS``, their text fields ``engine.generation.schema.STRING_WIDTH`` wide, so a Shapefile keeps
 them; then any input attributes the city graph's buildings carry, at the format's default width, so that no
 kept building's long value is refused), written row by row from
-``engine.layout_file.building_rows``, with the kept buildings' missing heights predicted by
-``engine.layout.fill_kept_heights`` (docs/outputs.md).
+``engine.generation.layout_file.building_rows``, with the kept buildings' missing heights predicted by
+``engine.generation.layout.fill_kept_heights`` (docs/outputs.md).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from qgis.core import (QgsProcessing, QgsProcessingException, QgsProcessingParam
 
 from . import city_inputs
 from .base import CohoAlgorithm
-from ..engine.options import CODE_SOURCES, METHODS, SCHEDULES, GenerationOptions as Defaults
+from ..engine.generation.options import CODE_SOURCES, METHODS, SCHEDULES, GenerationOptions as Defaults
 from ..threads import HEIGHT_MODULES, LAYOUT_MODULES
 
 #: what the help texts say about the output's fields (docs/outputs.md has the whole table)
@@ -49,20 +49,20 @@ class ModelTool(CohoAlgorithm):
 
     def extra_inputs(self, parameters, context):
         """The shipped models are inputs too where no model file is given."""
-        from ..engine.resources import shipped_model
+        from ..engine.common.resources import shipped_model
         return tuple((f"{label} (shipped)", shipped_model(name)) for key, name, label in (
             (self.BVAE_MODEL, "bvae.pt", "Block VAE model"), (self.GMAE_MODEL, "gmae.pt", "GMAE model"))
             if self.parameterDefinition(key) is not None and not self.parameterAsFile(parameters, key, context))
 
     def models(self, parameters, context, gmae_needed: bool = True):
         """(block VAE, GMAE) of the model parameters, the shipped ones by default; the GMAE only with the block
-        VAE whose codes it was trained on (``engine.gmae_model.check_pair``, as the command line), None where
+        VAE whose codes it was trained on (``engine.models.gmae_model.check_pair``, as the command line), None where
         not needed (the random baseline)."""
         self.load_native_modules()           # before the engine's imports (``threads``)
-        from ..engine.errors import InputError
-        from ..engine.bvae_model import load_model
-        from ..engine.gmae_model import load_gmae
-        from ..engine.resources import shipped_model
+        from ..engine.common.errors import InputError
+        from ..engine.models.bvae_model import load_model
+        from ..engine.models.gmae_model import load_gmae
+        from ..engine.common.resources import shipped_model
         bvae_path = self.parameterAsFile(parameters, self.BVAE_MODEL, context) or shipped_model("bvae.pt")
         gmae_path = self.parameterAsFile(parameters, self.GMAE_MODEL, context) or shipped_model("gmae.pt")
         try:
@@ -77,7 +77,7 @@ class LayoutTool(ModelTool):
     METHOD, TIDY, CODES = "METHOD", "TIDY", "CODES"
     FILL_HEIGHTS, FILL_OPEN_SPACE, CALIBRATE_HEIGHTS = "FILL_HEIGHTS", "FILL_OPEN_SPACE", "CALIBRATE_HEIGHTS"
     ADAPT = "ADAPT"
-    SCHEDULES, METHODS, CODE_SOURCES = SCHEDULES, METHODS, CODE_SOURCES     # engine.options: no torch imported
+    SCHEDULES, METHODS, CODE_SOURCES = SCHEDULES, METHODS, CODE_SOURCES     # engine.generation.options: no torch imported
     CODE_CHOICES = ("automatic",) + CODE_SOURCES             # automatic: pool, or bins with a style city
     #: the share of the progress bar reading and the city graph take, then generation (to 90), then writing
     GRAPH_END, GENERATION_END = 30.0, 90.0
@@ -136,7 +136,7 @@ class LayoutTool(ModelTool):
     def generation_options(self, parameters, context, **fixed) -> Defaults:
         """The run's options from this tool's parameters (those it lacks keep their defaults) and ``fixed``
         (what the tool decides, e.g. ``keep_existing``): the Processing tools' one binding of them."""
-        from ..engine.errors import InputError
+        from ..engine.common.errors import InputError
         values = {"steps": self.parameterAsInt(parameters, self.STEPS, context),
                   "schedule": self.SCHEDULES[self.parameterAsEnum(parameters, self.SCHEDULE, context)],
                   "seed": self.parameterAsInt(parameters, self.SEED, context),
@@ -161,14 +161,14 @@ class LayoutTool(ModelTool):
 
     def layouts(self, parameters, context, feedback, options: Defaults, style=None, regenerate=None, models=None,
                 progress_start: float = 0.0):
-        """(the city graph, its working and output CRS, the ``engine.layout_run.LayoutRun`` of ``options``):
+        """(the city graph, its working and output CRS, the ``engine.generation.layout_run.LayoutRun`` of ``options``):
         the shared part of the layout tools. ``models``: the (bvae, gmae) pair where the caller loaded it
         already; ``progress_start``: where the bar stands when the city graph is begun (after a style city);
         ``regenerate``: a callable (graph, working CRS) -> bool per block, the blocks of a redesign."""
         self.load_native_modules()           # before the engine's imports (``threads``)
-        from ..engine.errors import InputError
-        from ..engine.layout_run import run_layouts
-        from ..engine.progress import Cancelled
+        from ..engine.common.errors import InputError
+        from ..engine.generation.layout_run import run_layouts
+        from ..engine.common.progress import Cancelled
         bvae, gmae = models or self.models(parameters, context, gmae_needed=options.method != "random")
         graph, working, output_crs = city_inputs.city_graph(self, parameters, context, feedback,
                                                             progress_start=progress_start,
@@ -191,14 +191,14 @@ class LayoutTool(ModelTool):
                    progress_start: float = 0.0):
         """One layout of ``options`` written to the buildings output (``layouts`` has the arguments)."""
         from .. import qgis_io
-        from ..engine import schema
-        from ..engine.layout_file import building_fields, building_rows
+        from ..engine.generation import schema
+        from ..engine.generation.layout_file import building_fields, building_rows
         from ..styles import write_style_beside
         graph, working, output_crs, run, _ = self.layouts(parameters, context, feedback, options, style, None,
                                                           models, progress_start)
         layout = run.layouts[0]
         # schema.BUILDING_FIELDS (text STRING_WIDTH wide), then the input attributes the city graph's buildings
-        # carry (engine.layout) at the format's default width: an input value is any length (a name, a
+        # carry (engine.generation.layout) at the format's default width: an input value is any length (a name, a
         # website), and a sink rejects a feature whose text exceeds its field's width
         fields = qgis_io.qgs_fields(schema.BUILDING_FIELDS, schema.STRING_WIDTH)
         attributes = building_fields(graph)[len(schema.BUILDING_FIELDS):]
@@ -226,8 +226,8 @@ class LayoutTool(ModelTool):
         """The log's account of a layout: buildings kept (prior, unassigned), generated, heights predicted
         (``filled``: how many; None where the prediction was not asked for)."""
         import numpy as np
-        from ..engine.heights import DEFAULT_HEIGHT_M, FALLBACK_SOURCE
-        from ..engine.layout import open_space_blocks
+        from ..engine.generation.heights import DEFAULT_HEIGHT_M, FALLBACK_SOURCE
+        from ..engine.graph.assign import open_space_blocks
         sources = Counter(layout.source)
         kept = sources["prior"] + sources["unassigned"]
         generated = set(int(b) for b, src in zip(layout.block, layout.source) if src == "generated")

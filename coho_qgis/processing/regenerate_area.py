@@ -9,7 +9,7 @@ from qgis.core import (QgsCoordinateTransform, QgsProcessing, QgsProcessingConte
 
 from . import city_inputs
 from .layout_tool import LayoutTool
-from ..engine.options import MAX_VARIANTS
+from ..engine.generation.options import MAX_VARIANTS
 
 
 class RegenerateArea(LayoutTool):
@@ -56,8 +56,8 @@ class RegenerateArea(LayoutTool):
         """(bool per block) the blocks whose centroid lies inside the area's polygons (in ``working``)."""
         from shapely import wkb
         from shapely.ops import unary_union
-        from ..engine.area import blocks_in_polygons
-        from ..engine.errors import InputError
+        from ..engine.generation.area import blocks_in_polygons
+        from ..engine.common.errors import InputError
         source = self.parameterAsSource(parameters, self.AREA, context)
         if source is None:
             raise QgsProcessingException("Give the area to regenerate")
@@ -79,9 +79,9 @@ class RegenerateArea(LayoutTool):
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
         self.load_native_modules()           # before the engine's imports (``threads``)
-        from ..engine.errors import InputError
-        from ..engine.layout_file import write_layouts
-        from ..engine.schema import variant_layers
+        from ..engine.common.errors import InputError
+        from ..engine.generation.layout_file import write_layouts
+        from ..engine.generation.schema import variant_layers
         from ..styles import write_style_beside
         output = self.parameterAsFileOutput(parameters, self.OUTPUT_VARIANTS, context)
         options = self.generation_options(

@@ -62,8 +62,8 @@ class SocioProbe(LayoutTool):
         self.load_native_modules()           # before the engine's imports (``threads``)
         import numpy as np
         from .. import qgis_io
-        from ..engine.errors import InputError
-        from ..engine.probe import label_blocks, probe_city
+        from ..engine.common.errors import InputError
+        from ..engine.evaluation.probe import label_blocks, probe_city
         bvae, gmae = self.models(parameters, context)
         graph, working, output_crs = city_inputs.city_graph(self, parameters, context, feedback, progress_end=40.0)
         source = city_inputs.unchecked_source(self, parameters, self.LABELS, context)

@@ -9,7 +9,7 @@ A style city can be given as
 * its roads and buildings layers (STYLE_ROADS, STYLE_BUILDINGS), made blocks with the tool's own block
   options.
 
-Its occupied blocks' codes become ``engine.style.StyleSource``'s super nodes.
+Its occupied blocks' codes become ``engine.generation.style.StyleSource``'s super nodes.
 """
 
 from __future__ import annotations
@@ -74,7 +74,7 @@ def graph_layers(path: str) -> Optional[Tuple[Optional[str], Optional[str]]]:
     """(blocks layer, buildings layer) of a GeoPackage holding *Build city graph*'s outputs (either may be
     None: not in the file), or None where the file is (or may be) a COHO city graph file or holds neither."""
     from osgeo import ogr
-    from ..engine.citygraph import BLOCK_FIELDS, BUILDING_FIELDS
+    from ..engine.graph.graph_file import BLOCK_FIELDS, BUILDING_FIELDS
     try:
         dataset = ogr.Open(path, 0)
     except RuntimeError:
@@ -98,8 +98,8 @@ def graph_layers(path: str) -> Optional[Tuple[Optional[str], Optional[str]]]:
 
 def style_graph(algorithm, parameters, context, feedback, progress_end: float):
     """The style city's city graph (``progress_end``: where the bar stands when it is made)."""
-    from ..engine.citygraph import read_city_graph
-    from ..engine.errors import InputError
+    from ..engine.graph.graph_file import read_city_graph
+    from ..engine.common.errors import InputError
     path = algorithm.parameterAsFile(parameters, STYLE_CITY, context)
     if not path:
         roads = city_inputs.unchecked_source(algorithm, parameters, STYLE_ROADS, context)
@@ -136,12 +136,12 @@ def style_graph(algorithm, parameters, context, feedback, progress_end: float):
 
 
 def style_source(algorithm, parameters, context, feedback, bvae, seed: int, progress_end: float):
-    """The ``engine.style.StyleSource`` of the style city: its occupied blocks' codes; the bar goes from 0 to
+    """The ``engine.generation.style.StyleSource`` of the style city: its occupied blocks' codes; the bar goes from 0 to
     ``progress_end`` (made graph at two thirds, then its codes)."""
-    from ..engine.errors import InputError
-    from ..engine.progress import Cancelled
-    from ..engine.style import StyleSource
-    from ..engine.gmae_model import city_codes
+    from ..engine.common.errors import InputError
+    from ..engine.common.progress import Cancelled
+    from ..engine.generation.style import StyleSource
+    from ..engine.models.gmae_model import city_codes
     other = style_graph(algorithm, parameters, context, feedback, progress_end * 2 / 3)
     if feedback.isCanceled():
         raise city_inputs.cancelled()

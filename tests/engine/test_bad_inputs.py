@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 from shapely.geometry import LineString, MultiPolygon, Polygon, box
 
-from engine.citygraph import prepare, read_city_graph
-from engine.errors import InputError
+from engine.common.errors import InputError
+from engine.graph.citygraph import prepare
+from engine.graph.graph_file import read_city_graph
 from tests.conftest import ROOT, digest
 from tests.engine.vectors import grid_roads, write_layer
 
@@ -55,8 +56,8 @@ def test_lines_that_enclose_nothing(tmp_path):
 
 
 def _no_closing():
-    from engine.blocks import BlockOptions
-    from engine.citygraph import PrepareOptions
+    from engine.graph.blocks import BlockOptions
+    from engine.graph.citygraph import PrepareOptions
     return PrepareOptions(blocks=BlockOptions(close_boundary=False))
 
 

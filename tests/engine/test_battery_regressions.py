@@ -23,7 +23,8 @@ SOURCE = "valhalla-history/moscow.osm.pbf"
 @pytest.fixture(scope="module")
 def prepared(tmp_path_factory) -> Path:
     """The city graph of ``SOURCE``, prepared once for the module."""
-    from engine.citygraph import prepare, write_city_graph
+    from engine.graph.citygraph import prepare
+    from engine.graph.graph_file import write_city_graph
     path = tmp_path_factory.mktemp("battery") / "moscowcentre.gpkg"
     write_city_graph(prepare([raw_file(SOURCE)], name="moscowcentre"), str(path))
     return path
@@ -101,9 +102,9 @@ def test_a_model_whose_codec_grid_is_absurd_is_refused(tmp_path):
     """A block VAE file whose codec asks for 10^7 rows was loaded and grew past 12 GB."""
     import json
     import torch
-    from engine.errors import InputError
-    from engine.resources import shipped_model
-    from engine.bvae_model import load_model
+    from engine.common.errors import InputError
+    from engine.common.resources import shipped_model
+    from engine.models.bvae_model import load_model
     payload = torch.load(shipped_model("bvae.pt"), weights_only=True)
     payload["codec"] = json.dumps({**json.loads(payload["codec"]), "rows": 10 ** 7})
     path = tmp_path / "absurd.pt"

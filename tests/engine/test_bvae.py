@@ -4,14 +4,15 @@ import numpy as np
 import pytest
 import torch
 
-from engine.bvae import BVAEConfig
-from engine.bvae_data import SPLIT_SHARES, TEST, TRAIN, VAL, BlockArrays, Normaliser, built_share, drop_buildings, encode_graphs, \
-    flip, model_inputs, slots_from_outputs, split_of
-from engine.codec import F, CodecConfig, decode_block, encode_block
-from engine.dimq import DimQ, sample_sigma
-from engine.errors import InputError
-from engine.train_bvae import TrainConfig, train_bvae
-from engine.bvae_model import load_model
+from engine.common.errors import InputError
+from engine.footprints.codec import CodecConfig, F, decode_block, encode_block
+from engine.models.bvae import BVAEConfig
+from engine.models.bvae_data import (BlockArrays, Normaliser, SPLIT_SHARES, TEST, TRAIN, VAL, built_share,
+                                     drop_buildings, encode_graphs, flip, model_inputs, slots_from_outputs,
+                                     split_of)
+from engine.models.bvae_model import load_model
+from engine.models.dimq import DimQ, sample_sigma
+from engine.training.train_bvae import TrainConfig, train_bvae
 
 
 @pytest.fixture(scope="module")
@@ -118,7 +119,7 @@ def test_tiny_training_run_learns_and_writes_a_loadable_model(tmp_path, city_arr
 
 
 def test_interrupted_training_resumes_to_the_same_model(tmp_path, city_arrays, monkeypatch):
-    from engine import train_bvae as module
+    from engine.training import train_bvae as module
     config, train = BVAEConfig(hidden=16, heads=2, depth=1, latent=8, cond=16), TrainConfig(epochs=3, batch=32,
                                                                                               threads=1)
     train_bvae(city_arrays, str(tmp_path / "whole.pt"), config, train, checkpoint=str(tmp_path / "w.ckpt"))
@@ -157,8 +158,8 @@ def test_bad_model_files(tmp_path):
 
 def tiny_step(arrays, **changes):
     """A tiny model with ``changes`` to its config, one forward and backward pass over 8 real blocks."""
-    from engine.bvae import BVAE, losses
-    from engine.bvae_model import to_tensors
+    from engine.models.bvae import BVAE, losses
+    from engine.models.bvae_model import to_tensors
     config = BVAEConfig(hidden=16, heads=2, depth=1, latent=8, cond=16, **changes)
     model = BVAE(config, 15)
     t = to_tensors(arrays, np.arange(8), Normaliser.fit(arrays.slots, 6, 40), CodecConfig())
@@ -178,7 +179,7 @@ def test_row_count_head_decides_existence(city_arrays):
 
 
 def test_evaluation_rows_on_a_tiny_model(tmp_path, city_arrays, helsinki_graph):
-    from engine.bvae_eval import evaluate_bvae
+    from engine.evaluation.bvae_eval import evaluate_bvae
     path = str(tmp_path / "tiny.pt")
     train_bvae(city_arrays, path, BVAEConfig(hidden=16, heads=2, depth=1, latent=8, cond=16),
                TrainConfig(epochs=2, batch=16, threads=1))
@@ -206,7 +207,7 @@ def test_well_mapped_cells_leave_sparsely_mapped_blocks_as_context(queens_window
     """Emptying most blocks of one cell (as an incomplete mapping would) takes the cell out of every split;
     its blocks stay in the graph (split -1), the other cells keep theirs."""
     import dataclasses
-    from engine.bvae_data import block_split, split_cells, well_mapped
+    from engine.models.bvae_data import block_split, split_cells, well_mapped
     g = queens_window_graph
     before = well_mapped(g)
     assert before.mean() > 0.9                                    # Queens is mapped nearly completely
@@ -225,8 +226,8 @@ def test_well_mapped_cells_leave_sparsely_mapped_blocks_as_context(queens_window
 
 
 def test_refining_mu_lowers_the_reconstruction_loss_and_leaves_the_model_as_it_was(tmp_path, city_arrays):
-    from engine.bvae import reconstruction_loss
-    from engine.bvae_model import encode_all, refine_mu, to_tensors
+    from engine.models.bvae import reconstruction_loss
+    from engine.models.bvae_model import encode_all, refine_mu, to_tensors
     path = str(tmp_path / "tiny.pt")
     train_bvae(city_arrays, path, BVAEConfig(hidden=16, heads=2, depth=1, latent=8, cond=16),
                TrainConfig(epochs=2, batch=16, threads=1))

@@ -5,9 +5,10 @@ import json
 import numpy as np
 import pytest
 
-from engine.adjacency import community, induced_edges
-from engine.citygraph import prepare, read_city_graph, write_city_graph
-from engine.features import FEATURE_NAMES
+from engine.graph.adjacency import community, induced_edges
+from engine.graph.citygraph import prepare
+from engine.graph.features import FEATURE_NAMES
+from engine.graph.graph_file import read_city_graph, write_city_graph
 from tests.conftest import digest
 
 

@@ -29,7 +29,7 @@ def imported_modules(*args):
 
 def test_only_the_model_commands_load_torch(tmp_path, queens_pbf):
     """prepare and codec-eval run no model and do not import torch (with the modules that need it, 0.8 s
-    and 185 MB of every process here); nor does generate --help, whose defaults are ``engine.options``'."""
+    and 185 MB of every process here); nor does generate --help, whose defaults are ``engine.generation.options``'."""
     assert "torch" not in imported_modules("generate", "--help")
     assert "torch" not in imported_modules("--help")
     city = tmp_path / "queens.gpkg"
@@ -55,7 +55,7 @@ def test_prepare_then_codec_eval(tmp_path, queens_pbf):
 
 
 def test_generate_evaluate_and_plot_with_every_method(tmp_path, tiny_models, queens_window_graph):
-    from engine.citygraph import write_city_graph
+    from engine.graph.graph_file import write_city_graph
     folder = tiny_models[4]
     city = tmp_path / "queens.gpkg"
     write_city_graph(queens_window_graph, str(city))

@@ -5,9 +5,9 @@ import pytest
 from shapely import affinity
 from shapely.geometry import LineString, Polygon, box
 
-from engine.codec import SLOT_FEATURES, CodecConfig, F, decode_block, encode_block, spread, template
-from engine.codec_eval import evaluate_codec
-from engine.medial_axis import medial_axis
+from engine.evaluation.codec_eval import evaluate_codec
+from engine.footprints.codec import CodecConfig, F, SLOT_FEATURES, decode_block, encode_block, spread, template
+from engine.footprints.medial_axis import medial_axis
 
 
 def round_trip(block, buildings, heights=None, config=CodecConfig()):
@@ -126,7 +126,7 @@ def test_codec_is_deterministic(helsinki_graph):
 
 
 def test_batched_templates_equal_the_single_ones():
-    from engine.codec import templates
+    from engine.footprints.codec import templates
     rng = np.random.default_rng(0)
     shapes, fills = rng.integers(0, 6, 300), rng.uniform(0.0, 1.1, 300)
     seen = set()
@@ -146,7 +146,7 @@ def test_separating_row_neighbours_removes_their_overlap_and_keeps_sizes(queens_
     """Real Queens blocks with every footprint made 15 % wider along its row (a decoder's typical error):
     moving row neighbours apart removes most of the overlap it causes and keeps every footprint's area; the
     real layouts (which do not overlap) move little."""
-    from engine.codec import decode_block_rings
+    from engine.footprints.codec import decode_block_rings
     g = queens_window_graph
     occupied = [b for b in np.flatnonzero(g.n_buildings_per_block >= 8)][:25]
     overlap_before = overlap_after = 0.0
@@ -175,7 +175,7 @@ def test_row_gaps_are_where_rotated_rectangles_overlap():
     across a range of distances, overlap (by more than a speck) exactly inside the interval."""
     from shapely import affinity
     from shapely.geometry import box
-    from engine.codec import row_gaps
+    from engine.footprints.codec import row_gaps
     rng = np.random.default_rng(3)
     n = 200
     first = np.column_stack([rng.uniform(4, 30, n), rng.uniform(4, 30, n), rng.uniform(-np.pi / 4, np.pi / 4, n)])
@@ -206,7 +206,7 @@ def test_turned_row_neighbours_are_moved_apart_until_they_no_longer_overlap():
     apart is left where it was."""
     from shapely import affinity
     from shapely.geometry import box
-    from engine.codec import separate_row_neighbours
+    from engine.footprints.codec import separate_row_neighbours
     rectangles = np.array([[10.0, 20.0, 0.7], [10.0, 20.0, -0.6], [12.0, 18.0, 0.75], [8.0, 8.0, 0.0], [8.0, 8.0, 0.0]])
     s = np.array([0.0, 8.0, 14.0, 100.0, 103.0])
     t = np.array([0.0, 1.0, -1.0, 0.0, 30.0])            # the last two pass each other across the axis
@@ -224,7 +224,7 @@ def test_turned_row_neighbours_are_moved_apart_until_they_no_longer_overlap():
 
 
 def test_isotonic_fit_is_the_nearest_non_decreasing_sequence():
-    from engine.codec import isotonic
+    from engine.footprints.codec import isotonic
     assert isotonic(np.array([1.0, 3.0, 2.0, 4.0])).tolist() == [1.0, 2.5, 2.5, 4.0]
     assert isotonic(np.array([3.0, 2.0, 1.0])).tolist() == [2.0, 2.0, 2.0]
     y = np.random.default_rng(0).normal(size=30)

@@ -1,4 +1,4 @@
-"""The block VAE's reading of heights in a city where none is known (``engine.decoded_heights``), on the demo
+"""The block VAE's reading of heights in a city where none is known (``engine.generation.decoded_heights``), on the demo
 city (Helsinki) with the shipped block VAE: every building gets a finite height that follows its footprint,
 closer to the real heights than the flat default, and the reading is used only where nothing is known."""
 
@@ -25,8 +25,8 @@ def unknown_city(demo_graph):  # noqa: F811
 
 
 def test_a_city_without_heights_gets_the_block_vae_reading_for_every_building(unknown_city, shipped):  # noqa: F811
-    from engine.decoded_heights import HEIGHT_RANGE_M, decoded_heights
-    from engine.heights import DEFAULT_HEIGHT_M, FALLBACK_SOURCE, fill_missing_heights
+    from engine.generation.decoded_heights import HEIGHT_RANGE_M, decoded_heights
+    from engine.generation.heights import DEFAULT_HEIGHT_M, FALLBACK_SOURCE, fill_missing_heights
     graph, real = unknown_city
     heights, how = fill_missing_heights(graph, fallback=partial(decoded_heights, graph, shipped[0]))
     assert set(how) == {FALLBACK_SOURCE}
@@ -42,8 +42,8 @@ def test_a_city_without_heights_gets_the_block_vae_reading_for_every_building(un
 
 
 def test_the_reading_is_not_used_where_some_height_is_known(demo_graph, shipped):  # noqa: F811
-    from engine.decoded_heights import decoded_heights
-    from engine.heights import FALLBACK_SOURCE, fill_missing_heights
+    from engine.generation.decoded_heights import decoded_heights
+    from engine.generation.heights import FALLBACK_SOURCE, fill_missing_heights
     calls = []
 
     def reading(targets):
@@ -55,7 +55,7 @@ def test_the_reading_is_not_used_where_some_height_is_known(demo_graph, shipped)
 
 
 def test_without_the_reading_a_city_without_heights_gets_the_default(unknown_city):
-    from engine.heights import DEFAULT_HEIGHT_M, fill_missing_heights
+    from engine.generation.heights import DEFAULT_HEIGHT_M, fill_missing_heights
     graph, _ = unknown_city
     heights, how = fill_missing_heights(graph)
     assert set(how) == {"default"} and np.all(heights == DEFAULT_HEIGHT_M)

@@ -16,7 +16,7 @@ TORCHRUN_FLAGS = ["--standalone", "--redirects", "1", "--tee", "1"]
 
 
 def write_cities(tmp_path, *graphs):
-    from engine.citygraph import write_city_graph
+    from engine.graph.graph_file import write_city_graph
     paths = []
     for graph in graphs:
         paths.append(str(tmp_path / f"{graph.name}.gpkg"))
@@ -38,7 +38,7 @@ def train_both(tmp_path, common):
 
 @pytest.mark.skipif(not os.path.exists(TORCHRUN), reason="torchrun comes with python3-torch")
 def test_two_process_gmae_training_matches_one_process(tmp_path, tiny_models, queens_window_graph, helsinki_graph):
-    from engine.gmae_model import load_gmae
+    from engine.models.gmae_model import load_gmae
     bvae_path = tiny_models[4] / "bvae.pt"
     cities = write_cities(tmp_path, queens_window_graph, helsinki_graph)
     common = ["-m", "engine", "train-gmae", *cities, "--bvae", str(bvae_path), "--steps", "40", "--batch", "4",
@@ -51,10 +51,10 @@ def test_two_process_gmae_training_matches_one_process(tmp_path, tiny_models, qu
     # the same data and budget: both models score alike on the same held-out batches of both cities
     import math
     import torch
-    from engine.bvae_data import VAL
-    from engine.train_gmae import batch_of_communities, masked_loss
-    from engine.gmae_model import city_codes
-    from engine.bvae_model import load_model
+    from engine.models.bvae_data import VAL
+    from engine.training.train_gmae import batch_of_communities, masked_loss
+    from engine.models.gmae_model import city_codes
+    from engine.models.bvae_model import load_model
     bvae = load_model(str(bvae_path))
     codes = [city_codes(g, bvae) for g in (queens_window_graph, helsinki_graph)]
     rng = np.random.default_rng(7)
@@ -66,7 +66,7 @@ def test_two_process_gmae_training_matches_one_process(tmp_path, tiny_models, qu
 
 @pytest.mark.skipif(not os.path.exists(TORCHRUN), reason="torchrun comes with python3-torch")
 def test_two_process_bvae_training_matches_one_process(tmp_path, queens_window_graph, helsinki_graph):
-    from engine.bvae_model import load_model
+    from engine.models.bvae_model import load_model
     cities = write_cities(tmp_path, queens_window_graph, helsinki_graph)
     common = ["-m", "engine", "train-bvae", *cities, "--epochs", "3", "--batch", "32", "--hidden", "16", "--heads",
               "2", "--depth", "1", "--latent", "8", "--threads", "1", "--exists-weight", "24", "--quiet",

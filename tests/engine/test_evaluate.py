@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from shapely.geometry import box
 
-from engine.evaluate import block_layout, evaluate_layout, layout_sim
+from engine.evaluation.evaluate import block_layout, evaluate_layout, layout_sim
 
 BLOCK = box(0, 0, 100, 50)
 

@@ -1,4 +1,4 @@
-"""engine.files: destinations checked by identity, files written complete or not at all."""
+"""engine.common.files: destinations checked by identity, files written complete or not at all."""
 
 from __future__ import annotations
 
@@ -10,10 +10,11 @@ from unittest import mock
 
 import pytest
 
-from engine.errors import InputError
-from engine.files import (Interrupted, atomic_path, check_destinations, clear_interrupt, end_run, interruptible,
-                          outputs_complete, pending_interrupt, quiet_swallowed_interrupts, raise_interrupted,
-                          remove_stale_temporaries, same_file, start_run, temporary_name, write_json, write_text)
+from engine.common.errors import InputError
+from engine.common.files import (Interrupted, atomic_path, check_destinations, clear_interrupt, end_run,
+                                 interruptible, outputs_complete, pending_interrupt, quiet_swallowed_interrupts,
+                                 raise_interrupted, remove_stale_temporaries, same_file, start_run,
+                                 temporary_name, write_json, write_text)
 
 
 def test_a_failed_writer_leaves_neither_file_nor_temporary(tmp_path):

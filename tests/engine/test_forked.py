@@ -6,7 +6,7 @@ import signal
 import numpy as np
 import pytest
 
-from engine.forked import WorkerError, forked_map
+from engine.common.forked import WorkerError, forked_map
 
 
 def squares(part):

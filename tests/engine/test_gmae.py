@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from engine.generate import accepted_counts, accepted_share, predict, scheduled_generation
-from engine.gmae import GMAE, GMAEConfig, mask_ratio
+from engine.generation.generate import accepted_counts, accepted_share, predict, scheduled_generation
+from engine.models.gmae import GMAE, GMAEConfig, mask_ratio
 
 
 def test_mask_ratio_is_truncated_normal():
@@ -55,7 +55,7 @@ def test_generation_keeps_priors_and_fills_every_block():
 
 
 def test_city_codes_and_communities(tiny_models, helsinki_graph):
-    from engine.train_gmae import batch_of_communities
+    from engine.training.train_gmae import batch_of_communities
     bvae, _, codes, _, _ = tiny_models
     assert codes.q.shape == (helsinki_graph.n_blocks, 8)
     assert np.all(codes.q[codes.has_code] >= 0) and np.all(codes.q[~codes.has_code] == -1)
@@ -68,8 +68,8 @@ def test_city_codes_and_communities(tiny_models, helsinki_graph):
 def test_fixed_inputs_computed_once_give_the_same_features(tiny_models):
     """Scheduled generation computes the embedded shapes and the distance bias once for all its steps: the
     context features are bit for bit those of computing them at every call."""
-    from engine.graph_layers import TableNeighbours
-    from engine.gmae_model import graph_tensors
+    from engine.models.graph_layers import TableNeighbours
+    from engine.models.gmae_model import graph_tensors
     _, gmae, codes, _, _ = tiny_models
     masked = np.random.default_rng(3).random(len(codes.q)) < 0.6
     base = graph_tensors(codes.q, masked | ~codes.has_code, codes.s, [tuple(e) for e in codes.edges], codes.centroids)
@@ -106,8 +106,8 @@ def test_level_major_logits_are_the_logits_reordered():
 
 
 def test_decoding_in_chunks_gives_the_same_layout(monkeypatch, tiny_models, helsinki_graph):
-    from engine import layout as layout_module
-    from engine.options import GenerationOptions
+    from engine.generation import layout as layout_module
+    from engine.generation.options import GenerationOptions
     bvae, gmae, _, _, _ = tiny_models
     whole = layout_module.complete_city(helsinki_graph, bvae, gmae,
                                         GenerationOptions(keep_existing=False, prior_fraction=0.0))
@@ -124,8 +124,8 @@ def test_decoding_in_chunks_gives_the_same_layout(monkeypatch, tiny_models, hels
 
 @pytest.mark.parametrize("batch, workers", [(24, 2), (8, 3), (8, 5)])
 def test_worker_processes_give_the_same_layout(monkeypatch, tiny_models, helsinki_graph, batch, workers):
-    from engine import layout as layout_module
-    from engine.options import GenerationOptions
+    from engine.generation import layout as layout_module
+    from engine.generation.options import GenerationOptions
     bvae, gmae, _, _, _ = tiny_models
     monkeypatch.setattr(layout_module, "DECODE_BATCH", batch)        # small batches: several rounds of turns
     monkeypatch.setattr(layout_module, "DECODE_CHUNK", 4 * batch)
@@ -141,7 +141,7 @@ def test_worker_processes_give_the_same_layout(monkeypatch, tiny_models, helsink
 
 
 def test_drawn_bins_are_the_counts_of_cumulative_sums_below_the_draw():
-    from engine.generate import bin_distributions, draw_bins
+    from engine.generation.generate import bin_distributions, draw_bins
     logits = torch.randn(50, 6, 8, generator=torch.Generator().manual_seed(3)) * 2        # (n, L, D)
     cumulative, log_normaliser = bin_distributions(logits)
     probabilities = torch.softmax(logits, 1)
@@ -158,10 +158,11 @@ def test_drawn_bins_are_the_counts_of_cumulative_sums_below_the_draw():
 
 def test_gmae_trains_and_completes_a_city(tmp_path, tiny_models, helsinki_graph):
     from osgeo import ogr
-    from engine.layout import complete_city, open_space_blocks
-    from engine.layout_file import write_layout
-    from engine.options import GenerationOptions
-    from engine.schema import BUILDING_FIELDS
+    from engine.generation.layout import complete_city
+    from engine.graph.assign import open_space_blocks
+    from engine.generation.layout_file import write_layout
+    from engine.generation.options import GenerationOptions
+    from engine.generation.schema import BUILDING_FIELDS
     bvae, gmae, codes, meta, _ = tiny_models
     open_space = open_space_blocks(helsinki_graph)              # parks, water: left empty
     assert meta["history"] and meta["history"][-1]["step"] == 30
@@ -184,9 +185,9 @@ def test_gmae_trains_and_completes_a_city(tmp_path, tiny_models, helsinki_graph)
 
 
 def test_super_nodes_steer_but_never_appear(tiny_models, helsinki_graph):
-    from engine.layout import complete_city
-    from engine.options import GenerationOptions
-    from engine.style import StyleSource, with_super_nodes
+    from engine.generation.layout import complete_city
+    from engine.generation.options import GenerationOptions
+    from engine.generation.style import StyleSource, with_super_nodes
     bvae, gmae, codes, _, _ = tiny_models
     source = StyleSource.from_codes(codes, occupied=helsinki_graph.n_buildings_per_block > 0)
     prior = np.zeros(helsinki_graph.n_blocks, bool)
@@ -203,9 +204,9 @@ def test_super_nodes_steer_but_never_appear(tiny_models, helsinki_graph):
 
 
 def test_nearest_rows_equal_a_full_comparison_ties_to_the_lower_index(helsinki_graph):
-    from engine.errors import InputError
-    from engine.gmae import shape_inputs
-    from engine.layout import nearest_rows
+    from engine.common.errors import InputError
+    from engine.models.gmae import shape_inputs
+    from engine.generation.layout import nearest_rows
     s = shape_inputs(helsinki_graph.features)
     # exact ties: the even rows of 0..6 of s three times over, the odd ones twice, rows 7 and 9 eight times and
     # row 8 nine times (more ties than the k-d tree's candidates: the full comparison decides)
@@ -222,8 +223,8 @@ def test_nearest_rows_equal_a_full_comparison_ties_to_the_lower_index(helsinki_g
 
 
 def test_baselines_generate_every_block_and_copy_takes_the_nearest_shape(tiny_models, helsinki_graph):
-    from engine.layout import complete_city, nearest_rows
-    from engine.options import GenerationOptions
+    from engine.generation.layout import complete_city, nearest_rows
+    from engine.generation.options import GenerationOptions
     bvae, gmae, codes, _, _ = tiny_models
     bank = gmae.bank
     assert len(bank.s) == int((codes.has_code & (codes.split == 0)).sum()) and bank.q.shape[1] == 8
@@ -252,7 +253,7 @@ def test_baselines_generate_every_block_and_copy_takes_the_nearest_shape(tiny_mo
 def test_copy_draws_among_its_candidates(tiny_models):
     """copy with K candidates takes one of each block's K nearest shapes at random (seeded); with one, the
     nearest, without drawing from the random generator (so copy's default output is as before)."""
-    from engine.layout import copy_rows, nearest_rows
+    from engine.generation.layout import copy_rows, nearest_rows
     _, gmae, codes, _, _ = tiny_models
     s, pool_s = codes.s, gmae.bank.s
     rng = np.random.default_rng(5)
@@ -266,7 +267,7 @@ def test_copy_draws_among_its_candidates(tiny_models):
 
 
 def test_independent_ignores_the_neighbours(tiny_models, helsinki_graph):
-    from engine.generate import scheduled_generation
+    from engine.generation.generate import scheduled_generation
     bvae, gmae, codes, _, _ = tiny_models
     n = helsinki_graph.n_blocks
     prior = codes.has_code.copy()
@@ -283,16 +284,16 @@ def test_independent_ignores_the_neighbours(tiny_models, helsinki_graph):
 
 def test_gmae_training_resumes_to_the_same_model(tmp_path, tiny_models):
     import torch
-    from engine.model_file import load_checkpoint
-    from engine.train_gmae import GMAETrainConfig, train_gmae
-    from engine.gmae_model import load_gmae
+    from engine.common.model_file import load_checkpoint
+    from engine.training.train_gmae import GMAETrainConfig, train_gmae
+    from engine.models.gmae_model import load_gmae
     bvae, _, codes, _, _ = tiny_models
     config = GMAETrainConfig(steps=20, batch=3, eval_every=10, threads=1)
     train_gmae([codes], bvae, str(tmp_path / "whole.pt"), train=config, checkpoint=str(tmp_path / "w.ckpt"))
     assert load_checkpoint(str(tmp_path / "w.ckpt"))["step"] == 20
     # interrupt after the first evaluation: keep the step-10 checkpoint of a fresh run, then resume it
     stopped = config
-    from engine import train_gmae as module
+    from engine.training import train_gmae as module
 
     class Stop(Exception):
         pass
@@ -324,9 +325,9 @@ def test_gmae_training_resumes_to_the_same_model(tmp_path, tiny_models):
 def test_pool_codes_come_from_the_candidates_and_keep_the_priors(tiny_models, helsinki_graph):
     """--codes-from pool: every generated block's code is one of its candidates' real codes, the most likely
     one under the GMAE's prediction; priors keep theirs; one candidate gives the copy baseline's codes."""
-    from engine.generate import CodePool, pick_from_pool
-    from engine.layout import complete_city, nearest_rows
-    from engine.options import GenerationOptions
+    from engine.generation.generate import CodePool, pick_from_pool
+    from engine.generation.layout import complete_city, nearest_rows
+    from engine.generation.options import GenerationOptions
     bvae, gmae, codes, _, _ = tiny_models
     pool_q = gmae.bank.q
     options = nearest_rows(codes.s, gmae.bank.s, 3)
@@ -360,9 +361,9 @@ def test_gmae_training_on_two_threads_is_deterministic(tmp_path, tiny_models, qu
     """On two threads the GMAE's training was not repeatable before 0.9.4 (deterministic_ops): this test
     failed three times of three then. It shows on graphs this big, not on the Queens window."""
     import torch
-    from engine.citygraph import prepare
-    from engine.train_gmae import GMAETrainConfig, train_gmae
-    from engine.gmae_model import city_codes, load_gmae
+    from engine.graph.citygraph import prepare
+    from engine.training.train_gmae import GMAETrainConfig, train_gmae
+    from engine.models.gmae_model import city_codes, load_gmae
     bvae = tiny_models[0]
     codes = city_codes(prepare([queens_pbf], name="queens"), bvae)
     config = GMAETrainConfig(steps=15, batch=16, eval_every=15, threads=2)

@@ -1,4 +1,4 @@
-"""GeoPackage writing (engine/gpkg.py): the same file content as OGR's own per-feature writing, a valid
+"""GeoPackage writing (engine/common/gpkg.py): the same file content as OGR's own per-feature writing, a valid
 packed R-tree that serves queries and later edits, and a file written completely or not at all."""
 
 from __future__ import annotations
@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from osgeo import ogr
 
-from engine.crs import srs_from_user
-from engine.gpkg import OGR_TYPES, add_layer, rtree_boxes, write_geopackage, write_records
-from engine.polygon_store import wkb_at
+from engine.common.gpkg import OGR_TYPES, add_layer, rtree_boxes, write_geopackage, write_records
+from engine.common.polygon_store import wkb_at
+from engine.reading.crs import srs_from_user
 
 FIELDS = [("building_id", "int"), ("block_id", "int"), ("height", "real"), ("source", "str")]
 
@@ -163,7 +163,7 @@ def test_files_pass_gdal_s_geopackage_validator(tmp_path, queens_window_graph):
     """GDAL's own checker of the GeoPackage specification (extra checks on, warnings as errors) finds
     nothing in a written city graph: polygon, line and attribute layers, NULLs, a packed R-tree."""
     validator = pytest.importorskip("osgeo_utils.samples.validate_gpkg")
-    from engine.citygraph import write_city_graph
+    from engine.graph.graph_file import write_city_graph
     path = str(tmp_path / "city.gpkg")
     write_city_graph(queens_window_graph, path)
     assert validator.check(path, abort_at_first_error=False, extra_checks=True, warning_msg=False,
@@ -197,9 +197,9 @@ def test_index_boxes_round_outward_like_sqlite():
 
 
 def test_column_batches_give_what_get_field_gives(tmp_path, queens_window_graph):
-    """The Arrow-stream reader (engine/ogr_columns.py) on a file the engine wrote, against OGR's per-feature reading of the same file:
+    """The Arrow-stream reader (engine/reading/ogr_columns.py) on a file the engine wrote, against OGR's per-feature reading of the same file:
     values and their Python types, NULLs, feature ids and geometries, in batches and with a filter."""
-    from engine.ogr_columns import column_batches, read_columns
+    from engine.reading.ogr_columns import column_batches, read_columns
     path = str(tmp_path / "ours.gpkg")
     write_with_engine(path, queens_window_graph)
     dataset = ogr.Open(path)

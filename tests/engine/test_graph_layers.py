@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import torch
 
-from engine.graph_layers import (GATLayer, GCNLayer, GridNeighbours, SAGELayer, TableNeighbours, grid_neighbours,
-                                 neighbour_table)
+from engine.models.graph_layers import (GATLayer, GCNLayer, GridNeighbours, SAGELayer, TableNeighbours,
+                                        grid_neighbours, neighbour_table)
 
 
 def test_gat_matches_hand_computation_on_a_path():
@@ -56,7 +56,7 @@ def test_layers_are_permutation_equivariant_on_a_table_graph(layer):
 
 
 def test_aggregate_equals_the_weighted_sum_of_the_gather():
-    from engine.graph_layers import GridNeighbours, TableNeighbours, neighbour_table
+    from engine.models.graph_layers import GridNeighbours, TableNeighbours, neighbour_table
     torch.manual_seed(0)
     grid = GridNeighbours(3, 5)
     table, mask = neighbour_table(12, [(0, 1), (1, 2), (2, 7), (0, 11), (5, 6)])
@@ -74,7 +74,7 @@ def test_attention_on_the_edge_list_equals_the_padded_softmax():
     """A table graph's attention over its real entries only (an edge list) gives the padded softmax's
     weights, on a graph whose largest degree is far above its mean, with and without an edge bias; its
     gradients are the padded ones too."""
-    from engine.graph_layers import padded_attention
+    from engine.models.graph_layers import padded_attention
     torch.manual_seed(1)
     edges = [(0, k) for k in range(1, 9)] + [(9, 10), (10, 11), (3, 4)]          # a hub of degree 8
     graph = TableNeighbours(*neighbour_table(12, edges))

@@ -1,4 +1,4 @@
-"""Generated heights calibrated to a city's known heights (``engine.height_calibration``), on the demo city
+"""Generated heights calibrated to a city's known heights (``engine.generation.height_calibration``), on the demo city
 (Helsinki) with the shipped models, half of its occupied blocks kept."""
 
 from __future__ import annotations
@@ -19,8 +19,8 @@ def block_means(layout, heights):
 
 @pytest.fixture(scope="module")
 def layouts(demo_graph, shipped):  # noqa: F811
-    from engine.layout import complete_city
-    from engine.options import GenerationOptions
+    from engine.generation.layout import complete_city
+    from engine.generation.options import GenerationOptions
     bvae, gmae = shipped
     return [complete_city(demo_graph, bvae, gmae,
                           GenerationOptions(keep_existing=False, prior_fraction=0.5, seed=1,
@@ -29,7 +29,7 @@ def layouts(demo_graph, shipped):  # noqa: F811
 
 
 def test_generated_heights_follow_the_known_heights_around_them(demo_graph, layouts):  # noqa: F811
-    from engine.height_calibration import CALIBRATED
+    from engine.generation.height_calibration import CALIBRATED
     calibrated, raw = layouts
     generated = [k for k, o in enumerate(calibrated.origin) if o < 0]
     assert generated and all(calibrated.height_source[k] == CALIBRATED for k in generated)
@@ -51,7 +51,8 @@ def test_generated_heights_follow_the_known_heights_around_them(demo_graph, layo
 
 
 def test_too_few_known_heights_leave_the_block_vae_heights(layouts):
-    from engine.height_calibration import MIN_KNOWN, REAL_SOURCES, calibrate_layout_heights
+    from engine.generation.heights import MIN_KNOWN
+    from engine.generation.height_calibration import REAL_SOURCES, calibrate_layout_heights
     _, raw = layouts
     heights, sources = list(raw.height), list(raw.height_source)
     real = [k for k, (o, s) in enumerate(zip(raw.origin, sources)) if o >= 0 and s in REAL_SOURCES]

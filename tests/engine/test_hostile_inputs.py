@@ -90,7 +90,8 @@ def houses(x0: float = X0, y0: float = Y0, spacing: float = 100.0) -> List[Polyg
 
 def city_file(folder: Path, name: str, roads_epsg: int = 32618, spacing: float = 100.0,
               with_houses: bool = True) -> Path:
-    from engine.citygraph import prepare, write_city_graph
+    from engine.graph.citygraph import prepare
+    from engine.graph.graph_file import write_city_graph
     sources = [write_layer(str(folder / f"{name}_roads.gpkg"), grid_roads(spacing=spacing), epsg=roads_epsg)]
     if with_houses:
         sources.append(write_layer(str(folder / f"{name}_houses.gpkg"), houses(spacing=spacing), epsg=roads_epsg,
@@ -492,8 +493,8 @@ def test_plot_given_a_city_graph_as_layout(world, out):
 
 def test_text_in_a_number_column_of_a_real_city_graph_is_named(helsinki_graph, tmp_path):
     """Helsinki's city graph with one building's height and one block's area made text: each named, not 0."""
-    from engine.citygraph import read_city_graph, write_city_graph
-    from engine.errors import InputError
+    from engine.graph.graph_file import read_city_graph, write_city_graph
+    from engine.common.errors import InputError
     city = tmp_path / "helsinki.gpkg"
     write_city_graph(helsinki_graph, str(city))
     assert len(read_city_graph(str(city)).heights) == len(helsinki_graph.heights)

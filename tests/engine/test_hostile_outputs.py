@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 from shapely.geometry import box
 
-from engine.resources import shipped_model
+from engine.common.resources import shipped_model
 from tests.conftest import ROOT, digest
 from tests.engine.cli_cases import assert_one_error_line, assert_refused, run_cli, temporaries
 from tests.engine.vectors import grid_city_sources, grid_roads, write_layer
@@ -346,8 +346,8 @@ def test_a_block_cache_of_other_cities_is_not_used(files, tmp_path):
     result = run_cli("prepare", files["roads"], "--name", "elsewhere", "-o", other, "--quiet")
     assert result.returncode == 0, result.stderr
     cache = tmp_path / "blocks.npz"
-    from engine.bvae_data import encode_graphs
-    from engine.citygraph import read_city_graph
+    from engine.models.bvae_data import encode_graphs
+    from engine.graph.graph_file import read_city_graph
     encode_graphs([read_city_graph(str(other))]).save(str(cache))
     assert_refused(["train-bvae", files["city"], "-o", tmp_path / "m.pt", "--dataset", cache, "--quiet"],
                    [cache] + _inputs(files), [tmp_path / "m.pt"], match="holds the blocks of elsewhere")

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from engine import cli
-from engine.files import raise_interrupted
+from engine.common.files import raise_interrupted
 from tests.conftest import ROOT, digest
 from tests.engine.cli_cases import assert_one_error_line, temporaries
 from tests.engine.vectors import grid_city_sources
@@ -25,7 +25,8 @@ from tests.engine.vectors import grid_city_sources
 @pytest.fixture(scope="module")
 def city(tmp_path_factory) -> Path:
     """A 4 x 4 block grid with houses in every other block, as 'prepare' writes it."""
-    from engine.citygraph import prepare, write_city_graph
+    from engine.graph.citygraph import prepare
+    from engine.graph.graph_file import write_city_graph
     folder = tmp_path_factory.mktemp("interrupts")
     roads, buildings = grid_city_sources(folder)
     path = folder / "city.gpkg"
@@ -65,9 +66,9 @@ def signal_handlers():
 
 @pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
 def test_an_interrupt_swallowed_in_a_finaliser_still_ends_the_run(city, tmp_path, monkeypatch, capsys):
-    import engine.codec_eval
-    monkeypatch.setattr(engine.codec_eval, "evaluate_codec",
-                        _then(engine.codec_eval.evaluate_codec, lambda result: SignalledWhileFinalised()))
+    import engine.evaluation.codec_eval
+    monkeypatch.setattr(engine.evaluation.codec_eval, "evaluate_codec",
+                        _then(engine.evaluation.codec_eval.evaluate_codec, lambda result: SignalledWhileFinalised()))
     out = tmp_path / "codec.json"
     status = cli.main(["codec-eval", str(city), "--json", str(out), "--quiet"])
     assert status == 143
@@ -80,7 +81,7 @@ def test_a_second_exception_while_an_output_is_written_is_still_the_interrupt(ci
                                                                               capsys):
     """The interrupt lands while the PNG is half written, and closing the figure then fails too: the run is
     still the interrupted one (not an engine failure), and the half PNG goes."""
-    import engine.plots
+    import engine.evaluation.plots
 
     def interrupted_plot(graph, decoded, path):
         Path(path).write_bytes(b"\x89PNG half")
@@ -89,7 +90,7 @@ def test_a_second_exception_while_an_output_is_written_is_still_the_interrupt(ci
         finally:
             raise RuntimeError("the figure could not be closed")
 
-    monkeypatch.setattr(engine.plots, "plot_round_trip", interrupted_plot)
+    monkeypatch.setattr(engine.evaluation.plots, "plot_round_trip", interrupted_plot)
     status = cli.main(["codec-eval", str(city), "--png", str(tmp_path / "map.png"), "--quiet"])
     err = capsys.readouterr().err
     assert status == 143, err
@@ -100,13 +101,13 @@ def test_a_second_exception_while_an_output_is_written_is_still_the_interrupt(ci
 def test_a_second_signal_while_the_first_is_reported_is_only_kept(city, tmp_path, monkeypatch, capsys,
                                                                   signal_handlers):
     """Ctrl-C twice: the second lands while the first one's temporary files are being removed."""
-    import engine.codec_eval
+    import engine.evaluation.codec_eval
 
     def interrupted(*args, **kwargs):
         os.kill(os.getpid(), signal.SIGINT)
 
     removing = cli.remove_live_temporaries
-    monkeypatch.setattr(engine.codec_eval, "evaluate_codec", interrupted)
+    monkeypatch.setattr(engine.evaluation.codec_eval, "evaluate_codec", interrupted)
     monkeypatch.setattr(cli, "remove_live_temporaries", lambda: (os.kill(os.getpid(), signal.SIGINT), removing()))
     status = cli.main(["codec-eval", str(city), "--json", str(tmp_path / "codec.json"), "--quiet"])
     assert status == 130
@@ -117,12 +118,13 @@ def test_a_second_signal_while_the_first_is_reported_is_only_kept(city, tmp_path
 def test_a_signal_once_every_output_is_complete_is_a_success(city, tmp_path, monkeypatch, capsys, signal_handlers):
     """A SIGTERM while the summary is printed, after the city graph was renamed into place: the work is done,
     the file is whole, the exit status says so."""
-    monkeypatch.setattr(cli, "_print_table", lambda title, rows: os.kill(os.getpid(), signal.SIGTERM))
+    from engine.cli import prepare as prepare_commands
+    monkeypatch.setattr(prepare_commands, "print_table", lambda title, rows: os.kill(os.getpid(), signal.SIGTERM))
     out = tmp_path / "again.gpkg"
     status = cli.main(["prepare", str(city.parent / "roads.gpkg"), str(city.parent / "buildings.gpkg"),
                        "-o", str(out), "--quiet"])
     assert status == 0 and _error_lines(capsys.readouterr().err) == []
-    from engine.citygraph import read_city_graph
+    from engine.graph.graph_file import read_city_graph
     assert read_city_graph(str(out)).n_blocks == read_city_graph(str(city)).n_blocks
     assert temporaries(tmp_path) == []
 
@@ -131,9 +133,9 @@ def test_a_signal_once_every_output_is_complete_is_a_success(city, tmp_path, mon
 def test_a_swallowed_interrupt_of_a_run_that_writes_nothing_is_reported(city, monkeypatch, capsys):
     """codec-eval without outputs: an interrupt swallowed while it scores ends as interrupted, not with the
     scores printed and exit 0."""
-    import engine.codec_eval
-    monkeypatch.setattr(engine.codec_eval, "evaluate_codec",
-                        _then(engine.codec_eval.evaluate_codec, lambda result: SignalledWhileFinalised()))
+    import engine.evaluation.codec_eval
+    monkeypatch.setattr(engine.evaluation.codec_eval, "evaluate_codec",
+                        _then(engine.evaluation.codec_eval.evaluate_codec, lambda result: SignalledWhileFinalised()))
     assert cli.main(["codec-eval", str(city), "--quiet"]) == 143
     assert len(_error_lines(capsys.readouterr().err)) == 1
 
@@ -141,7 +143,7 @@ def test_a_swallowed_interrupt_of_a_run_that_writes_nothing_is_reported(city, mo
 #: run ``python3 -m engine`` with codec-eval's scoring followed by a finaliser that a SIGTERM hits
 _SWALLOWED = """
 import os, runpy, signal, sys
-import engine.codec_eval as codec_eval
+import engine.evaluation.codec_eval as codec_eval
 scores = codec_eval.evaluate_codec
 class Finalised:
     def __del__(self):

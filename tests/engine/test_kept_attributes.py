@@ -19,7 +19,7 @@ from tests.conftest import demo_pbf
 
 @pytest.fixture(scope="module")
 def demo_graph():
-    from engine.citygraph import prepare
+    from engine.graph.citygraph import prepare
     return prepare([demo_pbf()], name="helsinki")
 
 
@@ -27,7 +27,7 @@ def demo_graph():
 def reference():
     """Each OSM building's tags as GDAL's OSM driver gives them, read here without the engine: the fields
     that are set (but ``other_tags``), then ``other_tags`` unpacked, by its source id."""
-    from engine.sources import parse_other_tags
+    from engine.reading.osm_tags import parse_other_tags
     gdal.UseExceptions()
     dataset = gdal.OpenEx(demo_pbf(), gdal.OF_VECTOR)
     layer = dataset.GetLayerByName("multipolygons")
@@ -45,12 +45,12 @@ def reference():
 @pytest.fixture(scope="module")
 def completed(demo_graph, tmp_path_factory):
     """The demo completed by the shipped models, its kept heights filled, written as the CLI writes it."""
-    from engine.layout import complete_city, fill_kept_heights
-    from engine.layout_file import write_layout
-    from engine.options import GenerationOptions
-    from engine.resources import shipped_model
-    from engine.bvae_model import load_model
-    from engine.gmae_model import load_gmae
+    from engine.generation.layout import complete_city, fill_kept_heights
+    from engine.generation.layout_file import write_layout
+    from engine.generation.options import GenerationOptions
+    from engine.common.resources import shipped_model
+    from engine.models.bvae_model import load_model
+    from engine.models.gmae_model import load_gmae
     layout = complete_city(demo_graph, load_model(shipped_model("bvae.pt")), load_gmae(shipped_model("gmae.pt")),
                            GenerationOptions(keep_existing=True))
     fill_kept_heights(demo_graph, layout)
@@ -88,12 +88,13 @@ def test_levels_are_their_own_column_also_where_a_height_is_tagged(demo_graph, r
     assert both.sum() >= 5
     from_levels = np.array(graph.height_sources) == "levels"
     assert np.allclose(graph.heights[from_levels], 3.0 * graph.levels[from_levels])
-    from engine.heights import levels_of
+    from engine.generation.heights import levels_of
     assert levels_of(graph) is not None and np.array_equal(levels_of(graph), graph.levels, equal_nan=True)
 
 
 def test_city_graph_file_round_trips_levels_and_attributes_exactly(demo_graph, tmp_path):
-    from engine.citygraph import FORMAT_VERSION, read_city_graph, write_city_graph
+    from engine.graph.citygraph import FORMAT_VERSION
+    from engine.graph.graph_file import read_city_graph, write_city_graph
     path = str(tmp_path / "helsinki.gpkg")
     write_city_graph(demo_graph, path)
     back = read_city_graph(path)
@@ -104,8 +105,8 @@ def test_city_graph_file_round_trips_levels_and_attributes_exactly(demo_graph, t
 
 
 def test_a_format_1_file_still_reads_without_attributes(demo_graph, tmp_path):
-    from engine.citygraph import read_city_graph, write_city_graph
-    from engine.heights import levels_of
+    from engine.graph.graph_file import read_city_graph, write_city_graph
+    from engine.generation.heights import levels_of
     path = str(tmp_path / "old.gpkg")
     write_city_graph(demo_graph, path)
     dataset = gdal.OpenEx(path, gdal.OF_VECTOR | gdal.OF_UPDATE)      # the columns format 1 did not have
@@ -137,8 +138,8 @@ def layout_rows(path: str):
 
 
 def test_completed_layout_keeps_count_ids_and_attributes_of_every_building(demo_graph, reference, completed):
-    from engine.layout_file import attribute_fields, kept_attributes
-    from engine.schema import BUILDING_FIELDS
+    from engine.generation.layout_file import attribute_fields, kept_attributes
+    from engine.generation.schema import BUILDING_FIELDS
     layout, path = completed
     names, rows = layout_rows(path)
     coho = [name for name, _ in BUILDING_FIELDS]
@@ -162,8 +163,8 @@ def test_completed_layout_keeps_count_ids_and_attributes_of_every_building(demo_
 
 
 def test_building_rows_without_attributes_are_the_coho_fields(demo_graph, completed):
-    from engine.layout_file import building_fields, building_rows
-    from engine.schema import BUILDING_FIELDS
+    from engine.generation.layout_file import building_fields, building_rows
+    from engine.generation.schema import BUILDING_FIELDS
     layout, _ = completed
     assert building_fields(demo_graph, attributes=False) == list(BUILDING_FIELDS)
     plain = [row for _, row in building_rows(demo_graph, layout, attributes=False)]
@@ -174,7 +175,7 @@ def test_building_rows_without_attributes_are_the_coho_fields(demo_graph, comple
 
 
 def test_attribute_names_that_collide_get_the_suffix():
-    from engine.schema import ATTRIBUTE_SUFFIX, attribute_names
+    from engine.generation.schema import ATTRIBUTE_SUFFIX, attribute_names
     assert ATTRIBUTE_SUFFIX == "_input"
     assert attribute_names(["height", "name", "Name", "FID", "geom", "source_id", "height_input", "", "step"]) == [
         "height_input", "name", "Name_input", "FID_input", "geom_input", "source_id_input", "height_input_input",
@@ -184,9 +185,10 @@ def test_attribute_names_that_collide_get_the_suffix():
 def test_every_field_of_a_geopackage_layer_is_kept_with_its_type(tmp_path):
     """Not OSM: the demo's buildings as a GeoPackage layer with typed fields (whole number, real, text,
     date, and names that collide with COHO's) keep every field, NULL included, as GDAL gives it."""
-    from engine.citygraph import prepare, read_city_graph, write_city_graph
-    from engine.layout import Layout, append_existing
-    from engine.layout_file import write_layout
+    from engine.graph.citygraph import prepare
+    from engine.graph.graph_file import read_city_graph, write_city_graph
+    from engine.generation.layout import Layout, append_existing
+    from engine.generation.layout_file import write_layout
     gdal.UseExceptions()
     roads = str(tmp_path / "roads.gpkg")
     gdal.VectorTranslate(roads, demo_pbf(), layers=["lines"], layerName="roads", format="GPKG")

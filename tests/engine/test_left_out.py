@@ -49,7 +49,7 @@ def layers(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def plain(layers):
-    from engine.citygraph import prepare
+    from engine.graph.citygraph import prepare
     return prepare([layers["roads"], layers["buildings"]], name="helsinki")
 
 
@@ -67,7 +67,7 @@ def same_city(a, b) -> None:
 
 
 def test_a_road_on_another_continent_changes_nothing(layers, plain):
-    from engine.citygraph import prepare
+    from engine.graph.citygraph import prepare
     graph = prepare([layers["roads_stray"], layers["buildings"]], name="helsinki")
     same_city(graph, plain)
     assert plain.crs == "EPSG:32635"                       # UTM 35N: Helsinki's zone
@@ -86,8 +86,8 @@ def test_a_road_on_another_continent_changes_nothing(layers, plain):
 def test_without_the_rule_that_road_spoils_the_city(layers, plain):
     """What the rule prevents (as a tester saw): the CRS chosen for the whole extent, the roads' hull
     reaching to Tokyo, blocks and buildings lost."""
-    from engine.citygraph import PrepareOptions, prepare
-    from engine.sources import ReadOptions
+    from engine.graph.citygraph import PrepareOptions, prepare
+    from engine.reading.source_data import ReadOptions
     graph = prepare([layers["roads_stray"], layers["buildings"]], name="helsinki",
                     options=PrepareOptions(read=ReadOptions(stray_km=0.0)))
     assert graph.crs != plain.crs
@@ -96,7 +96,7 @@ def test_without_the_rule_that_road_spoils_the_city(layers, plain):
 
 
 def test_a_building_on_another_continent_is_left_out(layers, plain):
-    from engine.citygraph import prepare
+    from engine.graph.citygraph import prepare
     graph = prepare([layers["roads"], layers["buildings_stray"]], name="helsinki")
     same_city(graph, plain)
     found = report(graph)
@@ -107,8 +107,8 @@ def test_a_building_on_another_continent_is_left_out(layers, plain):
 def test_a_layer_wholly_elsewhere_is_no_stray_but_refused(layers, tmp_path):
     """Buildings whose lon/lat are declared as ETRS-TM35FIN metres land 6,700 km south: the whole layer is
     elsewhere, so it is no stray data but a wrong CRS, and refused as before."""
-    from engine.citygraph import prepare
-    from engine.errors import InputError
+    from engine.graph.citygraph import prepare
+    from engine.common.errors import InputError
     wrong = str(tmp_path / "wrong_crs.gpkg")
     gdal.VectorTranslate(wrong, layers["buildings"], options=["-f", "GPKG", "-a_srs", "EPSG:3067"])
     with pytest.raises(InputError, match="is the layer's CRS"):
@@ -125,7 +125,8 @@ def test_the_command_line_names_the_strays(layers, tmp_path):
 
 
 def test_the_demo_city_has_no_stray():
-    from engine.sources import find_strays, read_sources
+    from engine.reading.strays import find_strays
+    from engine.reading.sources import read_sources
     data = read_sources([demo_pbf()])
     assert find_strays(data).count == 0 and "stray_features_dropped" not in data.report
 
@@ -136,13 +137,13 @@ def test_the_demo_city_has_no_stray():
 def limited():
     """The demo with a block size limit of 20,000 m2: the larger faces, occupied ones among them, are no
     blocks."""
-    from engine.blocks import BlockOptions
-    from engine.citygraph import PrepareOptions, prepare
+    from engine.graph.blocks import BlockOptions
+    from engine.graph.citygraph import PrepareOptions, prepare
     return prepare([demo_pbf()], name="helsinki", options=PrepareOptions(blocks=BlockOptions(max_area_m2=20000.0)))
 
 
 def test_buildings_in_faces_outside_the_limits_are_counted(limited):
-    from engine.citygraph import prepare
+    from engine.graph.citygraph import prepare
     default = prepare([demo_pbf()], name="helsinki")
     assert report(default)["buildings_in_huge_face"] == 0 and default.summary()["buildings_outside_size_limits"] == 0
     lost = int(((default.building_block >= 0) & (limited.building_block < 0)).sum())
@@ -155,10 +156,10 @@ def test_buildings_in_faces_outside_the_limits_are_counted(limited):
 def test_completion_keeps_them_and_generates_nothing_there(limited):
     from shapely.geometry import Point
     from shapely.ops import unary_union
-    from engine.layout import complete_city
-    from engine.resources import shipped_model
-    from engine.bvae_model import load_model
-    from engine.gmae_model import load_gmae
+    from engine.generation.layout import complete_city
+    from engine.common.resources import shipped_model
+    from engine.models.bvae_model import load_model
+    from engine.models.gmae_model import load_gmae
     layout = complete_city(limited, load_model(shipped_model("bvae.pt")), load_gmae(shipped_model("gmae.pt")))
     outside = set(np.flatnonzero(limited.building_block < 0).tolist())
     unassigned = [layout.origin[k] for k, s in enumerate(layout.source) if s == "unassigned"]
@@ -181,7 +182,9 @@ def test_the_rule_keeps_what_is_within_10_km_and_leaves_out_what_is_beyond_35(km
     """A road ``km`` east of the easternmost vertex of the demo's data (in its UTM zone, where 1 m is
     1 m to within 0.04 %)."""
     from shapely.geometry import LineString
-    from engine.sources import ReadOptions, STRAY_CELL_KM, find_strays, read_sources
+    from engine.reading.source_data import ReadOptions, STRAY_CELL_KM
+    from engine.reading.strays import find_strays
+    from engine.reading.sources import read_sources
     assert STRAY_CELL_KM == 10.0
     data = read_sources([demo_pbf()], options=ReadOptions(stray_km=0.0))
     xy = np.concatenate([np.frombuffer(line[9:], "<f8").reshape(-1, 2) for line in data.road_wkb] +

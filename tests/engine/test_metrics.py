@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from shapely.geometry import box
 
-from engine.metrics import ReconstructionMetrics
+from engine.evaluation.metrics import ReconstructionMetrics
 
 BLOCK = box(0, 0, 100, 50)          # diagonal 111.8 m, long side 100 m
 

@@ -1,4 +1,4 @@
-"""Reading OGR layers (engine/ogr_columns.py): the Arrow stream gives what per-feature reading gives on
+"""Reading OGR layers (engine/reading/ogr_columns.py): the Arrow stream gives what per-feature reading gives on
 the layers it serves. (The GeoPackage side, read back from files the engine writes: tests/engine/test_gpkg.py.)"""
 
 from __future__ import annotations
@@ -8,14 +8,15 @@ def test_osm_rows_through_arrow_equal_per_feature_reading(helsinki_pbf):
     """An OSM file read through GDAL's Arrow stream gives the rows that reading it feature by feature
     gives (values and their types, WKB, ids), with the reader's attribute filter and a spatial filter."""
     from osgeo import gdal
-    from engine.ogr_columns import feature_rows
-    from engine.sources import POLYGON_FIELDS, _field_index
+    from engine.reading.ogr_columns import feature_rows
+    from engine.reading.osm_tags import POLYGON_FIELDS
+    from engine.reading.ogr_layers import field_index
 
     def rows(arrow, window=None):
         dataset = gdal.OpenEx(helsinki_pbf, gdal.OF_VECTOR)
         layer = dataset.GetLayerByName("multipolygons")
         definition = layer.GetLayerDefn()
-        names = {key: definition.GetFieldDefn(i).GetName() for key, i in _field_index(layer, *POLYGON_FIELDS).items()}
+        names = {key: definition.GetFieldDefn(i).GetName() for key, i in field_index(layer, *POLYGON_FIELDS).items()}
         layer.SetAttributeFilter("building IS NOT NULL OR landuse IS NOT NULL OR leisure IS NOT NULL")
         if window:
             layer.SetSpatialFilterRect(*window)

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import pytest
 
-from engine.errors import InputError
-from engine.options import CANDIDATES, COPY_CANDIDATES, GenerationOptions
+from engine.common.errors import InputError
+from engine.generation.options import CANDIDATES, COPY_CANDIDATES, GenerationOptions
 
 
 @pytest.mark.parametrize("changes, message", [
@@ -33,7 +33,8 @@ def test_defaults_that_depend_on_other_options():
 
 
 def test_the_command_line_builds_the_options_from_its_arguments():
-    from engine.cli import generation_options, parser
+    from engine.cli.layouts import generation_options
+    from engine.cli import parser
     parse = parser("generate").parse_args
     defaults = generation_options(parse(["generate", "city.gpkg", "-o", "out.gpkg", "--workers", "1"]))
     assert defaults == GenerationOptions()

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from shapely.geometry import Polygon, box
 
-from engine.citygraph import read_city_graph, write_city_graph
-from engine.polygon_store import PolygonStore, polygon_wkb, polygon_wkb_rings, wkb_at
+from engine.common.polygon_store import PolygonStore, polygon_wkb, polygon_wkb_rings, wkb_at
+from engine.graph.graph_file import read_city_graph, write_city_graph
 
 
 def test_wkb_from_coordinates_is_shapelys():

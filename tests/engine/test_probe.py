@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from shapely.geometry import box
 
-from engine.errors import InputError
-from engine.probe import grouped_cv, label_blocks, probe_city, read_labels, write_probe
+from engine.common.errors import InputError
+from engine.evaluation.probe import grouped_cv, label_blocks, probe_city, read_labels, write_probe
 from tests.conftest import raw_file
 
 TRACTS = "socio/nycgeo/queens_tracts2010_acs2013_2017.geojson"

@@ -21,7 +21,7 @@ RADIUS_M = 250.0
 
 def area_file(graph, path, radius=RADIUS_M, centre=None):
     """A one-polygon area around the city's centre, written in WGS 84 (not the city's CRS)."""
-    from engine.crs import srs_from_user
+    from engine.reading.crs import srs_from_user
     centre = graph.centroids.mean(0) if centre is None else centre
     geometry = ogr.CreateGeometryFromWkb(Point(*centre).buffer(radius).wkb)
     wgs84 = osr.SpatialReference()
@@ -57,15 +57,15 @@ def cli(*args):
 
 @pytest.fixture(scope="module")
 def city_file(demo_graph, tmp_path_factory):  # noqa: F811
-    from engine.citygraph import write_city_graph
+    from engine.graph.graph_file import write_city_graph
     path = tmp_path_factory.mktemp("city") / "helsinki.gpkg"
     write_city_graph(demo_graph, str(path))
     return path
 
 
 def test_a_regenerated_area_keeps_every_other_building_and_variants_differ(demo_graph, city_file, tmp_path):  # noqa: F811
-    from engine.area import blocks_in_area
-    from engine.citygraph import read_city_graph
+    from engine.generation.area import blocks_in_area
+    from engine.graph.graph_file import read_city_graph
     graph = read_city_graph(str(city_file))
     area = area_file(graph, tmp_path / "area.gpkg")
     inside = blocks_in_area(graph, area)
@@ -95,8 +95,8 @@ def test_a_regenerated_area_keeps_every_other_building_and_variants_differ(demo_
 
 
 def test_known_empty_blocks_of_the_area_stay_empty_unless_asked(demo_graph, shipped):  # noqa: F811
-    from engine.area import blocks_of_ids
-    from engine.layout import complete_city, regenerated_blocks
+    from engine.generation.area import blocks_of_ids
+    from engine.generation.layout import complete_city, regenerated_blocks
     empty = np.flatnonzero(demo_graph.known & (demo_graph.n_buildings_per_block == 0))
     occupied = np.flatnonzero(demo_graph.n_buildings_per_block > 0)
     assert len(empty) and len(occupied)
@@ -127,7 +127,7 @@ def test_bad_areas_and_options_are_refused_with_one_line(demo_graph, city_file, 
 def test_each_block_given_as_the_area_selects_itself_whatever_its_shape(demo_graph):  # noqa: F811
     """A block's own polygon as the area (a block selected on the map) selects that block alone, also a U- or
     L-shaped one whose centroid lies outside it (Helsinki has 5)."""
-    from engine.area import blocks_in_polygons
+    from engine.generation.area import blocks_in_polygons
     outside = [b for b, block in enumerate(demo_graph.blocks) if not block.intersects(Point(*demo_graph.centroids[b]))]
     assert outside, "the demo city should have a block whose centroid lies outside it"
     for b in outside + [0, demo_graph.n_blocks - 1]:

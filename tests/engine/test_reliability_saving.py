@@ -14,8 +14,9 @@ import pytest
 import torch
 from shapely.geometry import box
 
-from engine import cli, model_file
-from engine.errors import InputError
+from engine import cli
+from engine.common import model_file
+from engine.common.errors import InputError
 from tests.conftest import ROOT, digest
 from tests.engine.cli_cases import assert_one_error_line, temporaries
 from tests.engine.vectors import grid_roads, write_layer
@@ -28,7 +29,8 @@ TINY = ["--epochs", "1", "--batch", "1", "--hidden", "16", "--heads", "2", "--de
 @pytest.fixture(scope="module")
 def city(tmp_path_factory) -> Path:
     """A 3 x 3 block grid with three houses a block, as 'prepare' writes it."""
-    from engine.citygraph import prepare, write_city_graph
+    from engine.graph.citygraph import prepare
+    from engine.graph.graph_file import write_city_graph
     folder = tmp_path_factory.mktemp("saving")
     roads = write_layer(str(folder / "roads.gpkg"), grid_roads())
     houses = [b for i in range(3) for j in range(3) for b in (
@@ -86,7 +88,7 @@ def _train(city: Path, out: Path, cache: Path) -> subprocess.CompletedProcess:
 def test_a_truncated_block_cache_is_encoded_again(city, tmp_path):
     """--dataset is a cache the run makes when missing: a truncated one (a run killed while copying it) is no
     traceback; the blocks are encoded again and the cache replaced by a whole one."""
-    from engine.bvae_data import BlockArrays
+    from engine.models.bvae_data import BlockArrays
     cache = tmp_path / "blocks.npz"
     first = _train(city, tmp_path / "first.pt", cache)
     assert first.returncode == 0, first.stderr
@@ -97,7 +99,7 @@ def test_a_truncated_block_cache_is_encoded_again(city, tmp_path):
     assert result.returncode == 0 and "Traceback" not in result.stderr, result.stderr
     again = BlockArrays.load(str(cache))
     assert again.cities == whole.cities and (again.slots == whole.slots).all()
-    from engine.bvae_model import load_model
+    from engine.models.bvae_model import load_model
     load_model(str(tmp_path / "second.pt"))                # a whole, valid model file
     assert temporaries(tmp_path) == []
 

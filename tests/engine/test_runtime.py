@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from engine.runtime import INFERENCE_THREADS, collector_paused
+from engine.common.runtime import INFERENCE_THREADS, collector_paused
 
 
 def test_the_collector_is_paused_inside_and_restored_after():
@@ -38,7 +38,7 @@ def test_the_collector_is_paused_inside_and_restored_after():
 def test_use_threads_sets_one_torch_thread_by_default():
     """``use_threads()``, which the model commands call, sets torch's threads to ``INFERENCE_THREADS`` (the
     BLAS runs the matrix products on every core by itself); in a fresh process set to two before."""
-    code = ("import sys, torch; from engine.runtime import use_threads; torch.set_num_threads(2); "
+    code = ("import sys, torch; from engine.common.runtime import use_threads; torch.set_num_threads(2); "
             "n = use_threads(); print(n, torch.get_num_threads())")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          cwd=Path(__file__).resolve().parents[2]).stdout.split()

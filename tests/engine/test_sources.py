@@ -4,8 +4,10 @@ import math
 
 import pytest
 
-from engine.crs import choose_working_crs, is_metric_local, srs_from_user, utm_epsg
-from engine.sources import ReadOptions, building_height, parse_length_m, parse_other_tags, read_sources
+from engine.reading.crs import choose_working_crs, is_metric_local, srs_from_user, utm_epsg
+from engine.reading.osm_tags import building_height, parse_length_m, parse_other_tags
+from engine.reading.source_data import ReadOptions
+from engine.reading.sources import read_sources
 
 
 @pytest.mark.parametrize("text, metres", [

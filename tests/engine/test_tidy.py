@@ -5,8 +5,8 @@ import pytest
 from shapely.geometry import Polygon, box
 from shapely.ops import unary_union
 
-from engine.codec import DecodedRings
-from engine.tidy import despiked, distinct_vertices, spike_tips, spiked, tidy_block
+from engine.footprints.codec import DecodedRings
+from engine.footprints.tidy import despiked, distinct_vertices, spike_tips, spiked, tidy_block
 
 
 def rings(*boxes):
@@ -46,8 +46,8 @@ def test_footprints_out_of_the_boundarys_reach_are_decided_without_geos(monkeypa
     """``beyond_reach`` on an L-shaped block: true only where no boundary segment comes near a footprint
     (a hole's too); in tidying a footprint far outside is dropped and one far inside kept whole without GEOS,
     while one whose vertices all lie outside but which crosses an arm of the block is still cut by GEOS."""
-    from engine import tidy
-    from engine.tidy import beyond_reach, boundary_segments
+    from engine.footprints import tidy
+    from engine.footprints.tidy import beyond_reach, boundary_segments
     block = box(0, 0, 100, 100).difference(box(40, 40, 100, 100))
     far_inside, across, near_outside, far_outside, crossing = rings(
         (5, 5, 15, 15), (30, 30, 50, 50), (40.5, 45, 50.5, 55), (150, 150, 160, 160), (-10, 60, 50, 70)).outers
@@ -67,7 +67,7 @@ def test_footprints_out_of_the_boundarys_reach_are_decided_without_geos(monkeypa
 
 
 def test_shifts_inside_move_each_footprint_as_little_as_it_needs():
-    from engine.tidy import INSIDE_MARGIN, shifts_inside
+    from engine.footprints.tidy import INSIDE_MARGIN, shifts_inside
     block = box(0, 0, 100, 50)
     ring = np.asarray(box(95, 45, 105, 55).exterior.coords)[:-1]     # over a corner
     corner = 5.0 + INSIDE_MARGIN / np.sqrt(2.0)                       # to the corner and the margin past it
@@ -86,9 +86,9 @@ def test_shifts_inside_move_each_footprint_as_little_as_it_needs():
 
 
 def test_generated_city_has_no_overlap_and_nothing_outside(tiny_models, helsinki_graph):
-    from engine.evaluate import evaluate_layout
-    from engine.layout import complete_city
-    from engine.options import GenerationOptions
+    from engine.evaluation.evaluate import evaluate_layout
+    from engine.generation.layout import complete_city
+    from engine.generation.options import GenerationOptions
     bvae, gmae, _, _, _ = tiny_models
     layouts = {tidy: complete_city(helsinki_graph, bvae, gmae,
                                    GenerationOptions(keep_existing=False, prior_fraction=0.0,
@@ -126,7 +126,7 @@ def test_a_wedge_with_area_is_kept():
 
 
 def test_separating_axes_rule_out_only_footprints_that_cannot_meet():
-    from engine.tidy import separated
+    from engine.footprints.tidy import separated
     square = np.asarray(box(0, 0, 10, 10).exterior.coords)[:-1]
     def moved(dx, dy):
         return square + (dx, dy)
@@ -142,7 +142,7 @@ def test_separating_axes_rule_out_only_footprints_that_cannot_meet():
 
 def test_areas_match_geos_on_world_coordinates():
     from shapely.geometry import Polygon
-    from engine.tidy import ring_areas
+    from engine.footprints.tidy import ring_areas
     rng = np.random.default_rng(3)
     outers = [np.array([(605000.0, 4506000.0)]) + box(0, 0, *rng.uniform(1, 30, 2)).exterior.coords[:-1]
               + rng.uniform(0, 500, 2) for _ in range(20)]

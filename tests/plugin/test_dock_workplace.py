@@ -20,7 +20,7 @@ def choose(dock, tool):
 
 def test_the_controls_follow_the_tool_and_reach_its_parameters(coho_provider, qgis_iface, helsinki_pbf):
     from coho_qgis.gui.dock import CohoDock
-    from engine.assign import KNOWN_POLICIES
+    from engine.graph.assign import KNOWN_POLICIES
     roads, polygons = osm_layer(helsinki_pbf, "lines"), osm_layer(helsinki_pbf, "multipolygons")
     QgsProject.instance().addMapLayers([roads])
     try:

@@ -28,9 +28,9 @@ def test_complete_layout_keeps_every_input_building_with_its_attributes(coho_pro
                                                                         helsinki_graph):
     from qgis import processing
     from coho_qgis.processing.city_inputs import graph_of_sources
-    from engine.citygraph import PrepareOptions
-    from engine.sources import DEFAULT_ROAD_CLASSES, building_source_id
-    from engine.schema import BUILDING_FIELDS, attribute_names
+    from engine.graph.citygraph import PrepareOptions
+    from engine.reading.osm_tags import DEFAULT_ROAD_CLASSES, building_source_id
+    from engine.generation.schema import BUILDING_FIELDS, attribute_names
     folder = tiny_models[4]
     roads, polygons = osm_layer(helsinki_pbf, "lines"), osm_layer(helsinki_pbf, "multipolygons")
     # the buildings the QGIS reader keeps (those with a usable polygon): as many as the command line's
@@ -52,7 +52,7 @@ def test_complete_layout_keeps_every_input_building_with_its_attributes(coho_pro
         "GMAE_MODEL": str(folder / "gmae.pt"), "STEPS": 2, "OUTPUT": "memory:"})["OUTPUT"]
     names = layer.fields().names()
     extra = names[len(BUILDING_FIELDS):]
-    # the input fields under their own names (a collision with COHO's fields as engine.schema names it)
+    # the input fields under their own names (a collision with COHO's fields as engine.generation.schema names it)
     assert extra[:3] == attribute_names(["osm_id", "osm_way_id", "name"])[:3] or \
         {"osm_id", "osm_way_id", "building", "name"} <= set(extra)
     kept = [f for f in layer.getFeatures() if f["source"] in ("prior", "unassigned")]
@@ -89,7 +89,7 @@ def _roads_copy(helsinki_pbf, stray: bool):
 
 def test_a_stray_road_far_away_changes_neither_the_crs_nor_the_blocks(qgis_processing, helsinki_pbf):
     from coho_qgis.processing.city_inputs import graph_of_sources
-    from engine.citygraph import PrepareOptions
+    from engine.graph.citygraph import PrepareOptions
     polygons = osm_layer(helsinki_pbf, "multipolygons")
     results = []
     for stray in (False, True):

@@ -19,7 +19,7 @@ def test_complete_layout_keeps_existing_and_generates_the_rest(coho_provider, he
         "GMAE_MODEL": str(folder / "gmae.pt"), "STEPS": 4, "OUTPUT": "memory:"})
     layer = result["OUTPUT"]
     assert layer.crs().authid() == "EPSG:4326"
-    from engine.schema import BUILDING_FIELDS
+    from engine.generation.schema import BUILDING_FIELDS
     assert layer.fields().names()[:len(BUILDING_FIELDS)] == [name for name, _ in BUILDING_FIELDS]
     sources = [f["source"] for f in layer.getFeatures()]
     assert sources.count("prior") > 300                         # Helsinki's mapped buildings are kept
@@ -82,7 +82,7 @@ def test_socio_probe_tool_on_queens_tracts(coho_provider, tiny_models, queens_pb
 
 
 def test_generate_layout_with_a_style_city(coho_provider, helsinki_pbf, tiny_models, tmp_path, helsinki_graph):
-    from engine.citygraph import write_city_graph
+    from engine.graph.graph_file import write_city_graph
     folder = tiny_models[4]
     style_city = tmp_path / "style.gpkg"
     write_city_graph(helsinki_graph, str(style_city))
@@ -102,7 +102,7 @@ def test_the_tools_defaults_are_the_engines_and_each_parameter_reaches_the_optio
     """Issue 28: one options object; a tool left at its defaults runs the engine's default options, and a
     parameter the user changes reaches them (the Processing tools' one binding)."""
     from qgis.core import QgsApplication, QgsProcessingContext
-    from coho_qgis.engine.options import GenerationOptions      # the plugin's copy of the engine
+    from coho_qgis.engine.generation.options import GenerationOptions      # the plugin's copy of the engine
     context = QgsProcessingContext()
     for tool, fixed in (("coho:completelayout", {}), ("coho:generatelayout", {"keep_existing": False}),
                         ("coho:regeneratearea", {"variants": 3})):

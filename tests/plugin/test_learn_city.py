@@ -12,9 +12,9 @@ from tests.plugin.test_trusted_layouts import Log, helsinki, provider, rows, run
 
 
 def test_learn_from_this_city_writes_a_model_complete_layout_takes(provider, helsinki, tmp_path):  # noqa: F811
-    from engine.resources import shipped_model
-    from engine.bvae_model import load_model
-    from engine.gmae_model import load_gmae
+    from engine.common.resources import shipped_model
+    from engine.models.bvae_model import load_model
+    from engine.models.gmae_model import load_gmae
     model = tmp_path / "helsinki.pt"
     log = Log()
     result = run_tool("coho:learnfromcity", {**helsinki, "STEPS": 10, "OUTPUT": str(model)}, log)
@@ -31,7 +31,7 @@ def test_learn_from_this_city_writes_a_model_complete_layout_takes(provider, hel
 
 def test_learning_is_cancelled_between_steps_and_never_replaces_an_input(provider, helsinki, tmp_path):  # noqa: F811
     from coho_qgis.processing.learn_city import LearnFromCity
-    from engine.resources import shipped_model
+    from engine.common.resources import shipped_model
 
     class Cancelling(QgsProcessingFeedback):
         def setProgressText(self, text):  # noqa: N802

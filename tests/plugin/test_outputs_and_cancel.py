@@ -50,7 +50,7 @@ def test_an_output_naming_an_input_file_is_refused_and_the_input_is_unchanged(co
 
 
 def test_outputs_over_model_files_reports_or_each_other_are_refused(coho_provider, roads_gpkg, tmp_path):
-    from engine.resources import shipped_model
+    from engine.common.resources import shipped_model
     roads = f"{roads_gpkg}|layername=roads"
     model = tmp_path / "gmae.pt"
     model.write_bytes(b"a model file")
@@ -108,12 +108,13 @@ def test_a_cancelled_run_raises_and_writes_nothing(coho_provider, roads_gpkg, tm
 
 
 def test_the_progress_callback_changes_no_building_and_stops_the_work(helsinki_graph):
-    from engine.layout import DECODE_BATCH, complete_city
-    from engine.options import GenerationOptions
-    from engine.progress import Cancelled
-    from engine.resources import shipped_model
-    from engine.bvae_model import load_model
-    from engine.gmae_model import load_gmae
+    from engine.models.bvae_model import DECODE_BATCH
+    from engine.generation.layout import complete_city
+    from engine.generation.options import GenerationOptions
+    from engine.common.progress import Cancelled
+    from engine.common.resources import shipped_model
+    from engine.models.bvae_model import load_model
+    from engine.models.gmae_model import load_gmae
     bvae, gmae = load_model(shipped_model("bvae.pt")), load_gmae(shipped_model("gmae.pt"))
     for keep in (True, False):
         calls = []

@@ -1,6 +1,6 @@
 """Issue 24 on the QGIS side: a completion a GIS analyst can trust.
 
-The layout tools write the command line's schema (engine.schema) with every kept building's height filled and
+The layout tools write the command line's schema (engine.generation.schema) with every kept building's height filled and
 say what they kept; block size limits, the empty-block policy, open space and a blocks layer reach the
 engine; Evaluate layout scores only the generated blocks; a style city can be a file made by Build city graph
 or two layers; Fill missing heights keeps every input field; a file output opens styled by height (Shapefile
@@ -93,7 +93,7 @@ def graph_files(provider, helsinki, tmp_path_factory):
 
 def test_layout_tools_write_the_engine_schema_to_a_shapefile_that_opens_styled(completed):
     from qgis.core import QgsGraduatedSymbolRenderer
-    from engine import schema
+    from engine.generation import schema
     from qgis._3d import Qgs3D
     Qgs3D.initialize()                       # as QGIS does at start: the 3D renderers a style can name
     path, log = completed
@@ -144,9 +144,9 @@ def test_the_layout_parameters_are_the_engines():
     from coho_qgis.processing.complete_layout import CompleteLayout
     from coho_qgis.processing.fill_heights import FillMissingHeights
     from coho_qgis.processing.generate_layout import GenerateLayout
-    from engine.assign import KNOWN_POLICIES
-    from engine.blocks import BlockOptions
-    assert not hasattr(layout_tool, "BUILDING_FIELDS")         # one schema: engine.schema's
+    from engine.graph.assign import KNOWN_POLICIES
+    from engine.graph.blocks import BlockOptions
+    assert not hasattr(layout_tool, "BUILDING_FIELDS")         # one schema: engine.generation.schema's
     for algorithm in (CompleteLayout(), GenerateLayout(), FillMissingHeights()):
         algorithm.initAlgorithm()
         assert algorithm.parameterDefinition("MIN_AREA").defaultValue() == BlockOptions().min_area_m2
@@ -241,7 +241,7 @@ def test_evaluate_layout_scores_only_the_generated_blocks(provider, helsinki, co
 
 def test_evaluate_layouts_open_space_rule_is_the_engines(helsinki_graph):
     from coho_qgis.processing.evaluate_layout import open_space_blocks
-    from engine.layout import open_space_blocks as engine_rule
+    from engine.graph.assign import open_space_blocks as engine_rule
     assert open_space_blocks(helsinki_graph) == np.flatnonzero(engine_rule(helsinki_graph)).tolist()
 
 
@@ -289,10 +289,10 @@ def test_city_codes_report_progress_can_be_cancelled_and_are_the_same(queens_win
     """Encoding a city's blocks (``city_codes``, the first stage of completion: about 10 s on Queens)
     reports its progress often enough to stop within a second, and gives the same codes."""
     import time
-    from engine.progress import Cancelled
-    from engine.resources import shipped_model
-    from engine.bvae_model import load_model
-    from engine.gmae_model import city_codes
+    from engine.common.progress import Cancelled
+    from engine.common.resources import shipped_model
+    from engine.models.bvae_model import load_model
+    from engine.models.gmae_model import city_codes
     bvae = load_model(shipped_model("bvae.pt"))
     graph = queens_window_graph
     plain = city_codes(graph, bvae)
@@ -318,11 +318,11 @@ def test_city_codes_report_progress_can_be_cancelled_and_are_the_same(queens_win
 
 
 def test_completion_reports_its_encoding_stage(helsinki_graph):
-    from engine.layout import complete_city
-    from engine.options import GenerationOptions
-    from engine.resources import shipped_model
-    from engine.bvae_model import load_model
-    from engine.gmae_model import load_gmae
+    from engine.generation.layout import complete_city
+    from engine.generation.options import GenerationOptions
+    from engine.common.resources import shipped_model
+    from engine.models.bvae_model import load_model
+    from engine.models.gmae_model import load_gmae
     bvae = load_model(shipped_model("bvae.pt"))
     gmae = load_gmae(shipped_model("gmae.pt"), bvae=bvae)
     messages = []
