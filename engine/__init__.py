@@ -10,7 +10,7 @@ One folder a stage, in pipeline order; a module imports only from its own stage 
        |
     models       block VAE + DIM-Q codes (L = 20), GMAE (GAT, D = 3), their files
        |    \\
-       |     training     train-bvae, train-gmae (500 m communities), adapting to one city
+       |     training     train-bvae, train-gmae (500 m communities)
        |    /
     generation   options -> priority-scheduled sampling (cosine, T = 12) -> decoded, tidied
        |         layouts with heights -> GeoPackage
@@ -19,8 +19,9 @@ One folder a stage, in pipeline order; a module imports only from its own stage 
     cli          ``python3 -m engine COMMAND``
 
 ``common`` (errors, progress, runtime, files written complete or not at all, geometry kernels) serves
-every stage. Generation imports nothing from training except ``training.adapt``, and that only where a
-run asks to adapt the GMAE first.
+every stage. Generation imports nothing from training: adapting the GMAE to one city
+(``generation.adapt``) fine-tunes with the batches and loss training uses, which live in
+``models.gmae_batches``.
 """
 
-__version__ = "0.11.1"
+__version__ = "0.11.2"

@@ -7,7 +7,7 @@ Usage: /usr/bin/python3 scripts/adapt_bench.py [--cities porto taipei reistersto
 For each city (``out/cities/CITY.gpkg``; by default the held-out cities, never trained on) and share, the
 1 km split cells holding its occupied well-mapped blocks are ordered west to east and the first ``share``
 of them is hidden: their blocks lose their buildings and are no longer known, as in a city mapped only in
-part. ``adapt`` (``engine.training.adapt``, its defaults, the seed) learns from the rest; each row then completes
+part. ``adapt`` (``engine.generation.adapt``, its defaults, the seed) learns from the rest; each row then completes
 the city (``generate`` with the kept buildings) and the hidden occupied blocks are scored against the real
 buildings: |CTS|, WD-5D, WD-CO, Overlap and Out-Blk (``evaluate_layout``), and the mean generated height
 against the real one where the hidden blocks have real heights. Rows: ``adapted`` (the adapted GMAE, the
@@ -75,7 +75,7 @@ def with_bank(gmae, bank):
 
 def run_rows(graph, partial, hidden, bvae, gmae, seed: int) -> Dict:
     """Every row's layout of ``partial`` scored on the hidden blocks, and the adaptation's record."""
-    from engine.training.adapt import AdaptConfig, adapt_gmae
+    from engine.generation.adapt import AdaptConfig, adapt_gmae
     from engine.evaluation.evaluate import evaluate_layout
     from engine.generation.layout import complete_city
     from engine.generation.options import GenerationOptions

@@ -12,7 +12,7 @@ dimq_l20_tidied: its footprints as generation writes them; with --refine-steps a
 dimq_l20_refined, mu refined through the decoder). A relative comparison, far smaller than the shipped
 model's training.
 
-The table it reproduces: docs/bvae.md, "Ablation: backbone and readout"; docs/bvae.md, "What limits the codes (version 0.4.0)".
+The table it reproduces: docs/bvae.md, "Design choices and why" (backbone, readout, existence weight) and "Tried and not kept".
 """
 
 from __future__ import annotations

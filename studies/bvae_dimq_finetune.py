@@ -6,7 +6,7 @@ The encoder, the condition and the DIM-Q bins stay as they are (so every block k
 trained on them stays valid); only the decoder learns, from z = de-quantised mu plus a training sigma times
 noise. Reads the training cities of ``make train`` (out/cities/*.gpkg, cached in out/train/blocks.npz).
 
-The table it reproduces: docs/bvae.md, "Studies of version 0.9.3 (not kept)".
+The table it reproduces: docs/bvae.md, "Tried and not kept" (the decoder fine-tuned on de-quantised codes).
 """
 
 from __future__ import annotations

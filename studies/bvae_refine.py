@@ -7,7 +7,7 @@ Rows: the continuous mu (``bvae``), mu refined by K steps, and the refined mu th
 sigma times noise (as generation decodes a code); each with the six reconstruction metrics of ``bvae-eval``
 against the real buildings, and the seconds the refinement took.
 
-The table it reproduces: docs/bvae.md, "The encoder's gap (version 0.6.0)".
+The table it reproduces: docs/bvae.md, "Design choices and why" (the encoder's mu, not refined codes).
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ Usage: /usr/bin/python3 studies/choice_noise.py [--cities queens liechtenstein] 
 Defaults: the held-out test cells, COHO's drawn bins, untidied output (the first study's settings); choose
 settings with --split val.
 
-The table it reproduces: docs/gmae.md, "Generation".
+The table it reproduces: docs/gmae.md, "Design choices and why" (ranking noise 3) and "Tried and not kept" (sampling temperature).
 """
 
 from __future__ import annotations

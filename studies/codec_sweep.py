@@ -2,7 +2,7 @@
 
 Usage: /usr/bin/python3 studies/codec_sweep.py [--cities out/cities] [--grids 4x30,5x40,6x40,8x40] NAME ...
 
-The table it reproduces: docs/codec.md, "Choosing the grid".
+The table it reproduces: docs/codec.md, "Design choices: the grid".
 """
 
 from __future__ import annotations

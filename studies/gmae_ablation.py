@@ -8,7 +8,7 @@ codes (the shipped block VAE), seed and budget, far smaller than the shipped mod
 (schedule, T = 1 / 12 / 20) use the base variant. Each row: generation from roads alone (F = 0) of Queens
 and Liechtenstein, scored on their held-out test cells, mean over seeds.
 
-The table it reproduces: docs/gmae-ablation.md, "GMAE ablation (the structure of the paper's Tab. 3)"; docs/gmae.md, "Ablation (the structure of the paper's Tab. 3)".
+The table it reproduces: docs/gmae-ablation.md.
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ by |CTS| / WD-5D / WD-CO of ``gmae_pool`` on the validation cells of three citie
 with one torch thread as ``generate`` and ``heldout_eval.py`` score. The last row scores the shipped GMAE
 the same way.
 
-The table it reproduces: docs/gmae.md, "How much it learns from how much data (the models of 0.10.0)".
+The table it reproduces: docs/gmae.md, "How much it learns from how much data".
 """
 
 from __future__ import annotations
@@ -60,7 +60,8 @@ def main() -> int:
     from engine.common.resources import shipped_model
     from engine.common.runtime import use_threads
     from engine.models.bvae_model import load_model
-    from engine.training.train_gmae import GMAETrainConfig, batches_loss, train_gmae, validation_batches
+    from engine.models.gmae_batches import batches_loss
+    from engine.training.train_gmae import GMAETrainConfig, train_gmae, validation_batches
     from engine.models.gmae_model import CodeBank, city_codes, load_gmae
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--shares", nargs="+", type=float, default=[0.25, 0.5, 1.0])

@@ -8,7 +8,7 @@ Usage: /usr/bin/python3 studies/pool_choice.py [--candidates 2 4 8] [--batches 2
 "with context": the block's 500 m community, 55 % of its validation blocks masked (as for the validation
 loss); "shape alone": the same blocks with every edge removed. The own code is the last candidate, so a tie never favours it.
 
-The table it reproduces: docs/gmae.md, "What the GMAE's choice adds (version 0.8.0)".
+The table it reproduces: docs/gmae.md, "Tried and not kept" (the diagnoses below its table).
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ def main() -> int:
     from engine.generation.layout import nearest_rows
     from engine.common.resources import shipped_model
     from engine.models.bvae_model import load_model
-    from engine.training.train_gmae import batch_of_communities
+    from engine.models.gmae_batches import batch_of_communities
     from engine.models.gmae_model import city_codes, graph_tensors, load_gmae
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--candidates", nargs="+", type=int, default=[2, 4, 8])

@@ -9,7 +9,7 @@ Columns: the blocks' real building count, what generation wrote, the picked cand
 candidates' mean / fewest / most, and how often the pick is the candidate with the most buildings (ties
 count as the most); chance is about 1 / K.
 
-The table it reproduces: docs/gmae.md, "The pool's choice leans to its densest candidate (version 0.9.3)".
+The table it reproduces: docs/gmae.md, "Tried and not kept" (the diagnoses below its table).
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """Processing algorithm *Learn from this city*: the GMAE fine-tuned on a city's known blocks, as a model file
-(``engine.training.adapt``; the command line's ``adapt``)."""
+(``engine.generation.adapt``; the command line's ``adapt``)."""
 
 from __future__ import annotations
 
@@ -31,7 +31,7 @@ class LearnFromCity(ModelTool):
         return LearnFromCity()
 
     def shortHelpString(self) -> str:  # noqa: N802
-        from ..engine.training.adapt import AdaptConfig
+        from ..engine.generation.adapt import AdaptConfig
         config = AdaptConfig()
         return ("Fine-tunes the GMAE on the known part of this city: its blocks with buildings (and those known "
                 "to be empty) are the training data of the GMAE's own task, predicting hidden blocks from their "
@@ -44,7 +44,7 @@ class LearnFromCity(ModelTool):
                 f"{city_inputs.OSM_LAYERS}\n\nNeeds python3-torch.")
 
     def initAlgorithm(self, config=None) -> None:  # noqa: N802
-        from ..engine.training.adapt import AdaptConfig
+        from ..engine.generation.adapt import AdaptConfig
         city_inputs.add_city_parameters(self, blocks=True, buildings_label="Existing buildings")
         self.add_model_parameters()
         steps = QgsProcessingParameterNumber(self.STEPS, "Training steps at most", defaultValue=AdaptConfig.steps,
@@ -58,7 +58,7 @@ class LearnFromCity(ModelTool):
 
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
         self.load_native_modules()
-        from ..engine.training.adapt import AdaptConfig, adapt_gmae, adapted_line
+        from ..engine.generation.adapt import AdaptConfig, adapt_gmae, adapted_line
         from ..engine.common.errors import InputError
         from ..engine.common.progress import Cancelled
         from ..engine.models.gmae_model import save_gmae

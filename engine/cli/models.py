@@ -228,7 +228,7 @@ def run_train_gmae(args) -> int:
 
 @command("adapt", "fine-tune the GMAE on a city's own known blocks before completing it")
 def add_adapt(p: argparse.ArgumentParser) -> None:
-    from ..training.adapt import AdaptConfig
+    from ..generation.adapt import AdaptConfig
     p.description = ("Fine-tune the GMAE on the known blocks of CITY (masked codes of its own communities, a share "
                      "of its cells held aside to stop early) and add them to its code bank; write one GMAE file "
                      "that 'generate CITY --model OUT.pt' uses with the same block VAE (docs/adapt.md).")
@@ -245,7 +245,7 @@ def add_adapt(p: argparse.ArgumentParser) -> None:
 
 
 def run_adapt(args) -> int:
-    from ..training.adapt import AdaptConfig, adapt_gmae
+    from ..generation.adapt import AdaptConfig, adapt_gmae
     from ..models.gmae_model import save_gmae
     check_destinations([("-o", args.output)], [args.city] + model_paths(args))
     bvae, gmae = load_models(args)

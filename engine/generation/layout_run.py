@@ -43,7 +43,7 @@ def run_layouts(graph: CityGraph, bvae: LoadedBVAE, gmae, options: GenerationOpt
     run, clock = LayoutRun([]), Stopwatch(timings)
     start, end = 0.0, 1.0 - (HEIGHTS_SHARE if options.fill_kept_heights else 0.0)
     if options.adapt and gmae is not None:
-        from ..training.adapt import AdaptConfig, adapted_if_enough
+        from .adapt import AdaptConfig, adapted_if_enough
         gmae, _, line = adapted_if_enough(graph, bvae, gmae, AdaptConfig(seed=options.seed),
                                           substep(progress, 0.0, ADAPT_SHARE))
         run.lines.append(line)

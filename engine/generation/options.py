@@ -1,6 +1,6 @@
 """The options of a generation or completion run, with their defaults, in one place.
 
-``GenerationOptions`` is built once by the command line (``cli.generation_options``) and once by the Processing
+``GenerationOptions`` is built once by the command line (``cli.layouts.generation_options``) and once by the Processing
 tools (``LayoutTool.generation_options``; the dock passes Processing parameters), and passed down whole to
 ``layout.complete_city``, which hands the GMAE's part to ``generate.scheduled_generation``. A new option is a
 field here plus its two bindings. This module imports neither torch nor QGIS, so that the plugin reads the

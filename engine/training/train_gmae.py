@@ -8,75 +8,26 @@ never a target. The spatial split of the BVAE (whole 1 km cells) decides which b
 from __future__ import annotations
 
 import json
-import math
 import os
 import time
 from dataclasses import asdict, dataclass
-from typing import Dict, List, Optional, Sequence, TextIO, Tuple
+from typing import Dict, List, Optional, Sequence, TextIO
 
 import numpy as np
 import torch
 
-from ..common.errors import InputError
 from ..common.model_file import (check_run, load_checkpoint, restore_training, run_identity, save_checkpoint,
                                  training_state)
 from ..common.progress import ProgressCallback, silent
 from ..common.runtime import deterministic_ops
-from ..graph.adjacency import community
 from ..models.bvae_data import TRAIN, VAL
 from ..models.bvae_model import LoadedBVAE
-from ..models.gmae import GMAE, GMAEConfig, mask_ratio
-from ..models.gmae_model import CityCodes, CodeBank, graph_tensors, save_gmae
-from ..models.graph_layers import TableNeighbours
+from ..models.gmae import GMAE, GMAEConfig
+from ..models.gmae_batches import batch_of_communities, batches_loss, masked_loss
+from ..models.gmae_model import CityCodes, CodeBank, save_gmae
 from .distributed import Ranks, combine_gradients, gather_rows, total
 
 
-def batch_of_communities(cities: Sequence[CityCodes], rng: np.random.Generator, size: int, radius_m: float,
-                         split: int = TRAIN, fixed_ratio: Optional[float] = None,
-                         isolate: float = 0.0, mask_range: Tuple[float, float] = (0.5, 1.0)
-                         ) -> Dict[str, torch.Tensor]:
-    """``size`` communities around random target blocks, concatenated into one graph, with their masks.
-
-    ``isolate``: the share of blocks that lose every edge, so that the model also learns to predict a block
-    from its shape alone (the ``independent`` baseline) and leans less on any one neighbour.
-    """
-    weights = np.array([(c.has_code & (c.split == split)).sum() for c in cities], dtype=float)
-    if weights.sum() == 0:
-        raise InputError("no block with a code in the requested split")
-    qs, masked, targets, s, edges, centres_xy = [], [], [], [], [], []
-    offset = 0
-    for _ in range(size):
-        city = cities[rng.choice(len(cities), p=weights / weights.sum())]
-        candidates = np.flatnonzero(city.has_code & (city.split == split))
-        nodes = community(city.centroids, int(rng.choice(candidates)), radius_m)
-        alone = set(np.flatnonzero(rng.random(len(nodes)) < isolate).tolist()) if isolate > 0 else set()
-        local = {int(n): k for k, n in enumerate(nodes)}
-        sub = [(local[int(i)] + offset, local[int(j)] + offset) for i, j in city.edges
-               if int(i) in local and int(j) in local and local[int(i)] not in alone and local[int(j)] not in alone]
-        target = city.has_code[nodes] & (city.split[nodes] == split)
-        ratio = fixed_ratio if fixed_ratio is not None else mask_ratio(rng, low=mask_range[0], high=mask_range[1])
-        chosen = np.flatnonzero(target)
-        hidden = rng.choice(chosen, size=max(1, math.ceil(ratio * len(chosen))), replace=False)
-        mask = ~city.has_code[nodes]              # blocks without a code are always masked (context only)
-        mask[hidden] = True
-        is_target = np.zeros(len(nodes), dtype=bool)
-        is_target[hidden] = True
-        qs.append(city.q[nodes])
-        masked.append(mask)
-        targets.append(is_target)
-        s.append(city.s[nodes])
-        edges.extend(sub)
-        centres_xy.append(city.centroids[nodes])
-        offset += len(nodes)
-    return graph_tensors(np.concatenate(qs), np.concatenate(masked), np.concatenate(s), edges,
-                         np.concatenate(centres_xy), np.concatenate(targets))
-
-
-def masked_loss(model: GMAE, batch: Dict[str, torch.Tensor]) -> torch.Tensor:
-    logits, _ = model(batch["q"], batch["masked"], batch["s"], TableNeighbours(batch["table"], batch["mask"]),
-                      batch["distance"])
-    t = batch["targets"]
-    return torch.nn.functional.cross_entropy(logits[t].reshape(-1, model.config.levels), batch["q"][t].reshape(-1))
 
 
 @dataclass(frozen=True)
@@ -101,12 +52,6 @@ def validation_batches(cities: Sequence[CityCodes], train: GMAETrainConfig, rank
     batch = max(1, round(train.batch / ranks.world))
     return [batch_of_communities(cities, rng, batch, train.radius_m, VAL, fixed_ratio=0.55) for _ in range(4)]
 
-
-def batches_loss(model: GMAE, batches: Sequence[Dict]) -> float:
-    """The mean masked cross-entropy of ``model`` (in evaluation mode) over ``batches``."""
-    model.train(False)
-    with torch.no_grad():
-        return float(np.mean([float(masked_loss(model, b)) for b in batches]))
 
 
 @deterministic_ops()

@@ -1,4 +1,4 @@
-"""Adapting the GMAE to one city (``engine.training.adapt``) on the demo city (Helsinki) with the shipped models:
+"""Adapting the GMAE to one city (``engine.generation.adapt``) on the demo city (Helsinki) with the shipped models:
 deterministic under a seed, the weights of the lowest held-aside loss kept, stopped early, the city's blocks
 added to the bank, a file that loads with its block VAE; a city too small and a bad city file refused."""
 
@@ -19,7 +19,7 @@ QUICK = dict(steps=20, eval_every=5, batch=4, aside_batches=2)
 
 def test_adapting_is_deterministic_keeps_the_best_weights_and_writes_a_paired_file(demo_graph, shipped,  # noqa: F811
                                                                                   tmp_path):
-    from engine.training.adapt import AdaptConfig, adapt_gmae, known_block_count
+    from engine.generation.adapt import AdaptConfig, adapt_gmae, known_block_count
     from engine.models.gmae_model import load_gmae, save_gmae
     bvae, gmae = shipped
     config = AdaptConfig(seed=3, **QUICK)
@@ -40,7 +40,7 @@ def test_adapting_is_deterministic_keeps_the_best_weights_and_writes_a_paired_fi
 
 
 def test_adapting_stops_early_when_the_held_aside_loss_stops_falling(demo_graph, shipped):  # noqa: F811
-    from engine.training.adapt import AdaptConfig, adapt_gmae
+    from engine.generation.adapt import AdaptConfig, adapt_gmae
     bvae, gmae = shipped
     config = AdaptConfig(seed=0, lr=0.05, patience=1, **{**QUICK, "steps": 200})   # a rate that overfits at once
     _, record = adapt_gmae(demo_graph, bvae, gmae, config)
@@ -49,7 +49,7 @@ def test_adapting_stops_early_when_the_held_aside_loss_stops_falling(demo_graph,
 
 
 def test_a_city_with_too_few_known_blocks_is_refused_or_skipped(demo_graph, shipped):  # noqa: F811
-    from engine.training.adapt import AdaptConfig, adapt_gmae, adapted_if_enough, known_block_count
+    from engine.generation.adapt import AdaptConfig, adapt_gmae, adapted_if_enough, known_block_count
     from engine.common.errors import InputError
     bvae, gmae = shipped
     config = AdaptConfig(min_blocks=known_block_count(demo_graph) + 1, **QUICK)

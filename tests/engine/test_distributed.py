@@ -52,7 +52,7 @@ def test_two_process_gmae_training_matches_one_process(tmp_path, tiny_models, qu
     import math
     import torch
     from engine.models.bvae_data import VAL
-    from engine.training.train_gmae import batch_of_communities, masked_loss
+    from engine.models.gmae_batches import batch_of_communities, masked_loss
     from engine.models.gmae_model import city_codes
     from engine.models.bvae_model import load_model
     bvae = load_model(str(bvae_path))

@@ -55,7 +55,7 @@ def test_generation_keeps_priors_and_fills_every_block():
 
 
 def test_city_codes_and_communities(tiny_models, helsinki_graph):
-    from engine.training.train_gmae import batch_of_communities
+    from engine.models.gmae_batches import batch_of_communities
     bvae, _, codes, _, _ = tiny_models
     assert codes.q.shape == (helsinki_graph.n_blocks, 8)
     assert np.all(codes.q[codes.has_code] >= 0) and np.all(codes.q[~codes.has_code] == -1)

@@ -154,9 +154,9 @@ def test_no_engine_module_is_longer_than_about_400_lines():
 
 
 def test_generation_and_the_plugin_import_nothing_from_training():
-    """Generation, the models and evaluation never import training; the one way in is adapting
-    (``engine.training.adapt``, a fine-tuning), which a run starts only where it asks to adapt
-    (``generation.layout_run``) and the plugin's Learn-city tool starts by name."""
+    """Generation (adapting to a city included: ``generation.adapt`` fine-tunes with the batches and loss of
+    ``models.gmae_batches``), the models, evaluation and the plugin never import a training module, at the
+    top of a module or inside a function."""
     plugin = ENGINE.parent / "coho_qgis"
     paths = [p for stage in ("models", "generation", "evaluation") for p in (ENGINE / stage).rglob("*.py")]
     paths += [p for p in plugin.rglob("*.py") if p.relative_to(plugin).parts[0] != "engine"]   # not its link
@@ -164,7 +164,7 @@ def test_generation_and_the_plugin_import_nothing_from_training():
     for path in paths:
         text = path.read_text()
         for line, module, top in engine_imports(path) if path.is_relative_to(ENGINE) else plugin_imports(text):
-            if stage_of(module) == "training" and (top or not module.endswith("training.adapt")):
+            if stage_of(module) == "training":
                 offenders.append((str(path.relative_to(ENGINE.parent)), line, module))
     assert offenders == []
 

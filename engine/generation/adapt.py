@@ -91,7 +91,7 @@ def adapt_gmae(graph: CityGraph, bvae, gmae, config: AdaptConfig = AdaptConfig()
 
 def _adapt(graph, bvae, gmae, config: AdaptConfig, progress: ProgressCallback, codes):
     import torch
-    from .train_gmae import batch_of_communities, batches_loss, masked_loss
+    from ..models.gmae_batches import batch_of_communities, batches_loss, masked_loss
     from ..models.gmae_model import CodeBank, check_pair, city_codes
     check_pair(gmae, bvae)
     started = time.monotonic()
