@@ -111,13 +111,13 @@ ablate-bvae:  ## the block VAE ablation (backbone, slot-wise or pooled readout),
 	mkdir -p out/eval
 	$(OPENBLAS_ENV) $(PY) studies/bvae_ablation.py > out/eval/bvae_ablation.md
 
-ablate:  ## the GMAE ablation (backbone, depth, mask range, schedule, T) on held-out cells: a table (about 30 min)
+ablate:  ## the GMAE ablation (backbone, depth, mask range, schedule, T) on held-out cells: a table (about 20 min)
 	mkdir -p out/eval
 	$(OPENBLAS_ENV) $(PY) studies/gmae_ablation.py --json out/eval/ablation.json > out/eval/ablation.md
 	cat out/eval/ablation.md
 
 HELDOUT_ARGS ?= --cities $(HELDOUT_CITIES) --fractions 0 0.5 --seeds 1 --resamples 200
-heldout:  ## the generation benchmark (5 methods, paired cell bootstrap) on the held-out cities (about 30 min; HELDOUT_ARGS= for every test cell too, F = 0.1 and 3 seeds: hours)
+heldout:  ## the generation benchmark (5 methods, paired cell bootstrap) on the held-out cities (about 10 min; HELDOUT_ARGS= for every test cell too, F = 0.1 and 3 seeds: hours)
 	mkdir -p out/eval
 	$(PY) scripts/heldout_eval.py $(HELDOUT_ARGS) --bvae $(MODELS)/bvae.pt --model $(MODELS)/gmae.pt \
 	    --json out/eval/heldout.json > out/eval/heldout.md

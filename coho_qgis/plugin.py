@@ -35,8 +35,16 @@ class CohoPlugin:
         self.action = QAction(QIcon(ICON), "COHO city layouts", self.iface.mainWindow())
         self.action.setCheckable(True)
         self.action.toggled.connect(self.dock.setVisible)
+        self.action.toggled.connect(self.preload)
         self.iface.addPluginToMenu("&COHO", self.action)
         self.iface.addToolBarIcon(self.action)
+
+    @staticmethod
+    def preload(shown: bool) -> None:
+        """The dock shown: its runs' native modules (torch among them) imported ahead, off the main thread."""
+        if shown:
+            from .threads import preload
+            preload()
 
     def unload(self) -> None:
         if self.action is not None:

@@ -30,6 +30,12 @@ in the model's thread), ``load_native_modules`` first pins that thread's state (
 ``PyGILState_Ensure``, never released), so the state pybind11 keeps is never freed (one thread state
 kept for the life of QGIS). pybind11 stopped keeping that pointer in 2025 (PR #5870); Debian 12's torch
 1.13 is built with an older one.
+
+Importing torch on the main thread froze the window for 2-4 s on the first run. So the dock, once shown,
+imports the modules ahead (``preload``) on a thread of COHO's own that then waits for the life of QGIS:
+its thread state is never freed either, and a run's ``load_native_modules`` waits for a module being
+imported there. Runs from the Toolbox, batches and ``qgis_process`` without the dock import on the main
+thread as before.
 """
 
 from __future__ import annotations
@@ -39,7 +45,7 @@ import ctypes
 import importlib
 import sys
 import threading
-from typing import Iterable
+from typing import Dict, Iterable
 
 #: what building a city graph imports: scipy.spatial (the stray rule's cKDTree, a pybind11 module); without it
 #: Build city graph imported it on its task thread, and a later Complete layout from the dock crashed QGIS
@@ -50,8 +56,14 @@ LAYOUT_MODULES = ("torch", "scipy.spatial", "sklearn")
 HEIGHT_MODULES = ("xgboost",)
 #: what Evaluate layout imports (scipy.fft and scipy.spatial hold pybind11 modules; matplotlib for the figure)
 EVALUATE_MODULES = ("scipy.spatial", "scipy.fft", "matplotlib")
+#: what the dock imports ahead, as soon as it is first shown (``preload``), in this order
+PRELOAD_MODULES = tuple(dict.fromkeys(GRAPH_MODULES + LAYOUT_MODULES + HEIGHT_MODULES))
+#: how long a run waits for a module being imported ahead before it imports it itself
+PRELOAD_WAIT_S = 60.0
 
 _pinned = set()
+#: the modules being imported ahead, each with the event set once it is imported (or has failed)
+_ahead: Dict[str, threading.Event] = {}
 
 
 def on_main_thread() -> bool:
@@ -71,9 +83,39 @@ def pin_thread_state() -> None:
         _pinned.add(ident)
 
 
+def preload(names: Iterable[str] = PRELOAD_MODULES) -> None:
+    """Import ``names`` ahead on a thread of COHO's own that then waits for the life of QGIS, so that the
+    dock's first run does not import torch on the main thread (2-4 s with the window frozen). That thread's
+    Python thread state is never freed, so the one pybind11 keeps from the first import stays valid, as the
+    main thread's does (the module's docstring); task threads never import these modules first. A failed
+    import is left for the run's own import to report."""
+    names = [n for n in names if n not in sys.modules]
+    if _ahead or not names:
+        return
+    _ahead.update((name, threading.Event()) for name in names)
+
+    def work() -> None:
+        for name in names:
+            try:
+                importlib.import_module(name)
+            except Exception:  # noqa: BLE001  (the run's own import says what is wrong)
+                pass
+            finally:
+                _ahead[name].set()
+        threading.Event().wait()              # live on: pybind11 may hold this thread's state
+
+    threading.Thread(target=work, name="coho-imports", daemon=True).start()
+
+
 def load_native_modules(names: Iterable[str]) -> None:
-    """Import ``names`` now; off the main thread, pin this thread's state first if no pybind11 module is
-    loaded yet (see the module's docstring). An ImportError goes to the caller."""
+    """Import ``names`` now (a module that ``preload`` is importing ahead: once that is done, as two threads
+    importing one module at once could see it half made); off the main thread, pin this thread's state
+    first if no pybind11 module is loaded yet (see the module's docstring). An ImportError goes to the
+    caller."""
+    names = list(names)
+    for name in names:                        # a module is in sys.modules while it is still being made
+        if name in _ahead:
+            _ahead[name].wait(PRELOAD_WAIT_S)
     names = [n for n in names if n not in sys.modules]
     if not names:
         return

@@ -27,8 +27,8 @@ CANDIDATES = 4
 #: ``--candidates``: the code pool's candidates without the GMAE's choice, an ablation)
 COPY_CANDIDATES = 1
 #: Gumbel noise on the confidence ranking, in units of the step's score spread, annealed to 0 at t = T
-#: (MaskGIT's choice temperature); 3 gave the smallest |CTS| on held-out Queens among 0, 1, 3 and 10
-#: (docs/gmae.md)
+#: (MaskGIT's choice temperature); 3 gave the smallest |CTS| on Queens' test cells among 0, 1, 3 and 10
+#: (0.2.0; docs/gmae.md, "Design choices and why")
 CHOICE_NOISE = 3.0
 #: super nodes per generated block when a style city is given (``style_strength``; 0 without one)
 STYLE_STRENGTH = 4

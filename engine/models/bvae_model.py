@@ -28,7 +28,7 @@ from .bvae_data import (BlockArrays, CONTINUOUS_INDEX, Normaliser, drop_building
 from .dimq import DimQ
 
 MODEL_FORMAT = "coho-bvae/3"   # 2: packed positions relative to even spacing; 3: slot-wise latent readout
-#: ``refine_mu``: Adam steps through the frozen decoder and their size (docs/bvae.md, "The encoder's gap")
+#: ``refine_mu``: Adam steps through the frozen decoder and their size (docs/bvae.md, "Design choices and why")
 REFINE_STEPS = 30
 REFINE_LR = 0.02
 

@@ -11,6 +11,7 @@ of the one before (the case that crashed: ``coho_qgis.threads``). Writes what ha
 
 import json
 import os
+import sys
 import time
 
 from qgis.core import QgsProject, QgsVectorLayer
@@ -22,6 +23,20 @@ HELSINKI = os.environ["COHO_HELSINKI"]
 QUEENS = os.environ["COHO_QUEENS"]
 state = {"runs": [], "cancels": [], "errors": []}
 layers = {}                                        # the session's layers by name (not in the JSON report)
+#: the main thread's heartbeat: a tick every 20 ms; the longest gap between two ticks is how long the
+#: window could not respond (the Python slots of the window wait for the same interpreter)
+beat = {"last": time.monotonic(), "longest": 0.0}
+
+
+def tick() -> None:
+    now = time.monotonic()
+    beat["longest"] = max(beat["longest"], now - beat["last"])
+    beat["last"] = now
+
+
+heartbeat = QTimer()
+heartbeat.timeout.connect(tick)
+heartbeat.start(20)
 
 
 def save() -> None:
@@ -73,7 +88,7 @@ def start() -> None:
     state["plan"] = [("coho:buildcitygraph", None), ("coho:completelayout", None),
                      ("coho:generatelayout", "coho:buildcitygraph"), ("coho:completelayout", None),
                      ("coho:generatelayout", None)]
-    next_run(dock)
+    next_run(dock)                                 # at once: the imports ahead (``threads.preload``) go on
 
 
 def next_run(dock) -> None:
@@ -82,6 +97,8 @@ def next_run(dock) -> None:
     tool, switch_to = state["plan"][len(state["runs"])]
     dock.tool.setCurrentIndex(dock.tool.findData(tool))
     before = layer_counts()
+    torch_loaded = "torch" in sys.modules
+    beat["longest"], beat["last"] = 0.0, time.monotonic()
     begun = time.monotonic()
     if dock.run() is None:
         state["errors"].append(f"{tool} did not start: {dock.log.toPlainText()[-300:]}")
@@ -91,7 +108,8 @@ def next_run(dock) -> None:
 
     def ended():
         state["runs"].append({"tool": tool, "seconds": time.monotonic() - begun, "before": before,
-                              "after": layer_counts(), "log": dock.log.toPlainText().splitlines()[-3:]})
+                              "after": layer_counts(), "log": dock.log.toPlainText().splitlines()[-3:],
+                              "torch_loaded_before": torch_loaded, "longest_pause_s": beat["longest"]})
         save()
         next_run(dock)
     wait_for(dock, guarded(ended))

@@ -5,7 +5,7 @@ meanwhile still adds its result, and Cancel stops a run within a second, adding 
 generation steps, during decoding, and while completion encodes the existing blocks (issue 24); blocks
 selected on the map are regenerated in variants, each added styled (issue 27).
 
-One QGIS session (``dock_session.py``, about 50 s) serves the three tests; it runs the plugin from this
+One QGIS session (``dock_session.py``, about 50 s) serves the four tests; it runs the plugin from this
 working tree, with the shipped models.
 """
 
@@ -99,3 +99,14 @@ def test_cancel_during_encoding_generation_and_decoding_stops_within_a_second_an
     # the bar moves on through the generation steps into decoding (it no longer waits at one value)
     assert cancels[1]["progress_at_cancel"] > cancels[0]["progress_at_cancel"] + 10
     assert sum(t.startswith("generation step") for t in cancels[1]["texts"]) == 12
+
+
+def test_the_first_completion_does_not_freeze_the_window(session):
+    """The dock imports torch ahead on a thread of its own once it is shown (``threads.preload``): the first
+    Complete layout, which imported it on the main thread before (the window frozen 1.8 s here), finds it
+    loaded, and the window's main thread answers within a second through every run (its heartbeat's
+    longest gap; 0.03 s in that completion, 0.9 s while the first run overlapped the imports ahead)."""
+    runs = session["runs"]
+    assert runs[1]["tool"] == "coho:completelayout" and runs[1]["torch_loaded_before"], runs[1]
+    assert runs[1]["longest_pause_s"] < 0.5, runs[1]
+    assert max(run["longest_pause_s"] for run in runs) < 1.5, [run["longest_pause_s"] for run in runs]
