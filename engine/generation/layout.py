@@ -134,7 +134,7 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, options: Genera
     report = StageProgress(progress)
     report("priors", 0.0, "codes of the priors")
     codes = city_codes(graph, bvae, seed, only=prior,       # only the priors' codes are ever read
-                       progress=report.part("priors"))
+                       progress=report.part("priors"), with_split=False)
     clock.lap("codes of the priors")
     report("generation", 0.0, f"{method} generation")
     generate = ~prior                        # priors without a code (at the extent's edge) are context only

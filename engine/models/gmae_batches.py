@@ -28,20 +28,20 @@ def batch_of_communities(cities: Sequence[CityCodes], rng: np.random.Generator, 
     ``isolate``: the share of blocks that lose every edge, so that the model also learns to predict a block
     from its shape alone (the ``independent`` baseline) and leans less on any one neighbour.
     """
-    weights = np.array([(c.has_code & (c.split == split)).sum() for c in cities], dtype=float)
+    weights = np.array([c.in_split(split).sum() for c in cities], dtype=float)
     if weights.sum() == 0:
         raise InputError("no block with a code in the requested split")
     qs, masked, targets, s, edges, centres_xy = [], [], [], [], [], []
     offset = 0
     for _ in range(size):
         city = cities[rng.choice(len(cities), p=weights / weights.sum())]
-        candidates = np.flatnonzero(city.has_code & (city.split == split))
+        candidates = np.flatnonzero(city.in_split(split))
         nodes = community(city.centroids, int(rng.choice(candidates)), radius_m)
         alone = set(np.flatnonzero(rng.random(len(nodes)) < isolate).tolist()) if isolate > 0 else set()
         local = {int(n): k for k, n in enumerate(nodes)}
         sub = [(local[int(i)] + offset, local[int(j)] + offset) for i, j in city.edges
                if int(i) in local and int(j) in local and local[int(i)] not in alone and local[int(j)] not in alone]
-        target = city.has_code[nodes] & (city.split[nodes] == split)
+        target = city.in_split(split)[nodes]
         ratio = fixed_ratio if fixed_ratio is not None else mask_ratio(rng, low=mask_range[0], high=mask_range[1])
         chosen = np.flatnonzero(target)
         hidden = rng.choice(chosen, size=max(1, math.ceil(ratio * len(chosen))), replace=False)

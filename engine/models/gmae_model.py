@@ -35,10 +35,16 @@ class CityCodes:
     name: str
     q: np.ndarray          # (n, D) int64, -1 where the block has no code
     has_code: np.ndarray   # (n,) bool
-    split: np.ndarray      # (n,) 0 / 1 / 2
+    split: Optional[np.ndarray]   # (n,) 0 / 1 / 2; None where not asked for (``city_codes``)
     s: np.ndarray          # (n, 4) network inputs of s_i
     centroids: np.ndarray  # (n, 2) metres
     edges: np.ndarray      # (m, 2)
+
+    def in_split(self, split: int) -> np.ndarray:
+        """Whether each block has a code and lies in the spatial split ``split`` (bool per block)."""
+        if self.split is None:
+            raise ValueError(f"{self.name}: codes made without their spatial split (city_codes(with_split=True))")
+        return self.has_code & (self.split == split)
 
 
 #: blocks a city's codes are made the codec's arrays of between two progress reports (``city_codes``)
@@ -48,14 +54,16 @@ ENCODE_SHARE = 0.8
 
 
 def city_codes(graph: CityGraph, bvae: LoadedBVAE, seed: int = 0,
-               only: Optional[np.ndarray] = None, progress: Optional[ProgressCallback] = None) -> CityCodes:
+               only: Optional[np.ndarray] = None, progress: Optional[ProgressCallback] = None,
+               with_split: bool = True) -> CityCodes:
     """q_i of every block the BVAE can encode (``has_code``); the rest marked as having no code.
 
     ``only`` (bool per block) encodes just those blocks (e.g. the priors of a generation): the others that
     could have a code keep ``has_code`` but their q stays -1. ``progress``, if given, is called after every
     ``ENCODE_PIECE`` blocks made the codec's arrays and after each batch of the BVAE encoder; a callback
     that raises (``progress.Cancelled``) stops the work there. The codes are the same with and without it
-    (each block's arrays are its own; the encoder's batches are the same).
+    (each block's arrays are its own; the encoder's batches are the same). ``with_split`` False leaves out
+    the spatial split (training's targets; 0.5 s on Queens), which generation never reads.
     """
     has_code = np.zeros(graph.n_blocks, dtype=bool)
     has_code[trainable_blocks(graph)] = True
@@ -69,7 +77,8 @@ def city_codes(graph: CityGraph, bvae: LoadedBVAE, seed: int = 0,
         mu, _ = encode_all(bvae.model, arrays, np.arange(len(arrays)), bvae.norm, bvae.codec,
                            progress=None if progress is None else substep(progress, ENCODE_SHARE, 1.0))
         q[arrays.block.astype(int)] = bvae.dimq.quantise(mu)
-    return CityCodes(graph.name, q, has_code, block_split(graph, seed), shape_inputs(graph.features),
+    split = block_split(graph, seed) if with_split else None
+    return CityCodes(graph.name, q, has_code, split, shape_inputs(graph.features),
                      graph.centroids, graph.edges)
 
 
@@ -105,7 +114,7 @@ class CodeBank:
 
     @classmethod
     def of(cls, cities: Sequence[CityCodes], split: int = TRAIN) -> "CodeBank":
-        rows = [(c.s[k], c.q[k]) for c in cities for k in np.flatnonzero(c.has_code & (c.split == split))]
+        rows = [(c.s[k], c.q[k]) for c in cities for k in np.flatnonzero(c.in_split(split))]
         dims = cities[0].q.shape[1] if cities else 0
         return cls(np.array([r[0] for r in rows], np.float32).reshape(-1, 4),
                    np.array([r[1] for r in rows], np.int64).reshape(-1, dims))

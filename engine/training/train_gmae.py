@@ -75,10 +75,10 @@ def train_gmae(cities: List[CityCodes], bvae: LoadedBVAE, output: str, config: O
         torch.manual_seed(train.seed * 1000 + ranks.rank)       # each rank's own dropout
     optimiser = torch.optim.AdamW(model.parameters(), lr=train.lr, weight_decay=train.weight_decay)
     schedule = torch.optim.lr_scheduler.OneCycleLR(optimiser, max_lr=train.lr, total_steps=train.steps)
-    local_train = sum(int((c.has_code & (c.split == TRAIN)).sum()) for c in cities)
+    local_train = sum(int(c.in_split(TRAIN).sum()) for c in cities)
     weight = local_train / max(total(local_train, ranks), 1.0)   # this rank's share of each step
     batch = max(1, round(train.batch / ranks.world))
-    local_val = sum(int((c.has_code & (c.split == VAL)).sum()) for c in cities)
+    local_val = sum(int(c.in_split(VAL).sum()) for c in cities)
     all_val = total(local_val, ranks)
     val_weight = local_val / max(all_val, 1.0)
     val_batches = validation_batches(cities, train, ranks) if local_val else []
