@@ -10,10 +10,10 @@ One folder a stage, in pipeline order; a module imports only from its own stage 
        |
     models       block VAE + DIM-Q codes (L = 20), GMAE (GAT, D = 3), their files
        |    \\
-       |     training     train-bvae, train-gmae (500 m communities)
-       |    /
-    generation   options -> priority-scheduled sampling (cosine, T = 12) -> decoded, tidied
-       |         layouts with heights -> GeoPackage
+       |     training     train-bvae, train-gmae (500 m communities): the model files
+       |
+    generation   options -> (the GMAE adapted to the city, where asked) -> priority-scheduled
+       |         sampling (cosine, T = 12) -> decoded, tidied layouts with heights -> GeoPackage
     evaluation   Tab. 1 / Tab. 2 metrics, the socio-economic probe, figures
        |
     cli          ``python3 -m engine COMMAND``
