@@ -23,7 +23,6 @@ from .arguments import COMMANDS, CommandParser
 from . import prepare, models, layouts  # noqa: F401  (each registers its commands, in this order)
 
 
-
 #: commands that run the models without training them: torch set to ``runtime.INFERENCE_THREADS``
 INFERENCE_COMMANDS = ("bvae-eval", "generate", "probe", "adapt")
 

@@ -14,7 +14,6 @@ from ..common.resources import shipped_model
 from ..reading.ogr_layers import split_uri
 
 
-
 #: sub-command name -> (its one-line summary, the function that adds its options to its parser)
 COMMANDS: Dict[str, Tuple[str, Callable[[argparse.ArgumentParser], None]]] = {}
 

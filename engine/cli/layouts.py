@@ -18,7 +18,6 @@ from .arguments import (add_model_arguments, block_ids, command, file_of, finite
                         model_paths, print_line, print_table, seed_number, whole_number)
 
 
-
 #: ``generate``'s default number of processes for decoding and tidying (each holds a copy-on-write view of
 #: the city and its own decoded blocks)
 MAX_WORKERS = 4

@@ -16,7 +16,6 @@ from .arguments import (add_model_arguments, command, finite_number, load_models
                         seed_number, whole_number)
 
 
-
 @command("train-bvae", "train the block VAE and its DIM-Q codebook")
 def add_train_bvae(p: argparse.ArgumentParser) -> None:
     from ..models.bvae import BVAEConfig

@@ -22,7 +22,6 @@ from ..reading.source_data import ReadOptions
 from .arguments import bbox_degrees, command, file_of, finite_number, positive_number, print_table, whole_number
 
 
-
 @command("prepare", "build a city graph GeoPackage from roads and buildings")
 def add_prepare(p: argparse.ArgumentParser) -> None:
     p.description = ("Polygonise roads into city blocks, assign buildings, compute the block "

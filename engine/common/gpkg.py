@@ -249,7 +249,6 @@ def quoted(name: str) -> str:
     return '"' + name.replace('"', '""') + '"'
 
 
-
 def segment_wkb(a: np.ndarray, b: np.ndarray) -> bytes:
     """WKB of the 2-D line from a to b."""
     return b"\x01" + struct.pack("<II4d", 2, 2, a[0], a[1], b[0], b[1])

@@ -35,8 +35,6 @@ SPLIT_NAMES = {TEST: "test", VAL: "validation", ALL: "well-mapped"}
 BOOTSTRAP_RESAMPLES = 1000
 
 
-
-
 def cell_sums(graphs: Sequence[CityGraph], arrays: BlockArrays, index: np.ndarray, slots: np.ndarray,
               loaded: LoadedBVAE, tidy: bool = False) -> Dict[tuple, np.ndarray]:
     """Per 1 km split cell (city, cell), the metric sums (``ReconstructionMetrics.sums``) of decoded slot

@@ -34,7 +34,6 @@ class KnownOptions:
     mapped_neighbour_share: float = 0.75
 
 
-
 def building_centroids(buildings: Sequence[Polygon], rings: Optional[Rings] = None) -> np.ndarray:
     """Centroid of each building's outer ring, (n, 2); ``rings``: those rings where already made (used
     when they are as many as the buildings)."""

@@ -26,7 +26,6 @@ from .blocks import (BLOCK, BlockOptions, Faces, HUGE, SLIVER, SMALL, WATER, cla
 from .features import block_centroids, shape_features
 
 
-
 #: the report's counts of features dropped for a coordinate that is not a finite number (``sources``)
 NONFINITE_KEYS = ("roads_nonfinite_dropped", "buildings_nonfinite_dropped", "blocks_nonfinite_dropped",
                   "landuse_nonfinite_dropped")

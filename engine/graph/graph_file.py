@@ -35,12 +35,10 @@ from .citygraph import CityGraph, FORMAT_VERSION
 from .features import FEATURE_NAMES, block_centroids
 
 
-
 #: the formats ``read_city_graph`` reads (1: without levels and attributes)
 READABLE_FORMATS = ("1", "2")
 #: the kinds of the buildings' input attributes (``metadata.building_attribute_fields``)
 ATTRIBUTE_KINDS = ("int", "int64", "real", "str")
-
 
 
 #: Field schemas of the three layers as (name, "int" | "real" | "str"); shared by every writer.

@@ -28,7 +28,6 @@ gdal.UseExceptions()
 ogr.UseExceptions()
 
 
-
 #: what GDAL's OSM driver says of a file whose nodes are not sorted by id (its fast node index needs them
 #: sorted, as osmium sort leaves them; some extracts are not): such a file is read again with the
 #: driver's slower general index (open option USE_CUSTOM_INDEXING=NO)

@@ -12,9 +12,6 @@ from typing import Dict, Optional, Tuple
 from osgeo import ogr
 
 
-
-
-
 #: OSM highway classes whose centrelines bound city blocks (data-stats.md, sec. "Method").
 DEFAULT_ROAD_CLASSES: Tuple[str, ...] = (
     "motorway", "motorway_link", "trunk", "trunk_link", "primary", "primary_link", "secondary",

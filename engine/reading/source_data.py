@@ -22,7 +22,6 @@ ogr.UseExceptions()
 STRAY_CELL_KM = 10.0
 
 
-
 @dataclass
 class SourceData:
     """Everything read from the sources, in the working CRS (metres)."""

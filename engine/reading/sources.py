@@ -38,7 +38,6 @@ gdal.UseExceptions()
 ogr.UseExceptions()
 
 
-
 def note_attribute_fields(data: "SourceData", fields: Sequence[Tuple[str, str]]) -> None:
     """Add (name, kind) to the attribute fields the buildings carry; a name read with two kinds is text
     (with "int" and "int64": "int64")."""

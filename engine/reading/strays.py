@@ -20,7 +20,6 @@ gdal.UseExceptions()
 ogr.UseExceptions()
 
 
-
 #: vertices are taken to the nearest ``STRAY_ROUND_M`` (in the working CRS) before the grouping
 STRAY_ROUND_M = 100.0
 #: the stray groups the report describes (the largest first)

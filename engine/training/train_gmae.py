@@ -28,8 +28,6 @@ from ..models.gmae_model import CityCodes, CodeBank, save_gmae
 from .distributed import Ranks, combine_gradients, gather_rows, total
 
 
-
-
 @dataclass(frozen=True)
 class GMAETrainConfig:
     steps: int = 2000
@@ -51,7 +49,6 @@ def validation_batches(cities: Sequence[CityCodes], train: GMAETrainConfig, rank
     rng = np.random.default_rng(train.seed + 1 if not ranks.distributed else [train.seed + 1, ranks.rank])
     batch = max(1, round(train.batch / ranks.world))
     return [batch_of_communities(cities, rng, batch, train.radius_m, VAL, fixed_ratio=0.55) for _ in range(4)]
-
 
 
 @deterministic_ops()
