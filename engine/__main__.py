@@ -5,7 +5,7 @@ interrupt during start-up (the imports) also ends with one ``error:`` line and e
 import signal
 import sys
 
-from .common.files import (Interrupted, end_run, quiet_swallowed_interrupts, raise_if_interrupted,
+from .common.files import (end_run, interrupt_behind, quiet_swallowed_interrupts, raise_if_interrupted,
                            raise_interrupted)
 
 signal.signal(signal.SIGINT, raise_interrupted)
@@ -14,9 +14,11 @@ sys.unraisablehook = quiet_swallowed_interrupts
 try:
     from .cli import main
     raise_if_interrupted()                # one swallowed during the imports
-except KeyboardInterrupt as interrupt:
+except BaseException as failure:          # an interrupt, or one that Python wrapped (``interrupt_behind``)
+    signum = interrupt_behind(failure)
+    if signum is None:
+        raise
     end_run()                             # a second signal is only kept
-    signum = interrupt.signum if isinstance(interrupt, Interrupted) else signal.SIGINT
     print(f"error: interrupted by {signal.Signals(signum).name} while starting; nothing was written", file=sys.stderr)
     status = 128 + signum
 else:

@@ -15,8 +15,8 @@ import sys
 from typing import Optional, Sequence
 
 from ..common.errors import InputError
-from ..common.files import (Interrupted, clear_interrupt, end_run, interruptible, outputs_complete,
-                            pending_interrupt, raise_if_interrupted, remove_live_temporaries, start_run)
+from ..common.files import (clear_interrupt, end_run, interrupt_behind, interruptible, outputs_complete,
+                            raise_if_interrupted, remove_live_temporaries, start_run)
 from ..common.forked import WorkerError
 from ..common.progress import TerminalBar
 from .arguments import COMMANDS, CommandParser
@@ -66,22 +66,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         clear_interrupt()
 
 
-def _interrupt_behind(err: BaseException) -> Optional[int]:
-    """The signal that ended the run: ``err`` itself, an interrupt it was raised while handling (a second
-    exception while an output was being removed) or one whose ``Interrupted`` was swallowed; None if none."""
-    seen: set = set()
-    while err is not None and id(err) not in seen:
-        if isinstance(err, KeyboardInterrupt):
-            return err.signum if isinstance(err, Interrupted) else signal.SIGINT
-        seen.add(id(err))
-        err = err.__context__
-    return pending_interrupt()
-
-
 def _status_of(err: BaseException) -> int:
     """The exit status of a run that ended with ``err``, after its one ``error:`` line (none when a signal
     came once every output was complete: the run's work is done)."""
-    signum = _interrupt_behind(err)
+    signum = interrupt_behind(err)
     if signum is not None:
         return 0 if isinstance(err, KeyboardInterrupt) and outputs_complete() else _interrupted(signum)
     if isinstance(err, InputError):

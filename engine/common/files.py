@@ -302,6 +302,20 @@ def pending_interrupt() -> Optional[int]:
     return _run.pending
 
 
+def interrupt_behind(err: BaseException) -> Optional[int]:
+    """The signal that ended a run that raised ``err``: ``err`` itself, an interrupt it was raised from or
+    while handling (a second exception while an output was being removed; Python 3.11 wraps one raised
+    while a class is made, in a dataclass field's ``__set_name__``, in a RuntimeError), or one whose
+    ``Interrupted`` was swallowed; None if none."""
+    seen: set = set()
+    while err is not None and id(err) not in seen:
+        if isinstance(err, KeyboardInterrupt):
+            return err.signum if isinstance(err, Interrupted) else signal.SIGINT
+        seen.add(id(err))
+        err = err.__cause__ or err.__context__
+    return pending_interrupt()
+
+
 def raise_if_interrupted() -> None:
     """Raise ``Interrupted`` when a signal came, even if its first ``Interrupted`` was swallowed."""
     if _run.pending is not None:

@@ -120,3 +120,23 @@ def test_outputs_are_complete_once_every_checked_destination_is_written(tmp_path
     assert not outputs_complete()
     write_text(str(second), "b")
     assert outputs_complete()
+
+
+def test_an_interrupt_that_python_wrapped_while_a_class_was_made_is_found():
+    """A SIGTERM during start-up can land in a dataclass field's ``__set_name__``; Python 3.11 raises a
+    RuntimeError from it, which ``python3 -m engine`` (and the command line's exit status) must still read
+    as the interrupt: one ``error:`` line and 143, not a traceback (a flaky failure of
+    ``test_interrupts_pending.test_a_sigterm_in_the_last_moments_leaves_all_or_nothing``)."""
+    import signal
+    from engine.common.files import Interrupted, interrupt_behind
+
+    class Interrupting:
+        def __set_name__(self, owner, name):
+            raise Interrupted(signal.SIGTERM)
+
+    try:
+        type("Made", (), {"field": Interrupting()})
+    except BaseException as err:  # noqa: BLE001  (RuntimeError on 3.11, the Interrupted itself later)
+        made = err
+    assert interrupt_behind(made) == signal.SIGTERM
+    assert interrupt_behind(ValueError("no interrupt behind it")) is None

@@ -198,3 +198,32 @@ def test_a_sigterm_in_the_last_moments_leaves_all_or_nothing(city, tmp_path):
             assert not out.exists() and len(_error_lines(stderr)) == 1, stderr
         outcomes.add(process.returncode)
     assert outcomes <= {0, 143}
+
+
+#: ``python3 -m engine`` whose import of the command line meets a SIGTERM inside a class's making (a
+#: dataclass field's ``__set_name__``), which Python 3.11 raises as a RuntimeError from the Interrupted
+_WRAPPED_AT_START = """
+import runpy, signal, sys
+from engine.common.files import Interrupted
+
+class Interrupting:
+    def __set_name__(self, owner, name):
+        raise Interrupted(signal.SIGTERM)
+
+class Finder:
+    def find_spec(self, name, path, target=None):
+        if name == "engine.cli":
+            type("Made", (), {"field": Interrupting()})
+        return None
+
+sys.meta_path.insert(0, Finder())
+sys.argv = ["engine", "--help"]
+runpy.run_module("engine", run_name="__main__")
+"""
+
+
+def test_an_interrupt_wrapped_by_python_during_start_up_is_one_error_line():
+    done = subprocess.run([sys.executable, "-c", _WRAPPED_AT_START], cwd=ROOT, capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 143 and "Traceback" not in done.stderr, done.stderr
+    assert _error_lines(done.stderr) == ["error: interrupted by SIGTERM while starting; nothing was written"]
