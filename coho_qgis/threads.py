@@ -41,6 +41,7 @@ thread as before.
 from __future__ import annotations
 
 import builtins
+import contextlib
 import ctypes
 import importlib
 import sys
@@ -96,12 +97,9 @@ def preload(names: Iterable[str] = PRELOAD_MODULES) -> None:
 
     def work() -> None:
         for name in names:
-            try:
+            with contextlib.suppress(Exception):      # the run's own import says what is wrong
                 importlib.import_module(name)
-            except Exception:  # noqa: BLE001  (the run's own import says what is wrong)
-                pass
-            finally:
-                _ahead[name].set()
+            _ahead[name].set()
         threading.Event().wait()              # live on: pybind11 may hold this thread's state
 
     threading.Thread(target=work, name="coho-imports", daemon=True).start()

@@ -7,14 +7,10 @@ import struct
 from dataclasses import dataclass, field
 from typing import Dict, List, Optional, Tuple
 
-from osgeo import gdal, ogr
 from shapely import wkb
 from shapely.geometry import MultiLineString, Polygon
 
 from .osm_tags import DEFAULT_ROAD_CLASSES
-
-gdal.UseExceptions()
-ogr.UseExceptions()
 
 #: Stray features (``find_strays``): the edge of the cells, in km, that link the data's vertices into
 #: groups; a feature within this distance of the main data always belongs to it, one more than

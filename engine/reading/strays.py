@@ -9,15 +9,12 @@ from dataclasses import dataclass, field
 from typing import Dict, List, Optional, Tuple
 
 import numpy as np
-from osgeo import gdal, ogr, osr
+from osgeo import osr
 
 from ..common.errors import InputError
 from ..common.geometry import outer_rings
 from . import crs as crsmod
 from .source_data import STRAY_CELL_KM, SourceData
-
-gdal.UseExceptions()
-ogr.UseExceptions()
 
 
 #: vertices are taken to the nearest ``STRAY_ROUND_M`` (in the working CRS) before the grouping
