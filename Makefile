@@ -101,7 +101,7 @@ GMAE_STEPS ?= 3000
 train-gmae:  ## train the shipped GMAE on the block VAE's codes (resumes from its checkpoint)
 	$(OPENBLAS_ENV) $(PY) -m engine train-gmae $(TRAIN_CITIES:%=out/cities/%.gpkg) \
 	    --bvae $(MODELS)/bvae.pt -o $(MODELS)/gmae.pt --steps $(GMAE_STEPS) --seed 0 --threads 2 \
-	    --weight-decay 0.01 --isolate 0.1 --eval-every 100 \
+	    --isolate 0.1 --eval-every 100 \
 	    --log out/train/gmae_log.jsonl --checkpoint out/train/gmae.ckpt --resume --quiet
 
 gmae-card:  ## the GMAE's model card from its file and make heldout's JSON

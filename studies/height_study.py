@@ -2,10 +2,12 @@
 derived from levels), its whole 1 km cell hidden in turn (cross-validation over cells).
 
 Usage: /usr/bin/python3 studies/height_study.py CITY.gpkg [CITY.gpkg ...] [--folds 5] [--resamples 2000]
-       [--base city|nearest] [--json OUT]
+       [--hide cells|blocks] [--targets tagged|levels] [--base city|nearest] [--json OUT]
 
-The cells are dealt into folds; for each fold the heights and levels of every building in its cells are
-hidden and predicted from the rest of the city. Setting (a): heights and levels hidden; the regressor
+The cells (``--hide blocks``: the blocks) are dealt into folds; for each fold the heights and levels of
+every building in its cells are hidden and predicted from the rest of the city. ``--targets levels``
+scores the buildings whose height comes from levels instead (setting a only: levels x 3 m is their
+height), the ordinary buildings of a city whose heights are mapped as storeys. Setting (a): heights and levels hidden; the regressor
 (``engine.generation.heights``) against the city median and the median of the adjacent blocks' known heights (the
 city median where they have none). Setting (b): heights hidden, levels kept: the regressor (levels a
 feature) against levels x 3 m, on the buildings that have both. With ``--bvae MODEL``, setting (c): a city
@@ -67,13 +69,14 @@ def fold_of_cells(cells: np.ndarray, folds: int, seed: int = 0) -> np.ndarray:
     return fold_of[np.searchsorted(unique, cells)]
 
 
-def tagged_buildings(graph) -> tuple:
-    """Each building's 1 km cell (-1: in no block) and whether it has a tagged height and a block."""
+def tagged_buildings(graph, kinds=TAGGED) -> tuple:
+    """Each building's 1 km cell (-1: in no block) and whether it has a height of ``kinds`` (height sources)
+    and a block."""
     block = graph.building_block
     inside = block >= 0
     cells = np.full(len(graph.buildings), -1)
     cells[inside] = split_cells(graph.centroids)[block[inside]]
-    return cells, np.array([s in TAGGED for s in graph.height_sources]) & np.isfinite(graph.heights) & inside
+    return cells, np.array([s in kinds for s in graph.height_sources]) & np.isfinite(graph.heights) & inside
 
 
 def study_unknown_city(path: str, bvae, resamples: int) -> Dict:
@@ -95,14 +98,17 @@ def study_unknown_city(path: str, bvae, resamples: int) -> Dict:
     return result
 
 
-def study_city(path: str, resamples: int, folds: int, options: HeightOptions) -> Dict:
-    """Cross-validation over whole 1 km cells: each fold's cells hidden in turn, predicted from the rest."""
+def study_city(path: str, resamples: int, folds: int, options: HeightOptions, unit: str = "cells",
+               kinds=TAGGED) -> Dict:
+    """Cross-validation over whole 1 km cells (``unit`` ``cells``) or whole blocks (``blocks``): each fold's
+    units hidden in turn, predicted from the rest."""
     graph = read_city_graph(path)
     block = graph.building_block
     inside = block >= 0
-    cells, tagged = tagged_buildings(graph)
-    result: Dict = {"city": graph.name, "buildings": len(graph.buildings), "tagged": int(tagged.sum())}
-    fold = fold_of_cells(cells, folds)
+    cells, tagged = tagged_buildings(graph, kinds)
+    result: Dict = {"city": graph.name, "buildings": len(graph.buildings), "tagged": int(tagged.sum()), "unit": unit,
+                    "targets_of": list(kinds)}
+    fold = fold_of_cells(cells if unit == "cells" else np.where(inside, block, -1), folds)
     levels = levels_of(graph)
     context = HeightContext.of(graph)
     rows_a = {"city median": [], ADJACENT: [], "regressor": []}
@@ -159,6 +165,12 @@ def main() -> int:
     parser.add_argument("cities", nargs="+")
     parser.add_argument("--resamples", type=int, default=2000)
     parser.add_argument("--folds", type=int, default=5, help="folds of whole 1 km cells (default 5)")
+    parser.add_argument("--hide", choices=("cells", "blocks"), default="cells",
+                        help="what a fold hides: whole 1 km cells (a district without heights; default) or whole "
+                        "blocks (heights missing here and there); the bootstrap resamples cells either way")
+    parser.add_argument("--targets", choices=("tagged", "levels"), default="tagged",
+                        help="whose heights are hidden and scored: buildings with a tagged height (default), or "
+                        "those whose height comes from levels (their levels hidden too in setting a)")
     parser.add_argument("--base", choices=("city", "nearest"), default=HeightOptions.base)
     parser.add_argument("--no-context", action="store_true", help="the regressor without the known heights around")
     parser.add_argument("--bvae", help="setting (c) instead, with this block VAE model file: cities where nothing "
@@ -168,7 +180,8 @@ def main() -> int:
     if args.bvae:
         return report_unknown_cities(args)
     options = HeightOptions(base=args.base, context=not args.no_context)
-    results = [study_city(c, args.resamples, args.folds, options) for c in args.cities]
+    results = [study_city(c, args.resamples, args.folds, options, args.hide,
+                          TAGGED if args.targets == "tagged" else ("levels",)) for c in args.cities]
     print("| city | setting | targets | city median MAE / MdAE | adjacent blocks MAE / MdAE | regressor MAE / MdAE "
           "| gain vs better baseline | 95 % CI of MAE difference (m) |")
     print("|---|---|---|---|---|---|---|---|")

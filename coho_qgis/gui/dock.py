@@ -57,7 +57,7 @@ TOOL_HELP = {
     "coho:generatelayout": ("Generates every block from the roads; a prior fraction keeps that share of the blocks "
                             "with seed buildings; a style city steers the layout towards its style."),
     "coho:fillmissingheights": ("A copy of the buildings with all their fields and every height filled "
-                                "(height_src: tagged, levels, predicted, city median or block VAE)."),
+                                "(height_src: tagged, levels, predicted, nearby median, city median or block VAE)."),
     "coho:buildcitygraph": ("Blocks, buildings with blocks, block edges; its 'City graph file' is a style city "
                             "for Generate."),
     "coho:regeneratearea": ("Redesigns the blocks inside the area (or the blocks you selected in a blocks layer) in "

@@ -3,7 +3,8 @@
 The buildings are read into the city graph of the roads (or of a blocks layer), whose heights
 ``engine.generation.heights.fill_missing_heights`` completes: a tagged height (``height`` / ``building:height``) is kept,
 ``building:levels`` gives levels x 3 m, every other one is predicted from its footprint and the city's known
-heights (``predicted``; ``city median`` in a city with too few known heights; in a city without any, the
+heights (``predicted``; ``nearby median`` or ``city median`` where the regressor does not beat them on the
+city's own known heights, or too few are known; in a city without any, the
 shipped block VAE's reading, ``block VAE``, see ``engine.generation.decoded_heights``). The output is a
 copy of the input's building features with all their fields, plus ``height`` (m) and ``height_src`` (how).
 A feature whose geometry is several polygons takes the height of its largest part.
@@ -84,7 +85,8 @@ class FillMissingHeights(CohoAlgorithm):
                 "(m) and 'height_src', which says where each height comes from: tagged (the input's height or "
                 "building:height), levels (building:levels x 3 m), predicted (a gradient-boosted regressor fitted on "
                 "the city's buildings of known height, from the footprint, its block and the known heights around "
-                "it), city median (a city with fewer than 30 known heights) or block VAE (a city without any: the shipped "
+                "it, where it beats the medians on the city's own known heights), nearby median (the other known heights "
+                "of its block, else of the adjacent blocks), city median (also a city with fewer than 30 known heights) or block VAE (a city without any: the shipped "
                 "block VAE reads each height from the footprint and its block; rough, docs/heights.md). "
                 "An input field already called height or height_src is kept as height_in / height_sr_in. The "
                 "blocks come from the roads (or a blocks layer, e.g. census blocks); a building in no block is "

@@ -25,7 +25,7 @@ from ..threads import HEIGHT_MODULES, LAYOUT_MODULES
 
 #: what the help texts say about the output's fields (docs/outputs.md has the whole table)
 OUTPUT_HELP = ("Output (in the CRS of the roads or blocks layer): bldg_id, block_id, height (m), height_src (tagged, "
-               "levels, predicted, city median, block VAE, default; generated buildings: calibrated, from the known "
+               "levels, predicted, nearby median, city median, block VAE, default; generated buildings: calibrated, from the known "
                "heights around them, or generated, the block VAE's), source (prior: an input building kept in its "
                "block; unassigned: an input building in no block, kept; generated), source_id (a kept building's id "
                "in the input), confidence and step. confidence is a probability from 0 to 1: the GMAE's probability "

@@ -13,12 +13,16 @@ same city's buildings whose height is known, from what is known around it:
 Training rows see their context as a building to predict would: their own height is never a feature, and
 a share of the known blocks are treated as unknown while their rows' features are computed
 (``HIDDEN_BLOCK_SHARE``), since a building to fill often stands in a block where nothing is known. The
-regressor learns the log ratio of a height to the city median. It is used only where it earns its place:
-fitted once more with ``VALIDATION_SHARE`` of the city's known blocks held out, it must beat the city
-median there by ``MIN_GAIN``; otherwise, and in a city with fewer than ``MIN_KNOWN`` known heights, the
-city median is used. Where nothing is known, a ``fallback`` reading (the block VAE's,
-``engine.generation.decoded_heights``) is used where the caller gives one, else ``DEFAULT_HEIGHT_M``. ``height_src``
-then says ``predicted``, ``city median``, ``block VAE`` or ``default``.
+regressor learns the log ratio of a height to the city median. Levels are one of its features only where
+some building to fill has them: elsewhere the rows without levels it learns from are those with a tagged
+height, often landmarks, and it would give their heights to every building to fill. It is used only where it earns its place:
+fitted once more with ``VALIDATION_SHARE`` of the city's known blocks held out, it must beat the better of
+two medians there by ``MIN_GAIN``: the city median, and the nearby median (the other known heights of the
+building's block, else of its adjacent blocks). Otherwise that better median is used, as in a city with
+fewer than ``MIN_KNOWN`` known heights (the city median). Where nothing is known, a ``fallback`` reading
+(the block VAE's, ``engine.generation.decoded_heights``) is used where the caller gives one, else
+``DEFAULT_HEIGHT_M``. ``height_src`` then says ``predicted``, ``nearby median``, ``city median``, ``block
+VAE`` or ``default``.
 
 Measured in docs/heights.md (``studies/height_study.py``).
 """
@@ -43,9 +47,11 @@ MIN_KNOWN = 30
 DEFAULT_HEIGHT_M = 7.0
 #: the lowest height predicted, m
 MIN_HEIGHT_M = 2.0
-#: share of the known blocks held out to decide whether the regressor beats the city median, and by how much
-#: it must (relative MAE) to be used
+#: share of the known blocks held out to choose the method, and by how much the regressor must beat the
+#: better of the two medians there (relative MAE) to be used
 VALIDATION_SHARE, MIN_GAIN = 0.3, 0.05
+#: ``height_src`` of the two medians
+CITY_MEDIAN, NEARBY_MEDIAN = "city median", "nearby median"
 #: share of the known blocks treated as unknown when the training rows' features are computed
 HIDDEN_BLOCK_SHARE = 0.5
 #: nearest known buildings whose heights the context averages
@@ -207,13 +213,25 @@ def _hidden_blocks(graph: CityGraph, heights: np.ndarray, rng: np.random.Generat
     return masked
 
 
+def nearby_medians(graph: CityGraph, heights: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """Each row's median known height of the other buildings of its block, else of its adjacent blocks'
+    buildings, else the city's median (the rule ``nearby median``)."""
+    out = block_medians(graph, heights, rows)
+    block = graph.building_block[rows]
+    empty = ~np.isfinite(out) & (block >= 0)
+    out[empty] = adjacent_medians(graph, heights)[block[empty]]
+    return np.where(np.isfinite(out), out, float(np.nanmedian(heights)))
+
+
 def fit_predict(graph: CityGraph, heights: np.ndarray, levels: np.ndarray, targets: np.ndarray,
                 options: HeightOptions = HeightOptions(), context: Optional[HeightContext] = None,
                 fallback: Optional[Fallback] = None) -> Tuple[np.ndarray, str]:
     """Predicted heights of buildings ``targets`` from the known ``heights`` (NaN: unknown) of the same
-    city, and how: ``predicted`` where the regressor beats the city median by ``MIN_GAIN`` on a validation
-    share of the city's own known blocks, else ``city median``; where nothing is known, ``fallback``'s
-    reading (``block VAE``) where it is given and reads every target, else ``default``."""
+    city, and how; levels are a feature only where some target has them. ``VALIDATION_SHARE`` of the
+    city's known blocks are held out and predicted from the rest by the city median, the nearby median and the regressor: ``predicted`` where the regressor beats the
+    better of the two medians there by ``MIN_GAIN``, else that median (``city median`` or ``nearby
+    median``; the nearby median where too few are known to hold any out). Where nothing is known,
+    ``fallback``'s reading (``block VAE``) where it is given and reads every target, else ``default``."""
     known = np.flatnonzero(np.isfinite(heights))
     if len(known) == 0:
         read = fallback(np.asarray(targets)) if fallback is not None and len(targets) else None
@@ -222,20 +240,26 @@ def fit_predict(graph: CityGraph, heights: np.ndarray, levels: np.ndarray, targe
         return np.full(len(targets), DEFAULT_HEIGHT_M), "default"
     median = float(np.median(heights[known]))
     if len(known) < MIN_KNOWN:
-        return np.full(len(targets), median), "city median"
+        return np.full(len(targets), median), CITY_MEDIAN
     context = context or HeightContext.of(graph)
-    if not options.use_levels:
-        levels = np.full(len(heights), np.nan)
+    if not options.use_levels or not np.isfinite(levels[targets]).any():
+        levels = np.full(len(heights), np.nan)   # a feature no target has would only mislead (docs/heights.md)
     rng = np.random.default_rng(options.seed)
     held = known[~np.isfinite(_hidden_blocks(graph, heights, rng, VALIDATION_SHARE)[known])]
-    if len(held) >= MIN_KNOWN:
-        training = heights.copy()
-        training[held] = np.nan
-        trial = regress(graph, context, training, levels, held, options, rng)
-        error, median_error = np.abs(trial - heights[held]).mean(), np.abs(np.nanmedian(training) - heights[held]).mean()
-        if error > (1.0 - MIN_GAIN) * median_error:
-            return np.full(len(targets), median), "city median"
-    return regress(graph, context, heights, levels, targets, options, rng), "predicted"
+    if len(held) < MIN_KNOWN:                    # too few known to hold any out
+        return nearby_medians(graph, heights, targets), NEARBY_MEDIAN
+    training = heights.copy()
+    training[held] = np.nan
+    trial = regress(graph, context, training, levels, held, options, rng)
+    mae = {CITY_MEDIAN: np.abs(np.nanmedian(training) - heights[held]).mean(),
+           NEARBY_MEDIAN: np.abs(nearby_medians(graph, training, held) - heights[held]).mean(),
+           "predicted": np.abs(trial - heights[held]).mean()}
+    rule = min((CITY_MEDIAN, NEARBY_MEDIAN), key=mae.get)
+    if mae["predicted"] <= (1.0 - MIN_GAIN) * mae[rule]:
+        return regress(graph, context, heights, levels, targets, options, rng), "predicted"
+    if rule == CITY_MEDIAN:
+        return np.full(len(targets), median), CITY_MEDIAN
+    return nearby_medians(graph, heights, targets), NEARBY_MEDIAN
 
 
 def regress(graph: CityGraph, context: HeightContext, heights: np.ndarray, levels: np.ndarray, targets: np.ndarray,

@@ -34,7 +34,7 @@ class GMAETrainConfig:
     batch: int = 16
     radius_m: float = 500.0
     lr: float = 1e-3
-    weight_decay: float = 1e-5
+    weight_decay: float = 0.01   # AdamW's; 0.1 and 0.5 measured no better (docs/gmae.md)
     seed: int = 0
     threads: int = 2
     eval_every: int = 200

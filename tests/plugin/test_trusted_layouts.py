@@ -17,8 +17,10 @@ from qgis.core import QgsProcessingFeedback, QgsVectorLayer
 
 
 #: height_src of a layout's buildings (docs/outputs.md), and of Fill missing heights
-LAYOUT_HEIGHT_SOURCES = {"tagged", "levels", "predicted", "city median", "block VAE", "default", "generated",
+LAYOUT_HEIGHT_SOURCES = {"tagged", "levels", "predicted", "nearby median", "city median", "block VAE", "default", "generated",
                          "calibrated"}
+#: how a kept building without a height gets one (``engine.generation.heights.fit_predict``)
+FILLED = {"predicted", "nearby median", "city median"}
 
 
 class Log(QgsProcessingFeedback):
@@ -127,7 +129,7 @@ def test_layout_tools_write_the_engine_schema_to_a_shapefile_that_opens_styled(c
     made = [r for r in table if r["source"] == "generated"]
     assert made and {r["height_src"] for r in made} == {"calibrated"}
     assert f"{len(made)} generated buildings: heights set from the known heights around them" in "\n".join(log)
-    predicted = sum(r["height_src"] == "predicted" for r in kept)
+    predicted = sum(r["height_src"] in FILLED for r in kept)
     assert predicted > 100
     assert all(r["source_id"] and r["confidence"] == 1.0 and r["step"] == 0 for r in kept)
     assert all(null(r["source_id"]) or r["source_id"] == "" for r in table if r["source"] == "generated")
@@ -260,7 +262,7 @@ def test_fill_missing_heights_keeps_every_input_field_and_opens_styled(provider,
     by_id = {(r["osm_id"], r["osm_way_id"]): r for r in table}
     assert len(by_id) == len(table)
     words = {r["height_src"] for r in table}
-    assert words <= (LAYOUT_HEIGHT_SOURCES - {"generated", "calibrated"}) | {"missing"} and "predicted" in words
+    assert words <= (LAYOUT_HEIGHT_SOURCES - {"generated", "calibrated"}) | {"missing"} and words & FILLED
     assert all(not null(r["height"]) and r["height"] > 0 for r in table if r["height_src"] != "missing")
     assert sum(r["height_src"] == "missing" for r in table) < 0.05 * len(table)
     # tagged heights are the input's own
