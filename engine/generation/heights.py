@@ -7,22 +7,23 @@ same city's buildings whose height is known, from what is known around it:
 
 * its footprint: area, compactness (perimeter over the square root of the area), elongation;
 * its block: the block's shape features s_i, its building count and how much of it is built over;
-* its context: the median known height in its block and in the adjacent blocks, the distance-weighted mean
-  of the nearest known heights and the distance to the nearest, the city's median known height.
+* its context: the median known height in its block and in the adjacent blocks, the median of the
+  ``NEIGHBOURS`` nearest known heights and the distance to the nearest, the city's median known height.
 
 Training rows see their context as a building to predict would: their own height is never a feature, and
 a share of the known blocks are treated as unknown while their rows' features are computed
 (``HIDDEN_BLOCK_SHARE``), since a building to fill often stands in a block where nothing is known. The
-regressor learns the log ratio of a height to the city median. Levels are one of its features only where
-some building to fill has them: elsewhere the rows without levels it learns from are those with a tagged
-height, often landmarks, and it would give their heights to every building to fill. It is used only where it earns its place:
-fitted once more with ``VALIDATION_SHARE`` of the city's known blocks held out, it must beat the better of
-two medians there by ``MIN_GAIN``: the city median, and the nearby median (the other known heights of the
-building's block, else of its adjacent blocks). Otherwise that better median is used, as in a city with
-fewer than ``MIN_KNOWN`` known heights (the city median). Where nothing is known, a ``fallback`` reading
-(the block VAE's, ``engine.generation.decoded_heights``) is used where the caller gives one, else
-``DEFAULT_HEIGHT_M``. ``height_src`` then says ``predicted``, ``nearby median``, ``city median``, ``block
-VAE`` or ``default``.
+regressor learns the log ratio of a height to the city median. Levels are one of its features only
+where some building to fill has them: elsewhere the rows without levels it learns from are those with a
+tagged height, often landmarks, and it would give their heights to every building to fill.
+
+It is used only where it earns its place: fitted once more with ``VALIDATION_SHARE`` of the city's known
+blocks held out, it must beat the better of two medians there by ``MIN_GAIN``: the city median, and the
+nearby median (the other known heights of the building's block, else of its adjacent blocks). Otherwise
+that better median is used, as in a city with fewer than ``MIN_KNOWN`` known heights (the city median).
+Where nothing is known, a ``fallback`` reading (the block VAE's, ``engine.generation.decoded_heights``) is
+used where the caller gives one, else ``DEFAULT_HEIGHT_M``. ``height_src`` then says ``predicted``,
+``nearby median``, ``city median``, ``block VAE`` or ``default``.
 
 Measured in docs/heights.md (``studies/height_study.py``).
 """
@@ -228,9 +229,10 @@ def fit_predict(graph: CityGraph, heights: np.ndarray, levels: np.ndarray, targe
                 fallback: Optional[Fallback] = None) -> Tuple[np.ndarray, str]:
     """Predicted heights of buildings ``targets`` from the known ``heights`` (NaN: unknown) of the same
     city, and how; levels are a feature only where some target has them. ``VALIDATION_SHARE`` of the
-    city's known blocks are held out and predicted from the rest by the city median, the nearby median and the regressor: ``predicted`` where the regressor beats the
-    better of the two medians there by ``MIN_GAIN``, else that median (``city median`` or ``nearby
-    median``; the nearby median where too few are known to hold any out). Where nothing is known,
+    city's known blocks are held out and predicted from the rest by the city median, the nearby median and
+    the regressor: ``predicted`` where the regressor beats the better of the two medians there by
+    ``MIN_GAIN``, else that median (``city median`` or ``nearby median``; the nearby median where too few
+    are known to hold any out). Where nothing is known,
     ``fallback``'s reading (``block VAE``) where it is given and reads every target, else ``default``."""
     known = np.flatnonzero(np.isfinite(heights))
     if len(known) == 0:
