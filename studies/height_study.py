@@ -7,7 +7,8 @@ Usage: /usr/bin/python3 studies/height_study.py CITY.gpkg [CITY.gpkg ...] [--fol
 The cells (``--hide blocks``: the blocks) are dealt into folds; for each fold the heights and levels of
 every building in its cells are hidden and predicted from the rest of the city. ``--targets levels``
 scores the buildings whose height comes from levels instead (setting a only: levels x 3 m is their
-height), the ordinary buildings of a city whose heights are mapped as storeys. Setting (a): heights and levels hidden; the regressor
+height), the ordinary buildings of a city whose heights are mapped as storeys. Setting (a): heights and
+levels hidden; the regressor
 (``engine.generation.heights``) against the city median and the median of the adjacent blocks' known heights (the
 city median where they have none). Setting (b): heights hidden, levels kept: the regressor (levels a
 feature) against levels x 3 m, on the buildings that have both. With ``--bvae MODEL``, setting (c): a city
@@ -32,8 +33,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from engine.models.bvae_data import split_cells  # noqa: E402
 from engine.graph.graph_file import read_city_graph  # noqa: E402
-from engine.generation.heights import (DEFAULT_HEIGHT_M, HeightContext, HeightOptions, adjacent_medians,
-                                       fit_predict, levels_of)
+from engine.generation.heights import (DEFAULT_HEIGHT_M, HeightContext, HeightOptions, fit_predict,
+                                       levels_of, nearby_medians)
 from engine.reading.osm_tags import STOREY_HEIGHT_M  # noqa: E402
 
 TAGGED = ("height", "building:height")
@@ -61,7 +62,8 @@ def cell(row: Dict) -> str:
 
 
 def fold_of_cells(cells: np.ndarray, folds: int, seed: int = 0) -> np.ndarray:
-    """Each building's fold: its 1 km cell's, the cells dealt at random into ``folds`` folds."""
+    """Each building's fold: its 1 km cell's (or its unit's: a block id), the cells dealt at random into
+    ``folds`` folds."""
     unique = np.unique(cells)
     order = np.random.default_rng(seed).permutation(len(unique))
     fold_of = np.empty(len(unique), dtype=np.int64)
@@ -124,11 +126,11 @@ def study_city(path: str, resamples: int, folds: int, options: HeightOptions, un
         if not np.isfinite(hidden).any():
             continue
         median = float(np.nanmedian(hidden))
-        adjacent = adjacent_medians(graph, hidden)[block[targets]]
         levels_a = levels.copy()
         levels_a[hidden_here] = np.nan
         rows_a["city median"].append(np.full(len(targets), median))
-        rows_a[ADJACENT].append(np.where(np.isfinite(adjacent), adjacent, median))
+        rows_a[ADJACENT].append(nearby_medians(graph, hidden, targets))   # their blocks hidden whole: the
+        #                                   adjacent blocks' median, else the city's
         rows_a["regressor"].append(fit_predict(graph, hidden, levels_a, targets, options, context)[0])
         real_a.append(graph.heights[targets])
         cells_a.append(cells[targets])
@@ -164,7 +166,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("cities", nargs="+")
     parser.add_argument("--resamples", type=int, default=2000)
-    parser.add_argument("--folds", type=int, default=5, help="folds of whole 1 km cells (default 5)")
+    parser.add_argument("--folds", type=int, default=5, help="folds of whole 1 km cells or blocks (default 5)")
     parser.add_argument("--hide", choices=("cells", "blocks"), default="cells",
                         help="what a fold hides: whole 1 km cells (a district without heights; default) or whole "
                         "blocks (heights missing here and there); the bootstrap resamples cells either way")

@@ -79,7 +79,7 @@ class HeightOptions:
     min_child_weight: float = 20.0   # rows a leaf needs: keeps a small city's trees from chasing single buildings
     base: str = "city"               # what the regressor corrects: context_base
     context: bool = True             # the known heights around a building as features
-    use_levels: bool = True          # levels (where tagged) as a feature of the regressor, besides the rule
+    use_levels: bool = True          # levels as a feature of the regressor where a target has them
 
 
 def footprint_features(polygons: Sequence[Polygon], rings: Rings) -> np.ndarray:
@@ -232,8 +232,8 @@ def fit_predict(graph: CityGraph, heights: np.ndarray, levels: np.ndarray, targe
     city's known blocks are held out and predicted from the rest by the city median, the nearby median and
     the regressor: ``predicted`` where the regressor beats the better of the two medians there by
     ``MIN_GAIN``, else that median (``city median`` or ``nearby median``; the nearby median where too few
-    are known to hold any out). Where nothing is known,
-    ``fallback``'s reading (``block VAE``) where it is given and reads every target, else ``default``."""
+    are known to hold any out). Where nothing is known, ``fallback``'s reading (``block VAE``) where it is
+    given and reads every target, else ``default``."""
     known = np.flatnonzero(np.isfinite(heights))
     if len(known) == 0:
         read = fallback(np.asarray(targets)) if fallback is not None and len(targets) else None
