@@ -24,4 +24,4 @@ every stage. Generation imports nothing from training: adapting the GMAE to one 
 ``models.gmae_batches``.
 """
 
-__version__ = "0.11.3"
+__version__ = "0.12.0"

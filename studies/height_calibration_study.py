@@ -51,6 +51,19 @@ def block_means(graph, layout, heights: List[float]) -> Dict[int, float]:
     return {b: float(np.mean(v)) for b, v in sums.items()}
 
 
+def gain_on_model(errors: Dict[str, np.ndarray], row: str, cells: np.ndarray, resamples: int) -> Dict:
+    """``row``'s block MAE gain (%) on the block VAE's, and the 95 % cell-bootstrap interval (m) of the
+    difference (``height_study.bootstrap_interval``)."""
+    low, high = bootstrap_interval(errors[row], errors[MODEL], cells, resamples)
+    return {"gain_pct": 100 * (1 - errors[row].mean() / errors[MODEL].mean()), "difference_ci95_m": [low, high]}
+
+
+def gain_columns(gain: Dict) -> str:
+    """The table's gain and interval columns of ``gain_on_model``'s result."""
+    low, high = gain["difference_ci95_m"]
+    return f" | {gain['gain_pct']:.1f} % | {low:.2f} to {high:.2f}"
+
+
 def study_city(path: str, bvae, gmae, fraction: float, seeds, strengths) -> Dict:
     """Per scored block (all seeds): its cell, real mean, and each row's generated mean."""
     graph = read_city_graph(path)
@@ -115,11 +128,8 @@ def main() -> int:
                    "real_mean": float(r["real"].mean()),
                    "rows": {n: {"block_mae": float(errors[n].mean()), "mean": float(r[n].mean())} for n in names}}
         if one:
-            calibrated = names[1]
-            low, high = bootstrap_interval(errors[calibrated], errors[MODEL], r["cell"], args.resamples)
-            gain = 100 * (1 - errors[calibrated].mean() / errors[MODEL].mean())
-            line += f" | {gain:.1f} % | {low:.2f} to {high:.2f}"
-            summary.update(gain_pct=gain, difference_ci95_m=[low, high])
+            summary.update(gain_on_model(errors, names[1], r["cell"], args.resamples))
+            line += gain_columns(summary)
         print(line + " |", flush=True)
         results.append(summary)
     if args.json:

@@ -172,6 +172,13 @@ class CohoDock(QDockWidget):
         self.fill_heights.setChecked(True)
         self.calibrate_heights = QCheckBox("Set generated heights from the known heights around them", body)
         self.calibrate_heights.setChecked(True)
+        self.typical_height = QDoubleSpinBox(body)
+        self.typical_height.setRange(0.0, 300.0)
+        self.typical_height.setDecimals(1)
+        self.typical_height.setSuffix(" m")
+        self.typical_height.setSpecialValueText("from the models and the known heights")
+        self.typical_height.setToolTip("Every generated building's level (the median of the generated heights), "
+                                       "whatever the city knows; 2 to 300 m (docs/heights.md)")
         self.adapt = QCheckBox("Adapt the GMAE to this city first", body)
         self.adapt.setToolTip("Complete: fine-tune the GMAE on this city's known blocks before generating "
                               "(about a minute for 1,000 blocks; docs/adapt.md)")
@@ -217,7 +224,8 @@ class CohoDock(QDockWidget):
                 ("Empty blocks are", self.empty_blocks, "EMPTY_BLOCKS"),
                 ("Prior fraction", self.prior_fraction, "PRIOR_FRACTION"),
                 ("", self.fill_open_space, "FILL_OPEN_SPACE"), ("", self.fill_heights, "FILL_HEIGHTS"),
-                ("", self.calibrate_heights, "CALIBRATE_HEIGHTS"), ("", self.adapt, "ADAPT"),
+                ("", self.calibrate_heights, "CALIBRATE_HEIGHTS"),
+                ("Typical height", self.typical_height, "TYPICAL_HEIGHT"), ("", self.adapt, "ADAPT"),
                 ("Area", self.area, "AREA"), ("", self.area_selected, "AREA"), ("", self.fill_empty, "FILL_EMPTY"),
                 ("Variants", self.variants, "VARIANTS"),
                 ("Style city", self.style_mode, "STYLE_CITY"), ("Style city file", self.style_file, "STYLE_CITY"),
@@ -342,7 +350,8 @@ class CohoDock(QDockWidget):
                   "MIN_AREA": self.min_area.value(), "MAX_AREA": self.max_area.value(),
                   "EMPTY_BLOCKS": self.empty_blocks.currentIndex(), "PRIOR_FRACTION": self.prior_fraction.value(),
                   "FILL_OPEN_SPACE": self.fill_open_space.isChecked(), "FILL_HEIGHTS": self.fill_heights.isChecked(),
-                  "CALIBRATE_HEIGHTS": self.calibrate_heights.isChecked(), "ADAPT": self.adapt.isChecked(),
+                  "CALIBRATE_HEIGHTS": self.calibrate_heights.isChecked(),
+                  "TYPICAL_HEIGHT": self.typical_height.value(), "ADAPT": self.adapt.isChecked(),
                   "FILL_EMPTY": self.fill_empty.isChecked(), "VARIANTS": self.variants.value(),
                   "STEPS": self.steps.value(), "SCHEDULE": self.schedule.currentIndex(), "SEED": self.seed.value()}
         for key, widget in (("GMAE_MODEL", self.model), ("BVAE_MODEL", self.bvae_model)):

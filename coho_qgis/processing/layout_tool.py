@@ -20,13 +20,15 @@ from qgis.core import (QgsProcessing, QgsProcessingException, QgsProcessingParam
 
 from . import city_inputs
 from .base import CohoAlgorithm
-from ..engine.generation.options import CODE_SOURCES, METHODS, SCHEDULES, GenerationOptions as Defaults
+from ..engine.generation.options import (CODE_SOURCES, METHODS, SCHEDULES, TYPICAL_HEIGHT_RANGE,
+                                         GenerationOptions as Defaults)
 from ..threads import HEIGHT_MODULES, LAYOUT_MODULES
 
 #: what the help texts say about the output's fields (docs/outputs.md has the whole table)
 OUTPUT_HELP = ("Output (in the CRS of the roads or blocks layer): bldg_id, block_id, height (m), height_src (tagged, "
                "levels, predicted, nearby median, city median, block VAE, default; generated buildings: calibrated, from the known "
-               "heights around them, or generated, the block VAE's), source (prior: an input building kept in its "
+               "heights around them, typical height, around the typical height given, or generated, the block "
+               "VAE's), source (prior: an input building kept in its "
                "block; unassigned: an input building in no block, kept; generated), source_id (a kept building's id "
                "in the input), confidence and step. confidence is a probability from 0 to 1: the GMAE's probability "
                "of the layout code its block received (the geometric mean over the code's dimensions; guessing "
@@ -76,6 +78,7 @@ class LayoutTool(ModelTool):
     STEPS, SCHEDULE, SEED, OUTPUT = "STEPS", "SCHEDULE", "SEED", "OUTPUT"
     METHOD, TIDY, CODES = "METHOD", "TIDY", "CODES"
     FILL_HEIGHTS, FILL_OPEN_SPACE, CALIBRATE_HEIGHTS = "FILL_HEIGHTS", "FILL_OPEN_SPACE", "CALIBRATE_HEIGHTS"
+    TYPICAL_HEIGHT = "TYPICAL_HEIGHT"
     ADAPT = "ADAPT"
     SCHEDULES, METHODS, CODE_SOURCES = SCHEDULES, METHODS, CODE_SOURCES     # engine.generation.options: no torch imported
     CODE_CHOICES = ("automatic",) + CODE_SOURCES             # automatic: pool, or bins with a style city
@@ -104,6 +107,10 @@ class LayoutTool(ModelTool):
         self.addParameter(QgsProcessingParameterBoolean(
             self.CALIBRATE_HEIGHTS, "Set generated heights from the known heights around them (where at least 30 "
             "kept buildings have a real height)", defaultValue=Defaults.calibrate_heights))
+        self.addParameter(QgsProcessingParameterNumber(
+            self.TYPICAL_HEIGHT, "Typical height of the generated buildings, m (0: from the models and the known "
+            "heights; any other value is every generated building's level, whatever the city knows)",
+            QgsProcessingParameterNumber.Double, defaultValue=0.0, minValue=0.0, maxValue=TYPICAL_HEIGHT_RANGE[1]))
         method = QgsProcessingParameterEnum(self.METHOD, "Method (gmae: COHO; the others are baselines)",
                                             list(self.METHODS), defaultValue=self.METHODS.index(Defaults.method))
         method.setFlags(method.flags() | QgsProcessingParameterDefinition.FlagAdvanced)
@@ -142,7 +149,8 @@ class LayoutTool(ModelTool):
                   "seed": self.parameterAsInt(parameters, self.SEED, context),
                   "method": self.method(parameters, context), "codes_from": self.code_source(parameters, context),
                   "tidy": self.parameterAsBool(parameters, self.TIDY, context),
-                  "calibrate_heights": self.parameterAsBool(parameters, self.CALIBRATE_HEIGHTS, context)}
+                  "calibrate_heights": self.parameterAsBool(parameters, self.CALIBRATE_HEIGHTS, context),
+                  "typical_height": self.parameterAsDouble(parameters, self.TYPICAL_HEIGHT, context) or None}
         for name, key in ((self.FILL_OPEN_SPACE, "fill_open_space"), (self.FILL_HEIGHTS, "fill_kept_heights"),
                           (self.ADAPT, "adapt")):
             if self.has(name):
@@ -235,10 +243,15 @@ class LayoutTool(ModelTool):
                f"unassigned, in no block); {sources['generated']} buildings generated in "
                f"{plural(len(generated), 'block')} ({plural(len(layout.generated_blocks) - len(generated), 'block')} "
                f"of those to generate left empty by the model); {len(layout.footprints)} buildings in all")
-        calibrated = sum(h == "calibrated" for h in layout.height_source)
+        from ..engine.generation.height_calibration import CALIBRATED, TYPICAL
+        calibrated = sum(h == CALIBRATED for h in layout.height_source)
         if calibrated:
             yield (f"{plural(calibrated, 'generated building')}: heights set from the known heights around them "
                    "(height_src calibrated)")
+        typical = sum(h == TYPICAL for h in layout.height_source)
+        if typical:
+            yield (f"{plural(typical, 'generated building')}: heights set around the typical height given "
+                   "(height_src typical height)")
         how = Counter(h for h, o in zip(layout.height_source, layout.origin) if o >= 0)
         words = ", ".join(f"{word} {n}" for word, n in sorted(how.items()))
         if kept and filled is not None:

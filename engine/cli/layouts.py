@@ -12,7 +12,7 @@ from ..common.errors import InputError
 from ..common.files import atomic_path, check_destinations, write_json
 from ..common.progress import TerminalBar
 from ..common.runtime import available_cores
-from ..generation.options import GenerationOptions, MAX_VARIANTS
+from ..generation.options import GenerationOptions, MAX_VARIANTS, TYPICAL_HEIGHT_RANGE
 from ..graph.graph_file import read_city_graph
 from .arguments import (add_model_arguments, block_ids, command, file_of, finite_number, load_models,
                         model_paths, print_line, print_table, seed_number, whole_number)
@@ -78,6 +78,10 @@ def add_generate(p: argparse.ArgumentParser) -> None:
                    help="keep the block VAE's heights for generated buildings; by default, where the kept buildings "
                         "have at least 30 real heights (tagged or levels), each generated height is set from the "
                         "known heights around it (height_src: calibrated)")
+    p.add_argument("--typical-height", type=finite_number(*TYPICAL_HEIGHT_RANGE), metavar="M",
+                   help="scale the generated buildings' heights so that their median is this typical height (m), "
+                        "whatever the city knows (height_src: typical height): for a district whose heights the "
+                        "models cannot know")
     p.add_argument("--png", metavar="OUT.png", help="also draw the layout (the blocks nearest the centre)")
     p.add_argument("--timings", metavar="OUT.json", help="write the seconds of each stage (make bench reads it)")
     p.add_argument("--workers", type=whole_number(1, 64), default=None,
@@ -101,11 +105,13 @@ def generation_options(args) -> GenerationOptions:
         fill_open_space=args.fill_open_space, fill_empty=args.fill_empty, method=args.method, steps=args.steps,
         schedule=args.schedule, seed=args.seed, codes_from=args.codes_from, candidates=args.candidates,
         choice_noise=args.choice_noise, style_strength=style_strength, adapt=args.adapt, tidy=not args.raw,
-        calibrate_heights=not args.model_heights, fill_kept_heights=not args.no_height_fill,
+        calibrate_heights=not args.model_heights, typical_height=args.typical_height,
+        fill_kept_heights=not args.no_height_fill,
         variants=args.variants, workers=workers)
 
 
 def run_generate(args) -> int:
+    from ..generation.height_calibration import CALIBRATED, TYPICAL
     from ..generation.layout_file import write_layouts
     from ..generation.layout_run import run_layouts
     check_destinations([("-o", args.output), ("--png", args.png), ("--timings", args.timings)],
@@ -159,7 +165,8 @@ def run_generate(args) -> int:
                   "buildings_in_no_block_kept": int((sources == "unassigned").sum()),
                   "kept_heights_predicted": run.filled or 0,
                   "buildings_generated": int((sources == "generated").sum()),
-                  "generated_heights_calibrated": sum(h == "calibrated" for h in layout.height_source),
+                  "generated_heights_calibrated": sum(h == CALIBRATED for h in layout.height_source),
+                  "generated_heights_typical": sum(h == TYPICAL for h in layout.height_source),
                   "seconds": time.monotonic() - start})
     return 0
 

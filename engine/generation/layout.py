@@ -41,7 +41,7 @@ from ..models.dimq import sigma_noise
 from ..models.gmae_model import city_codes
 from .decoded_heights import decoded_heights
 from .generate import CodePool, scheduled_generation
-from .height_calibration import calibrate_layout_heights
+from .height_calibration import calibrate_layout_heights, level_layout_heights
 from .heights import HeightOptions, fit_predict, levels_of
 from .options import GenerationOptions
 from .schema import HEIGHT_SOURCES
@@ -107,7 +107,8 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, options: Genera
     generated blocks are decoded and tidied in up to that many processes (one per share of whole decoding
     batches; ``forked``): the same output as one process, in the same order. ``calibrate_heights``: the
     generated heights set from the kept buildings' real heights around them where there are enough
-    (``height_calibration``); False: the block VAE's heights as decoded. ``timings``, if given, receives the
+    (``height_calibration``); False: the block VAE's heights as decoded. ``typical_height``, if given, is the
+    level of every generated building instead. ``timings``, if given, receives the
     seconds of each stage (codes, generation, BVAE decoding, footprints).
     ``progress``, if given, is called between the pieces of the work (``PROGRESS_SHARES``: the priors'
     codes, each generation step and chunk of its predictions, each decoding batch and each decoded block,
@@ -200,7 +201,10 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, options: Genera
     clock = Stopwatch(timings)
     append_generated(layout, decoded, graph.n_blocks)
     clock.lap("collecting footprints")
-    if options.calibrate_heights:
+    if options.typical_height is not None:
+        level_layout_heights(layout.height, layout.height_source, layout.origin, options.typical_height)
+        clock.lap("heights around the typical height")
+    elif options.calibrate_heights:
         calibrate_layout_heights(layout.footprints, layout.height, layout.height_source, layout.origin)
         clock.lap("calibrating heights")
     return layout

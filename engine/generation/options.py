@@ -34,6 +34,8 @@ CHOICE_NOISE = 3.0
 STYLE_STRENGTH = 4
 #: most variants one run writes
 MAX_VARIANTS = 50
+#: the typical heights (m) a user may give generated buildings (``typical_height``): a shed's to a tower district's
+TYPICAL_HEIGHT_RANGE = (2.0, 300.0)
 
 
 @dataclass(frozen=True)
@@ -47,7 +49,8 @@ class GenerationOptions:
     when a style steers), ``candidates`` (None: ``CANDIDATES``, ``COPY_CANDIDATES`` for copy),
     ``choice_noise``, ``temperature``, ``style_strength`` (super nodes per style code; 0 without a style),
     ``adapt`` (fine-tune the GMAE on the city's known blocks first). The output: ``tidy`` footprints,
-    ``calibrate_heights`` of generated buildings, ``fill_kept_heights`` of kept ones, ``variants`` layouts
+    ``calibrate_heights`` of generated buildings (or ``typical_height``, m: every generated building's level,
+    whatever the city knows), ``fill_kept_heights`` of kept ones, ``variants`` layouts
     from seeds ``seed`` .. ``seed + variants - 1``, decoded in up to ``workers`` processes.
     """
 
@@ -67,6 +70,7 @@ class GenerationOptions:
     adapt: bool = False
     tidy: bool = True
     calibrate_heights: bool = True
+    typical_height: Optional[float] = None
     fill_kept_heights: bool = True
     variants: int = 1
     workers: int = 1
@@ -87,6 +91,13 @@ class GenerationOptions:
                 raise InputError(f"--{name.replace('_', '-')} must be at least {least}, not {value}")
         if self.variants > MAX_VARIANTS:
             raise InputError(f"--variants must be at most {MAX_VARIANTS}, not {self.variants}")
+        low, high = TYPICAL_HEIGHT_RANGE
+        if self.typical_height is not None and not low <= self.typical_height <= high:
+            raise InputError(f"the typical height must be from {low:g} to {high:g} m, not {self.typical_height}")
+        if self.typical_height is not None and not self.calibrate_heights:
+            raise InputError("a typical height sets the generated heights, and keeping the block VAE's heights "
+                             "(--model-heights, or setting them from the known heights unchecked) excludes it: "
+                             "choose one")
         if self.choice_noise < 0 or self.temperature <= 0:
             raise InputError("the choice noise must be at least 0 and the temperature above 0")
 

@@ -18,7 +18,7 @@ BUILDING_FIELDS: List[Field] = [
     ("bldg_id", "int"),      # the building's number in this layout, 0 ..
     ("block_id", "int"),     # its block in the city graph (-1: it stands in no block)
     ("height", "real"),      # metres
-    ("height_src", "str"),   # tagged, levels, predicted, nearby median, city median, block VAE, default; calibrated, generated
+    ("height_src", "str"),   # tagged, levels, predicted, nearby median, city median, block VAE, default; calibrated, typical height, generated
     ("source", "str"),       # prior (kept, in a block), unassigned (kept, in no block), generated
     ("source_id", "str"),    # a kept building's id in the input (OSM id, or its feature id); empty if generated
     ("confidence", "real"),  # 0-1: the GMAE's probability of the block's code (geometric mean over the code's

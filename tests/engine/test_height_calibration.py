@@ -1,5 +1,6 @@
-"""Generated heights calibrated to a city's known heights (``engine.generation.height_calibration``), on the demo city
-(Helsinki) with the shipped models, half of its occupied blocks kept."""
+"""Generated heights calibrated to a city's known heights, or set around a typical height the user gives
+(``engine.generation.height_calibration``), on the demo city (Helsinki) with the shipped models, half of its
+occupied blocks kept."""
 
 from __future__ import annotations
 
@@ -60,3 +61,26 @@ def test_too_few_known_heights_leave_the_block_vae_heights(layouts):
         sources[k] = "missing"                   # as though only MIN_KNOWN - 1 were known
     assert calibrate_layout_heights(raw.footprints, heights, sources, raw.origin) == 0
     assert heights == list(raw.height)
+
+
+def test_a_typical_height_is_the_generated_median_and_keeps_the_models_variation(layouts, demo_graph,
+                                                                               shipped):  # noqa: F811
+    from engine.generation.height_calibration import TYPICAL, leveled_heights
+    from engine.generation.layout import complete_city
+    from engine.generation.options import GenerationOptions
+    _, raw = layouts
+    bvae, gmae = shipped
+    typical = complete_city(demo_graph, bvae, gmae, GenerationOptions(keep_existing=False, prior_fraction=0.5, seed=1,
+                                                                      typical_height=21.0))
+    generated = [k for k, o in enumerate(raw.origin) if o < 0]
+    kept = [k for k, o in enumerate(raw.origin) if o >= 0]
+    assert generated and all(typical.height_source[k] == TYPICAL for k in generated)
+    np.testing.assert_array_equal([typical.height[k] for k in kept], [raw.height[k] for k in kept])   # kept: untouched
+    assert [typical.height_source[k] for k in kept] == [raw.height_source[k] for k in kept]
+    model = np.array([raw.height[k] for k in generated])
+    new = np.array([typical.height[k] for k in generated])
+    assert np.median(new) == pytest.approx(21.0, rel=1e-6)       # the level, though Helsinki's known heights differ
+    # the block VAE's heights scaled: every ratio between two generated buildings kept
+    np.testing.assert_allclose(new / model, 21.0 / np.median(model), rtol=1e-9)
+    assert leveled_heights(np.array([4.0, 9.0, 16.0]), 10.0, 0.5) == pytest.approx([10 * (4 / 9) ** 0.5, 10.0,
+                                                                                    10 * (16 / 9) ** 0.5])

@@ -440,6 +440,13 @@ def test_generate_with_another_block_vae(world, tmp_path, out):
             "another block VAE")
 
 
+@pytest.mark.parametrize("extra, match", [(["--typical-height", "0.5"], "at least 2"),
+                                          (["--typical-height", "nan"], "finite number"),
+                                          (["--typical-height", "20", "--model-heights"], "choose one")])
+def test_generate_typical_height_refused(world, out, extra, match):
+    refused(["generate", world["city"], "-o", out / "layout.gpkg", *extra], [world["city"]], out, match)
+
+
 # --------------------------------------------------------------------------------------------- evaluate
 
 def test_evaluate_given_a_city_graph_file(world, out):

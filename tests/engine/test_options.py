@@ -14,7 +14,8 @@ from engine.generation.options import CANDIDATES, COPY_CANDIDATES, GenerationOpt
     ({"codes_from": "hat"}, "unknown code source"), ({"prior_fraction": 1.5}, "prior fraction"),
     ({"steps": 0}, "--steps must be at least 1"), ({"candidates": 0}, "--candidates must be at least 1"),
     ({"variants": 51}, "--variants must be at most 50"), ({"seed": -1}, "--seed must be at least 0"),
-    ({"temperature": 0.0}, "temperature")])
+    ({"temperature": 0.0}, "temperature"), ({"typical_height": 1.5}, "typical height must be from 2 to 300 m"),
+    ({"typical_height": 301.0}, "typical height"), ({"typical_height": 12.0, "calibrate_heights": False}, "choose one")])
 def test_a_wrong_option_is_refused_when_built(changes, message):
     with pytest.raises(InputError, match=message):
         GenerationOptions(**changes)
@@ -46,5 +47,7 @@ def test_the_command_line_builds_the_options_from_its_arguments():
         keep_existing=False, prior_fraction=0.25, fill_open_space=True, method="copy", steps=5, schedule="log",
         seed=3, codes_from="bins", candidates=6, choice_noise=1.5, adapt=True, tidy=False, calibrate_heights=False,
         fill_kept_heights=False, variants=2, workers=2)
+    typical = parse(["generate", "city.gpkg", "-o", "out.gpkg", "--workers", "1", "--typical-height", "18.5"])
+    assert generation_options(typical) == GenerationOptions(typical_height=18.5)
     styled = parse(["generate", "city.gpkg", "-o", "out.gpkg", "--workers", "1", "--style-from", "other.gpkg"])
     assert generation_options(styled).style_strength == 4

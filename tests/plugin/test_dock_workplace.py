@@ -50,7 +50,9 @@ def test_the_controls_follow_the_tool_and_reach_its_parameters(coho_provider, qg
         for tool in visible:
             assert {"BLOCKS", "MIN_AREA", "MAX_AREA", "EMPTY_BLOCKS"} <= visible[tool], tool
         for tool in ("coho:completelayout", "coho:generatelayout"):
-            assert {"FILL_OPEN_SPACE", "FILL_HEIGHTS", "STEPS", "GMAE_MODEL", "BVAE_MODEL"} <= visible[tool]
+            assert {"FILL_OPEN_SPACE", "FILL_HEIGHTS", "TYPICAL_HEIGHT", "STEPS", "GMAE_MODEL",
+                    "BVAE_MODEL"} <= visible[tool]
+        assert "TYPICAL_HEIGHT" not in visible["coho:fillmissingheights"] | visible["coho:buildcitygraph"]
         assert "STEPS" not in visible["coho:fillmissingheights"] | visible["coho:buildcitygraph"]
         assert "OUTPUT_GRAPH" in dock.output_widgets and dock.output_widgets["OUTPUT_GRAPH"].outputIsSkipped()
         # the style city: its rows by its source
@@ -64,11 +66,14 @@ def test_the_controls_follow_the_tool_and_reach_its_parameters(coho_provider, qg
         dock.max_area.setValue(50000.0)
         dock.empty_blocks.setCurrentIndex(KNOWN_POLICIES.index("unknown"))
         dock.prior_fraction.setValue(0.25)
+        assert dock.parameters(dock.algorithm_of())["TYPICAL_HEIGHT"] == 0.0           # 0: from the models
+        dock.typical_height.setValue(16.5)
         dock.fill_open_space.setChecked(True)
         dock.blocks.setLayer(polygons)
         params = dock.parameters(dock.algorithm_of())
         assert params["MIN_AREA"] == 800.0 and params["MAX_AREA"] == 50000.0 and params["PRIOR_FRACTION"] == 0.25
         assert params["EMPTY_BLOCKS"] == KNOWN_POLICIES.index("unknown") and params["FILL_OPEN_SPACE"] is True
+        assert params["TYPICAL_HEIGHT"] == 16.5
         assert params["STYLE_ROADS"] is roads and params["STYLE_BUILDINGS"] is polygons and "STYLE_CITY" not in params
         assert params["BLOCKS"] is polygons and params["OUTPUT"].sink.staticValue() == "TEMPORARY_OUTPUT"
         dock.style_mode.setCurrentIndex(dock.style_mode.findData("file"))

@@ -34,6 +34,13 @@ def test_generate_layout_from_roads_alone(coho_provider, helsinki_pbf, tiny_mode
         "GMAE_MODEL": str(folder / "gmae.pt"), "STEPS": 3, "OUTPUT": "memory:"})
     sources = {f["source"] for f in result["OUTPUT"].getFeatures()}
     assert sources <= {"generated"}
+    # a typical height: every generated building's height_src says so, and their median is it
+    typical = run_tool("coho:generatelayout", {
+        "ROADS": osm_layer(helsinki_pbf, "lines"), "BVAE_MODEL": str(folder / "bvae.pt"),
+        "GMAE_MODEL": str(folder / "gmae.pt"), "STEPS": 3, "TYPICAL_HEIGHT": 24.0, "OUTPUT": "memory:"})["OUTPUT"]
+    import statistics
+    assert {f["height_src"] for f in typical.getFeatures()} == {"typical height"}
+    assert statistics.median(f["height"] for f in typical.getFeatures()) == pytest.approx(24.0, rel=1e-3)
     # an explicit code source (advanced parameter: 2 = bins, COHO's drawn bins) also writes a complete layer
     pooled = run_tool("coho:generatelayout", {
         "ROADS": osm_layer(helsinki_pbf, "lines"), "BVAE_MODEL": str(folder / "bvae.pt"),
@@ -114,6 +121,10 @@ def test_the_tools_defaults_are_the_engines_and_each_parameter_reaches_the_optio
         assert algorithm.generation_options(changed, context, **fixed) == GenerationOptions(
             steps=5, schedule="log", seed=7, method="copy", codes_from="bins", tidy=False, calibrate_heights=False,
             fill_kept_heights=False, **fixed), tool
+        assert algorithm.generation_options({**defaults, "TYPICAL_HEIGHT": 18.5}, context, **fixed) == \
+            GenerationOptions(typical_height=18.5, **fixed), tool
+        with pytest.raises(QgsProcessingException, match="typical height must be from 2 to 300 m"):
+            algorithm.generation_options({**defaults, "TYPICAL_HEIGHT": 1.0}, context, **fixed)
     complete = QgsApplication.processingRegistry().createAlgorithmById("coho:completelayout")
     defaults = {d.name(): d.defaultValue() for d in complete.parameterDefinitions()}
     assert complete.generation_options({**defaults, "ADAPT": True, "FILL_OPEN_SPACE": True}, context) == \

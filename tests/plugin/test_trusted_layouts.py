@@ -18,7 +18,7 @@ from qgis.core import QgsProcessingFeedback, QgsVectorLayer
 
 #: height_src of a layout's buildings (docs/outputs.md), and of Fill missing heights
 LAYOUT_HEIGHT_SOURCES = {"tagged", "levels", "predicted", "nearby median", "city median", "block VAE", "default", "generated",
-                         "calibrated"}
+                         "calibrated", "typical height"}
 #: how a kept building without a height gets one (``engine.generation.heights.fit_predict``)
 FILLED = {"predicted", "nearby median", "city median"}
 
@@ -124,7 +124,7 @@ def test_layout_tools_write_the_engine_schema_to_a_shapefile_that_opens_styled(c
     assert set(sources) <= {"prior", "unassigned", "generated"}
     # every kept building's height is filled, and says how
     assert not any(null(r["height"]) for r in table)
-    assert {r["height_src"] for r in kept} <= LAYOUT_HEIGHT_SOURCES - {"generated", "calibrated"}
+    assert {r["height_src"] for r in kept} <= LAYOUT_HEIGHT_SOURCES - {"generated", "calibrated", "typical height"}
     # Helsinki's kept buildings have enough real heights: every generated height is calibrated to them
     made = [r for r in table if r["source"] == "generated"]
     assert made and {r["height_src"] for r in made} == {"calibrated"}
@@ -262,7 +262,7 @@ def test_fill_missing_heights_keeps_every_input_field_and_opens_styled(provider,
     by_id = {(r["osm_id"], r["osm_way_id"]): r for r in table}
     assert len(by_id) == len(table)
     words = {r["height_src"] for r in table}
-    assert words <= (LAYOUT_HEIGHT_SOURCES - {"generated", "calibrated"}) | {"missing"} and words & FILLED
+    assert words <= (LAYOUT_HEIGHT_SOURCES - {"generated", "calibrated", "typical height"}) | {"missing"} and words & FILLED
     assert all(not null(r["height"]) and r["height"] > 0 for r in table if r["height_src"] != "missing")
     assert sum(r["height_src"] == "missing" for r in table) < 0.05 * len(table)
     # tagged heights are the input's own
