@@ -5,9 +5,8 @@ from __future__ import annotations
 import os
 from typing import Dict, Iterable, List, Optional, Sequence, Tuple
 
-from qgis.core import (QgsCoordinateReferenceSystem, QgsCoordinateTransform, QgsFeature, QgsFeatureRequest,
-                       QgsFeatureSink, QgsFeatureSource, QgsField, QgsFields, QgsGeometry, QgsProcessingException,
-                       QgsProject, QgsRectangle)
+from qgis.core import (QgsCoordinateReferenceSystem, QgsFeature, QgsFeatureRequest, QgsFeatureSink,
+                       QgsFeatureSource, QgsField, QgsFields, QgsGeometry, QgsProcessingException, QgsRectangle)
 from qgis.PyQt.QtCore import QVariant
 
 from .engine.reading import crs as engine_crs
@@ -16,6 +15,7 @@ from .engine.reading.osm_tags import (POLYGON_FIELDS, attributes_json, building_
 from .engine.reading.source_data import SourceData
 from .engine.reading.sources import add_building, add_landuse, add_road, note_attribute_fields
 from .engine.reading.ogr_layers import polygons_of, quiet_geometry_messages
+from .reprojection import Reprojection
 
 QVARIANT = {"int": QVariant.Int, "int64": QVariant.LongLong, "real": QVariant.Double, "str": QVariant.String}
 
@@ -68,13 +68,12 @@ def working_crs(source: QgsFeatureSource, label: str,
     if source.featureCount() == 0:
         raise QgsProcessingException(f"{label} is empty: it has no features")
     if centre_lonlat is not None:
-        from qgis.core import QgsPointXY
-        centre = transform(QgsCoordinateReferenceSystem("EPSG:4326"), crs).transform(QgsPointXY(*centre_lonlat))
+        centre = transform(QgsCoordinateReferenceSystem("EPSG:4326"), crs).point(*centre_lonlat)
     else:
         extent: QgsRectangle = source.sourceExtent()
-        centre = extent.center()
+        centre = (extent.center().x(), extent.center().y())
     try:
-        working = engine_crs.choose_working_crs(engine_crs.srs_from_user(crs.toWkt()), (centre.x(), centre.y()))
+        working = engine_crs.choose_working_crs(engine_crs.srs_from_user(crs.toWkt()), centre)
     except ValueError as err:
         raise QgsProcessingException(f"{label}: {err}") from err
     label_text = engine_crs.describe(working)
@@ -96,7 +95,7 @@ def _shapely(geometry: QgsGeometry):
         return None
 
 
-def read_features(data: SourceData, source: QgsFeatureSource, role: str, to_working: QgsCoordinateTransform,
+def read_features(data: SourceData, source: QgsFeatureSource, role: str, to_working: Reprojection,
                   feedback, road_field: Optional[str] = None, road_classes: Iterable[str] = (),
                   progress=None, feature_parts: Optional[Dict[int, range]] = None) -> None:
     """Append a source's features to ``data`` as roads, buildings (+ land use) or blocks, in the working CRS.
@@ -152,7 +151,7 @@ def is_osm_polygons(fields: QgsFields) -> bool:
     return {"osm_way_id", "other_tags"} <= names
 
 
-def _read(data: SourceData, source: QgsFeatureSource, role: str, to_working: QgsCoordinateTransform,
+def _read(data: SourceData, source: QgsFeatureSource, role: str, to_working: Reprojection,
           feedback, road_field: Optional[str], classes: set, progress,
           feature_parts: Optional[Dict[int, range]] = None) -> None:
     names = {f.name().lower(): f.name() for f in source.fields()}
@@ -187,7 +186,7 @@ def _attributes(feature: QgsFeature, declared, osm: bool, other_tags: Optional[s
     return attributes_json(attributes), attributes.keys()
 
 
-def _read_features(data: SourceData, source: QgsFeatureSource, role: str, to_working: QgsCoordinateTransform,
+def _read_features(data: SourceData, source: QgsFeatureSource, role: str, to_working: Reprojection,
                    feedback, road_field: Optional[str], classes: set, progress, feature_parts, names, declared,
                    osm: bool, other_tags: Optional[str]) -> None:
     total = max(source.featureCount(), 1)
@@ -200,8 +199,8 @@ def _read_features(data: SourceData, source: QgsFeatureSource, role: str, to_wor
         if geometry is None or geometry.isEmpty():
             data.count(f"{role}_empty_skipped")
             continue
-        geometry = QgsGeometry(geometry)
-        if geometry.transform(to_working) != 0:
+        geometry = to_working.geometry(geometry)
+        if geometry is None:
             data.count(f"{role}_unreadable_skipped")
             continue
         shape = _shapely(geometry)
@@ -239,13 +238,14 @@ def _read_features(data: SourceData, source: QgsFeatureSource, role: str, to_wor
                 add_landuse(data, shape, kind)
 
 
-def polygons_with_values(source: QgsFeatureSource, field: str, to_working: QgsCoordinateTransform):
+def polygons_with_values(source: QgsFeatureSource, field: str, to_working: Reprojection):
     """(shapely polygons in the working CRS, float values of ``field``; NaN where NULL) of a polygon source."""
     polygons, values = [], []
     with quiet_geometry_messages():
         for feature in source.getFeatures():
-            geometry = QgsGeometry(feature.geometry())
-            if geometry.isEmpty() or geometry.transform(to_working) != 0:
+            geometry = feature.geometry()
+            geometry = None if geometry.isEmpty() else to_working.geometry(geometry)
+            if geometry is None:
                 continue
             shape = _shapely(geometry)
             if shape is None:
@@ -267,7 +267,7 @@ def _text(feature: QgsFeature, field: Optional[str]) -> Optional[str]:
     return None if value is None or value == QVariant() else str(value)
 
 
-def write_records(sink: QgsFeatureSink, fields: QgsFields, records, to_output: QgsCoordinateTransform,
+def write_records(sink: QgsFeatureSink, fields: QgsFields, records, to_output: Reprojection,
                   feedback=None, progress=None, total: int = 0) -> int:
     """Write (shapely geometry or WKB, row) records to a sink in the output CRS; returns the count.
     Cancelled (``feedback``), it raises ``engine.common.progress.Cancelled``; a feature the sink refuses raises
@@ -279,10 +279,10 @@ def write_records(sink: QgsFeatureSink, fields: QgsFields, records, to_output: Q
             raise Cancelled()
         if progress is not None and count % 500 == 0:
             progress(count / max(total, 1), "writing")
-        data = geometry if isinstance(geometry, bytes) else geometry.wkb
-        qgeometry = QgsGeometry()
-        qgeometry.fromWkb(data)
-        qgeometry.transform(to_output)
+        qgeometry = to_output.wkb(geometry if isinstance(geometry, bytes) else geometry.wkb)
+        if qgeometry is None:
+            raise QgsProcessingException(f"Feature {count + 1} could not be transformed to the output CRS "
+                                         f"({to_output.target.authid() or to_output.target.description()})")
         feature = QgsFeature(fields)
         feature.setGeometry(qgeometry)
         feature.setAttributes([None if (isinstance(v, float) and v != v) else v for v in row])
@@ -324,7 +324,7 @@ class Outputs:
         return False
 
     def write(self, key: str, fields: QgsFields, kind, crs: QgsCoordinateReferenceSystem, records,
-              to_output: QgsCoordinateTransform, feedback, progress=None, total: int = 0) -> Optional[str]:
+              to_output: Reprojection, feedback, progress=None, total: int = 0) -> Optional[str]:
         """``parameterAsSink`` and ``write_records``; the sink is closed when this returns (or raises).
         None where the (optional) destination is not wanted."""
         import traceback
@@ -379,5 +379,6 @@ def _drop_table(dest: str) -> None:
     data = None
 
 
-def transform(source: QgsCoordinateReferenceSystem, target: QgsCoordinateReferenceSystem) -> QgsCoordinateTransform:
-    return QgsCoordinateTransform(source, target, QgsProject.instance().transformContext())
+def transform(source: QgsCoordinateReferenceSystem, target: QgsCoordinateReferenceSystem) -> Reprojection:
+    """The transformation from ``source`` to ``target`` (``reprojection``: by OSR, safe in a task's thread)."""
+    return Reprojection(source, target)

@@ -23,7 +23,7 @@ STATUS = os.environ["COHO_SHOT_STATUS"]
 REDESIGN = os.environ.get("COHO_SHOT_TOOL") == "regenerate"
 #: the result layer to show, and the two pictures' names
 RESULT, WINDOW_PNG, THREE_D_PNG = (("variant 1", "redesign_window.png", "redesign_3d.png") if REDESIGN else
-                                   ("layout", "qgis_window.png", "map_3d.png"))
+                                   ("completed layout", "qgis_window.png", "map_3d.png"))
 SELECTED_BLOCKS = 20
 state = {"waited": 0}
 

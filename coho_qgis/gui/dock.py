@@ -49,8 +49,10 @@ VARIANT_OUTPUTS = ("OUTPUT_VARIANTS",)
 FILE_OUTPUTS = ("OUTPUT_GRAPH",)
 #: outputs a run writes unless the user skips them (the others start skipped)
 MADE_BY_DEFAULT = ("OUTPUT", "OUTPUT_BLOCKS", "OUTPUT_BUILDINGS", "OUTPUT_EDGES", "OUTPUT_VARIANTS")
-#: the layer name each output gets in the project
-LAYER_NAMES = {"coho:fillmissingheights": {"OUTPUT": "buildings with heights"}}
+#: the layer name each output gets in the project; a name the project holds already gets " (2)", " (3)", ...
+LAYER_NAMES = {"coho:fillmissingheights": {"OUTPUT": "buildings with heights"},
+               "coho:completelayout": {"OUTPUT": "completed layout"},
+               "coho:generatelayout": {"OUTPUT": "generated layout"}}
 #: what each tool does, for the dock's help line
 TOOL_HELP = {
     "coho:completelayout": "Keeps every existing building and generates the blocks that have none.",
@@ -177,8 +179,8 @@ class CohoDock(QDockWidget):
         self.typical_height.setDecimals(1)
         self.typical_height.setSuffix(" m")
         self.typical_height.setSpecialValueText("from the models and the known heights")
-        self.typical_height.setToolTip("Every generated building's level (the median of the generated heights), "
-                                       "whatever the city knows; 2 to 300 m (docs/heights.md)")
+        self.typical_height.setToolTip("The median of the generated buildings' heights, whatever the city knows "
+                                       "(about 3 m a storey); 2 to 300 m (docs/heights.md)")
         self.adapt = QCheckBox("Adapt the GMAE to this city first", body)
         self.adapt.setToolTip("Complete: fine-tune the GMAE on this city's known blocks before generating "
                               "(about a minute for 1,000 blocks; docs/adapt.md)")
@@ -488,8 +490,8 @@ class CohoDock(QDockWidget):
             layer = self.result_layer(run, output, value)
             if layer is None:
                 continue
-            layer.setName(LAYER_NAMES.get(run.tool, {}).get(output) or
-                          ("layout" if output == "OUTPUT" else output.replace("OUTPUT_", "").lower()))
+            layer.setName(unique_layer_name(LAYER_NAMES.get(run.tool, {}).get(output) or
+                                            output.replace("OUTPUT_", "").lower()))
             layer.setCustomProperty("coho/result", True)      # never taken for the Buildings box
             style_buildings(layer)
             QgsProject.instance().addMapLayer(layer)
@@ -507,11 +509,23 @@ class CohoDock(QDockWidget):
         count = 0 if data is None else layout_variants(data)
         data = None                                      # closed before QGIS opens its layers
         for k in range(1, count + 1):
-            layer = QgsVectorLayer(f"{path}|layername={variant_layers(k)[0]}", f"variant {k}", "ogr")
+            layer = QgsVectorLayer(f"{path}|layername={variant_layers(k)[0]}", unique_layer_name(f"variant {k}"),
+                                   "ogr")
             layer.setCustomProperty("coho/result", True)
             style_buildings(layer)
             QgsProject.instance().addMapLayer(layer)
-            self.log.appendPlainText(f"Added variant {k}: {layer.featureCount()} features ({path})")
+            self.log.appendPlainText(f"Added {layer.name()}: {layer.featureCount()} features ({path})")
+
+
+def unique_layer_name(name: str) -> str:
+    """``name``, or where the project has a layer of that name already, ``name (2)``, ``name (3)``, ...: each
+    run's result can be told apart in the Layers panel."""
+    taken = {layer.name() for layer in QgsProject.instance().mapLayers().values()}
+    k = 2
+    candidate = name
+    while candidate in taken:
+        candidate, k = f"{name} ({k})", k + 1
+    return candidate
 
 
 def _is_file(value) -> bool:

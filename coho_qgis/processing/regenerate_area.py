@@ -3,11 +3,12 @@
 
 from __future__ import annotations
 
-from qgis.core import (QgsCoordinateTransform, QgsProcessing, QgsProcessingContext, QgsProcessingException,
+from qgis.core import (QgsProcessing, QgsProcessingContext, QgsProcessingException,
                        QgsProcessingParameterBoolean, QgsProcessingParameterFeatureSource,
                        QgsProcessingParameterFileDestination, QgsProcessingParameterNumber, QgsProject)
 
 from . import city_inputs
+from .. import qgis_io
 from .layout_tool import LayoutTool
 from ..engine.generation.options import MAX_VARIANTS
 
@@ -61,13 +62,15 @@ class RegenerateArea(LayoutTool):
         source = self.parameterAsSource(parameters, self.AREA, context)
         if source is None:
             raise QgsProcessingException("Give the area to regenerate")
-        to_working = QgsCoordinateTransform(source.sourceCrs(), working, context.transformContext())
+        to_working = qgis_io.transform(source.sourceCrs(), working)
         parts = []
         for feature in source.getFeatures():
             geometry = feature.geometry()
             if geometry.isNull() or geometry.isEmpty():
                 continue
-            geometry.transform(to_working)
+            geometry = to_working.geometry(geometry)
+            if geometry is None:
+                continue
             shape = wkb.loads(bytes(geometry.asWkb()))
             parts.append(shape if shape.is_valid else shape.buffer(0))
         if not parts:

@@ -79,7 +79,8 @@ def add_generate(p: argparse.ArgumentParser) -> None:
                         "have at least 30 real heights (tagged or levels), each generated height is set from the "
                         "known heights around it (height_src: calibrated)")
     p.add_argument("--typical-height", type=finite_number(*TYPICAL_HEIGHT_RANGE), metavar="M",
-                   help="scale the generated buildings' heights so that their median is this typical height (m), "
+                   help="scale the generated buildings' heights so that their median is this typical height (m; about "
+                        "3 m a storey), "
                         "whatever the city knows (height_src: typical height): for a district whose heights the "
                         "models cannot know")
     p.add_argument("--png", metavar="OUT.png", help="also draw the layout (the blocks nearest the centre)")

@@ -2,6 +2,7 @@
 
 from qgis.core import QgsGraduatedSymbolRenderer, QgsProject, QgsVectorLayer
 
+from tests.plugin.dock_wait import until_run_ended
 from tests.plugin.test_build_city_graph import osm_layer
 
 
@@ -32,12 +33,9 @@ def test_dock_runs_the_tool_in_a_task_and_adds_layers(coho_provider, qgis_iface,
         task = dock.run()
         assert task is not None and not dock.run_button.isEnabled()
         assert task.waitForFinished(120000)
-        from qgis.PyQt.QtCore import QCoreApplication
-        for _ in range(50):                 # let the task's signals reach the dock
-            QCoreApplication.processEvents()
-            if dock.run_button.isEnabled():
-                break
+        until_run_ended(dock)
         names = {layer.name() for layer in QgsProject.instance().mapLayers().values()}
+        open("/tmp/dbg.txt", "w").write(repr((dock.log.toPlainText(), roads.featureCount(), dock.parameters(dock.algorithm_of()), roads.crs().authid())))
         assert {"blocks", "buildings", "edges"} <= names
         buildings = QgsProject.instance().mapLayersByName("buildings")[0]
         assert isinstance(buildings.renderer(), QgsGraduatedSymbolRenderer)
@@ -47,7 +45,6 @@ def test_dock_runs_the_tool_in_a_task_and_adds_layers(coho_provider, qgis_iface,
 
 
 def test_a_cancelled_task_adds_nothing(coho_provider, qgis_iface, helsinki_pbf):
-    from qgis.PyQt.QtCore import QCoreApplication
     from coho_qgis.gui.dock import CohoDock
     roads = osm_layer(helsinki_pbf, "lines")
     QgsProject.instance().addMapLayers([roads])
@@ -60,10 +57,7 @@ def test_a_cancelled_task_adds_nothing(coho_provider, qgis_iface, helsinki_pbf):
         assert task is not None and dock.cancel_button.isEnabled()
         dock.cancel()
         assert task.waitForFinished(120000)
-        for _ in range(50):
-            QCoreApplication.processEvents()
-            if dock.run_button.isEnabled():
-                break
+        until_run_ended(dock)
         assert dock.run_button.isEnabled() and not dock.cancel_button.isEnabled()
         assert set(QgsProject.instance().mapLayers()) == before          # no partial result layer
         assert "Generate layout cancelled; nothing was added." in dock.log.toPlainText()

@@ -63,12 +63,15 @@ def test_five_runs_in_a_row_in_one_session_each_add_their_layers(session):
     assert [r["tool"] for r in runs] == ["coho:buildcitygraph", "coho:completelayout", "coho:generatelayout",
                                          "coho:completelayout", "coho:generatelayout"]
     assert "blocks" in [name for name, _ in added(runs[0])], runs[0]
-    for run in runs[1:]:
+    # each run's layer named for its tool, a repeated name numbered, so that the runs can be told apart
+    names = ["completed layout", "generated layout", "completed layout (2)", "generated layout (2)"]
+    for run, name in zip(runs[1:], names):
         new = added(run)
-        assert len(new) == 1 and new[0][0] == "layout" and new[0][1] > 100, run
-        assert any(line.startswith("Added layout") for line in run["log"]), run["log"]
+        assert len(new) == 1 and new[0][0] == name and new[0][1] > 100, run
+        assert any(line.startswith(f"Added {name}:") for line in run["log"]), run["log"]
     # the same completion, and the same generation, twice in one session: the same buildings
-    assert added(runs[1]) == added(runs[3]) and added(runs[2]) == added(runs[4])
+    counts = [added(run)[0][1] for run in runs[1:]]
+    assert counts[0] == counts[2] and counts[1] == counts[3]
     # Generate ran while the Tool box said Build city graph: its own result was added all the same
     assert "blocks" not in [name for name, _ in added(runs[2])]
 

@@ -4,8 +4,8 @@ added styled; the Buildings box takes the project's buildings layer; the help na
 and explains the confidence field."""
 
 from qgis.core import QgsGraduatedSymbolRenderer, QgsProcessingContext, QgsProject, QgsVectorLayer
-from qgis.PyQt.QtCore import QCoreApplication
 
+from tests.plugin.dock_wait import until_run_ended
 from tests.plugin.test_build_city_graph import osm_layer
 
 
@@ -100,10 +100,7 @@ def test_the_dock_writes_a_file_and_adds_it_styled(coho_provider, qgis_iface, he
         dock.output_widgets["OUTPUT"].setValue(str(out))
         task = dock.run()
         assert task is not None and task.waitForFinished(120000)
-        for _ in range(100):                                  # let the task's signals reach the dock
-            QCoreApplication.processEvents()
-            if dock.run_button.isEnabled():
-                break
+        until_run_ended(dock)
         layer = QgsProject.instance().mapLayersByName("buildings with heights")[0]
         assert layer.source().split("|")[0] == str(out) and layer.featureCount() > 400
         assert isinstance(layer.renderer(), QgsGraduatedSymbolRenderer)
@@ -138,15 +135,25 @@ def test_the_dock_regenerates_the_selected_blocks_in_variants(coho_provider, qgi
         assert dock.algorithm_of().checkParameterValues(params, context) == (True, "")
         task = dock.run()
         assert task is not None and task.waitForFinished(180000)
-        for _ in range(100):
-            QCoreApplication.processEvents()
-            if dock.run_button.isEnabled():
-                break
+        until_run_ended(dock)
         added = [QgsProject.instance().mapLayersByName(f"variant {k}") for k in (1, 2)]
         assert all(len(a) == 1 for a in added) and not QgsProject.instance().mapLayersByName("variant 3")
         for (layer,) in added:
             assert layer.source().split("|")[0].endswith(".gpkg") and layer.featureCount() > 400
             assert isinstance(layer.renderer(), QgsGraduatedSymbolRenderer)
         assert "Added variant 2:" in dock.log.toPlainText()
+    finally:
+        QgsProject.instance().removeAllMapLayers()
+
+
+def test_a_result_layer_name_the_project_holds_already_is_numbered(qgis_iface):
+    from coho_qgis.gui.dock import unique_layer_name
+    try:
+        assert unique_layer_name("generated layout") == "generated layout"
+        for name in ("generated layout", "generated layout (2)", "variant 1"):
+            QgsProject.instance().addMapLayer(QgsVectorLayer("Polygon?crs=EPSG:4326", name, "memory"))
+        assert unique_layer_name("generated layout") == "generated layout (3)"
+        assert unique_layer_name("variant 1") == "variant 1 (2)"
+        assert unique_layer_name("variant 2") == "variant 2"
     finally:
         QgsProject.instance().removeAllMapLayers()
