@@ -9,13 +9,14 @@ from qgis.core import (QgsCoordinateReferenceSystem, QgsFeature, QgsFeatureReque
                        QgsFeatureSource, QgsField, QgsFields, QgsGeometry, QgsProcessingException, QgsRectangle)
 from qgis.PyQt.QtCore import QVariant
 
+from .engine.common.errors import InputError
 from .engine.reading import crs as engine_crs
 from .engine.reading.osm_tags import (POLYGON_FIELDS, attributes_json, building_source_id, building_tags,
                                       is_tunnel, parse_other_tags, polygon_role)
 from .engine.reading.source_data import SourceData
 from .engine.reading.sources import add_building, add_landuse, add_road, note_attribute_fields
 from .engine.reading.ogr_layers import polygons_of, quiet_geometry_messages
-from .reprojection import Reprojection
+from .reprojection import Reprojection, flat, osr_srs
 
 QVARIANT = {"int": QVariant.Int, "int64": QVariant.LongLong, "real": QVariant.Double, "str": QVariant.String}
 
@@ -73,8 +74,8 @@ def working_crs(source: QgsFeatureSource, label: str,
         extent: QgsRectangle = source.sourceExtent()
         centre = (extent.center().x(), extent.center().y())
     try:
-        working = engine_crs.choose_working_crs(engine_crs.srs_from_user(crs.toWkt()), centre)
-    except ValueError as err:
+        working = engine_crs.choose_working_crs(osr_srs(crs), centre)
+    except (ValueError, InputError) as err:
         raise QgsProcessingException(f"{label}: {err}") from err
     label_text = engine_crs.describe(working)
     if label_text.startswith("EPSG:"):
@@ -86,11 +87,8 @@ def _shapely(geometry: QgsGeometry):
     """The geometry in 2-D as shapely, or None where GEOS cannot read it (e.g. a 2-point ring)."""
     from shapely import wkb
     from shapely.errors import ShapelyError
-    flat = QgsGeometry(geometry.constGet().clone())
-    flat.get().dropZValue()
-    flat.get().dropMValue()
     try:
-        return wkb.loads(bytes(flat.asWkb()))
+        return wkb.loads(bytes(flat(geometry).asWkb()))
     except (ValueError, TypeError, ShapelyError):
         return None
 
@@ -380,5 +378,9 @@ def _drop_table(dest: str) -> None:
 
 
 def transform(source: QgsCoordinateReferenceSystem, target: QgsCoordinateReferenceSystem) -> Reprojection:
-    """The transformation from ``source`` to ``target`` (``reprojection``: by OSR, safe in a task's thread)."""
-    return Reprojection(source, target)
+    """The transformation from ``source`` to ``target`` (``reprojection``: by OSR, safe in a task's thread);
+    a ``QgsProcessingException`` where there is none."""
+    try:
+        return Reprojection(source, target)
+    except InputError as err:
+        raise QgsProcessingException(str(err)) from err

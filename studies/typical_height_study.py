@@ -11,7 +11,7 @@ scored: the mean height of its generated buildings against the mean of its real 
 over all scored blocks, the generated buildings' mean, p5-p95 spread and 1-D Wasserstein distance (m) to
 the real ones' heights. Rows: the block VAE's
 heights, and the heights around the given level for each strength (the share of the model's log-height
-variation kept). With one strength, the 95 % interval of its block MAE minus the block VAE's, from a paired
+variation kept; ``level_layout_heights``, as ``generate --typical-height`` runs it). With one strength, the 95 % interval of its block MAE minus the block VAE's, from a paired
 bootstrap over 1 km cells (seeds pooled). Choose the strength on training cities; report on held-out ones.
 """
 
@@ -31,7 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from engine.common.resources import shipped_model  # noqa: E402
 from engine.common.runtime import use_threads  # noqa: E402
-from engine.generation.height_calibration import REAL_SOURCES, leveled_heights  # noqa: E402
+from engine.generation.height_calibration import REAL_SOURCES, level_layout_heights  # noqa: E402
 from engine.generation.layout import complete_city  # noqa: E402
 from engine.generation.options import GenerationOptions  # noqa: E402
 from engine.generation.schema import HEIGHT_SOURCES  # noqa: E402
@@ -67,10 +67,10 @@ def study_city(path: str, bvae, gmae, seeds, strengths) -> Dict:
         model = np.asarray(layout.height, dtype=float)
         generated = np.asarray(layout.origin) < 0
         heights = {MODEL: model}
-        for s in strengths:
-            leveled = model.copy()
-            leveled[generated] = leveled_heights(model[generated], typical, s)
-            heights[f"level, strength {s:g}"] = leveled
+        for s in strengths:                  # as generate --typical-height does, at each strength
+            leveled, sources = list(layout.height), list(layout.height_source)
+            level_layout_heights(leveled, sources, layout.origin, typical, s)
+            heights[f"level, strength {s:g}"] = np.asarray(leveled, dtype=float)
         means = {n: block_means(graph, layout, list(h)) for n, h in heights.items()}
         block_of = np.asarray(layout.block)
         for b in means[MODEL]:

@@ -32,6 +32,7 @@ from qgis.PyQt.QtWidgets import (QCheckBox, QComboBox, QDockWidget, QDoubleSpinB
                                  QLineEdit, QPlainTextEdit, QProgressBar, QPushButton, QScrollArea, QSpinBox,
                                  QVBoxLayout, QWidget)
 
+from ..engine.generation.options import TYPICAL_HEIGHT_RANGE
 from ..processing.city_inputs import CANCELLED, OSM_LAYERS, POLICY_LABELS
 from ..styles import style_buildings
 
@@ -174,13 +175,16 @@ class CohoDock(QDockWidget):
         self.fill_heights.setChecked(True)
         self.calibrate_heights = QCheckBox("Set generated heights from the known heights around them", body)
         self.calibrate_heights.setChecked(True)
-        self.typical_height = QDoubleSpinBox(body)
-        self.typical_height.setRange(0.0, 300.0)
+        low, high = TYPICAL_HEIGHT_RANGE
+        self.typical_height = QDoubleSpinBox(body)     # its minimum, shown as the special text, means none
+        self.typical_height.setRange(low - 0.1, high)
         self.typical_height.setDecimals(1)
         self.typical_height.setSuffix(" m")
         self.typical_height.setSpecialValueText("from the models and the known heights")
-        self.typical_height.setToolTip("The median of the generated buildings' heights, whatever the city knows "
-                                       "(about 3 m a storey); 2 to 300 m (docs/heights.md)")
+        self.typical_height.setToolTip(f"The median of the generated buildings' heights, {low:g} to {high:g} m "
+                                       "(about 3 m a storey), whatever the city knows (docs/heights.md)")
+        self.typical_height.valueChanged.connect(
+            lambda _: self.calibrate_heights.setEnabled(self.chosen_typical_height() == 0.0))
         self.adapt = QCheckBox("Adapt the GMAE to this city first", body)
         self.adapt.setToolTip("Complete: fine-tune the GMAE on this city's known blocks before generating "
                               "(about a minute for 1,000 blocks; docs/adapt.md)")
@@ -346,6 +350,11 @@ class CohoDock(QDockWidget):
                 self.buildings.setLayer(layer)
                 return
 
+    def chosen_typical_height(self) -> float:
+        """The Typical height box's value, 0 where it shows "from the models" (its minimum)."""
+        box = self.typical_height
+        return 0.0 if box.value() <= box.minimum() else box.value()
+
     def parameters(self, algorithm=None) -> Dict:
         """The chosen tool's parameters; the options only where ``algorithm`` (if given) has them."""
         params = {"ROADS": self.roads.currentLayer(), "ROAD_CLASSES": self.road_classes.text(),
@@ -353,7 +362,7 @@ class CohoDock(QDockWidget):
                   "EMPTY_BLOCKS": self.empty_blocks.currentIndex(), "PRIOR_FRACTION": self.prior_fraction.value(),
                   "FILL_OPEN_SPACE": self.fill_open_space.isChecked(), "FILL_HEIGHTS": self.fill_heights.isChecked(),
                   "CALIBRATE_HEIGHTS": self.calibrate_heights.isChecked(),
-                  "TYPICAL_HEIGHT": self.typical_height.value(), "ADAPT": self.adapt.isChecked(),
+                  "TYPICAL_HEIGHT": self.chosen_typical_height(), "ADAPT": self.adapt.isChecked(),
                   "FILL_EMPTY": self.fill_empty.isChecked(), "VARIANTS": self.variants.value(),
                   "STEPS": self.steps.value(), "SCHEDULE": self.schedule.currentIndex(), "SEED": self.seed.value()}
         for key, widget in (("GMAE_MODEL", self.model), ("BVAE_MODEL", self.bvae_model)):
@@ -490,8 +499,8 @@ class CohoDock(QDockWidget):
             layer = self.result_layer(run, output, value)
             if layer is None:
                 continue
-            layer.setName(unique_layer_name(LAYER_NAMES.get(run.tool, {}).get(output) or
-                                            output.replace("OUTPUT_", "").lower()))
+            layer.setName(unique_layer_name(LAYER_NAMES.get(run.tool, {}).get(output) or (
+                "layout" if output == "OUTPUT" else output.replace("OUTPUT_", "").lower())))
             layer.setCustomProperty("coho/result", True)      # never taken for the Buildings box
             style_buildings(layer)
             QgsProject.instance().addMapLayer(layer)

@@ -108,8 +108,9 @@ class LayoutTool(ModelTool):
             self.CALIBRATE_HEIGHTS, "Set generated heights from the known heights around them (where at least 30 "
             "kept buildings have a real height)", defaultValue=Defaults.calibrate_heights))
         self.addParameter(QgsProcessingParameterNumber(
-            self.TYPICAL_HEIGHT, "Typical height of the generated buildings, m (about 3 m a storey; 0: from the "
-            "models and the known heights; any other value is their median, whatever the city knows)",
+            self.TYPICAL_HEIGHT, f"Typical height of the generated buildings, m ({TYPICAL_HEIGHT_RANGE[0]:g} to "
+            f"{TYPICAL_HEIGHT_RANGE[1]:g}, about 3 m a storey: their median, whatever the city knows, in place of the "
+            "setting above; 0: from the models and the known heights)",
             QgsProcessingParameterNumber.Double, defaultValue=0.0, minValue=0.0, maxValue=TYPICAL_HEIGHT_RANGE[1]))
         method = QgsProcessingParameterEnum(self.METHOD, "Method (gmae: COHO; the others are baselines)",
                                             list(self.METHODS), defaultValue=self.METHODS.index(Defaults.method))

@@ -74,15 +74,17 @@ def add_generate(p: argparse.ArgumentParser) -> None:
     p.add_argument("--adapt", action="store_true",
                    help="fine-tune the GMAE on this city's known blocks first (as the adapt command does, in "
                         "memory; skipped where the city has fewer than 30 known blocks)")
-    p.add_argument("--model-heights", action="store_true",
-                   help="keep the block VAE's heights for generated buildings; by default, where the kept buildings "
-                        "have at least 30 real heights (tagged or levels), each generated height is set from the "
-                        "known heights around it (height_src: calibrated)")
-    p.add_argument("--typical-height", type=finite_number(*TYPICAL_HEIGHT_RANGE), metavar="M",
-                   help="scale the generated buildings' heights so that their median is this typical height (m; about "
-                        "3 m a storey), "
-                        "whatever the city knows (height_src: typical height): for a district whose heights the "
-                        "models cannot know")
+    heights = p.add_mutually_exclusive_group()
+    heights.add_argument("--model-heights", action="store_true",
+                         help="keep the block VAE's heights for generated buildings; by default, where the kept "
+                              "buildings have at least 30 real heights (tagged or levels), each generated height is "
+                              "set from the known heights around it (height_src: calibrated)")
+    low, high = TYPICAL_HEIGHT_RANGE
+    heights.add_argument("--typical-height", type=finite_number(low, high), metavar="M",
+                         help=f"scale the generated buildings' heights so that their median is this typical height "
+                              f"(m, {low:g} to {high:g}; about 3 m a storey), whatever the city knows, in place of "
+                              "the setting from the known heights (height_src: typical height): for a district "
+                              "whose heights the models cannot know")
     p.add_argument("--png", metavar="OUT.png", help="also draw the layout (the blocks nearest the centre)")
     p.add_argument("--timings", metavar="OUT.json", help="write the seconds of each stage (make bench reads it)")
     p.add_argument("--workers", type=whole_number(1, 64), default=None,

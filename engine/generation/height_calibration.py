@@ -14,7 +14,8 @@ its log spread: the model's variation tells real heights apart only weakly, and 
 and are measured on the held-out ones in docs/heights.md (``studies/height_calibration_study.py``).
 
 Where the user gives a typical height (``level_layout_heights``), it is the level of every generated
-building, whatever the city knows, and the model's variation is kept in full (``TYPICAL_STRENGTH``): the
+building, whatever the city knows and whether or not the calibration is asked for, and the model's
+variation is kept in full (``TYPICAL_STRENGTH``): the
 block VAE's heights scaled so that their median is the typical height. ``height_src`` says ``typical
 height``. Chosen on training cities generated from roads (``studies/typical_height_study.py``,
 docs/heights.md): with nothing known around, the spread of real heights matters more than the little the
@@ -23,18 +24,20 @@ model's variation says about which block is the tall one.
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Sequence, Union
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from ..common.geometry import areas_centroids, exterior_rings
-from .heights import MIN_KNOWN
+from .heights import MIN_HEIGHT_M, MIN_KNOWN
 
 #: how much of the model's log-height variation a calibrated height keeps (0: the local median alone)
 STRENGTH = 0.25
 #: ... and of its variation around a typical height the user gives (1: all of it)
 TYPICAL_STRENGTH = 1.0
+#: no height set around a typical height is taller than the tallest building ever built (828 m)
+TALLEST_M = 830.0
 #: the known heights nearest to a generated building whose median sets its level
 NEIGHBOURS = 16
 #: ``height_src`` words of kept buildings whose height is real
@@ -53,7 +56,7 @@ def calibrated_heights(model: np.ndarray, generated_xy: np.ndarray, known: np.nd
     return leveled_heights(model, level, strength)
 
 
-def leveled_heights(model: np.ndarray, level, strength: float = STRENGTH) -> np.ndarray:
+def leveled_heights(model: np.ndarray, level: Union[float, np.ndarray], strength: float = STRENGTH) -> np.ndarray:
     """Heights at ``level`` (one per building, or one for all) that keep ``strength`` of the ``model``
     heights' log variation around their median (module docstring)."""
     model = np.maximum(np.asarray(model, dtype=float), 1e-3)
@@ -87,10 +90,12 @@ def calibrate_layout_heights(footprints: Sequence, heights: list, height_sources
 def level_layout_heights(heights: list, height_sources: list, origins: Sequence[int], typical: float,
                          strength: float = TYPICAL_STRENGTH) -> int:
     """Set, in place, the heights of a layout's generated buildings (``origins`` < 0) around the ``typical``
-    height (``leveled_heights``); their ``height_sources`` become ``TYPICAL``. Returns how many were set."""
+    height (``leveled_heights``, within ``MIN_HEIGHT_M`` and ``TALLEST_M``, so that their median stays the
+    typical height); their ``height_sources`` become ``TYPICAL``. Returns how many were set."""
     value = np.asarray(heights, dtype=float)
     generated = np.flatnonzero((np.asarray(origins) < 0) & np.isfinite(value))
-    for i, h in zip(generated, leveled_heights(value[generated], typical, strength)):
+    leveled = np.clip(leveled_heights(value[generated], typical, strength), MIN_HEIGHT_M, TALLEST_M)
+    for i, h in zip(generated, leveled):
         heights[i] = float(h)
         height_sources[i] = TYPICAL
     return len(generated)

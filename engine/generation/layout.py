@@ -62,7 +62,8 @@ class Layout:
     confidence: List[float] = field(default_factory=list)
     step: List[int] = field(default_factory=list)
     origin: List[int] = field(default_factory=list)          # a kept building's index in the city graph, or -1
-    height_source: List[str] = field(default_factory=list)   # schema.HEIGHT_SOURCES' words, or "generated"
+    height_source: List[str] = field(default_factory=list)   # schema.HEIGHT_SOURCES' words, or "generated",
+                                                             # "calibrated", "typical height"
     generated_blocks: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     block_step: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     block_confidence: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -108,7 +109,7 @@ def complete_city(graph: CityGraph, bvae: LoadedBVAE, gmae=None, options: Genera
     batches; ``forked``): the same output as one process, in the same order. ``calibrate_heights``: the
     generated heights set from the kept buildings' real heights around them where there are enough
     (``height_calibration``); False: the block VAE's heights as decoded. ``typical_height``, if given, is the
-    level of every generated building instead. ``timings``, if given, receives the
+    median of the generated buildings' heights instead (``height_calibration.level_layout_heights``). ``timings``, if given, receives the
     seconds of each stage (codes, generation, BVAE decoding, footprints).
     ``progress``, if given, is called between the pieces of the work (``PROGRESS_SHARES``: the priors'
     codes, each generation step and chunk of its predictions, each decoding batch and each decoded block,

@@ -35,7 +35,7 @@ STYLE_STRENGTH = 4
 #: most variants one run writes
 MAX_VARIANTS = 50
 #: the typical heights (m) a user may give generated buildings (``typical_height``): a shed's to a tower district's
-TYPICAL_HEIGHT_RANGE = (2.0, 300.0)
+TYPICAL_HEIGHT_RANGE = (2.0, 150.0)
 
 
 @dataclass(frozen=True)
@@ -49,8 +49,8 @@ class GenerationOptions:
     when a style steers), ``candidates`` (None: ``CANDIDATES``, ``COPY_CANDIDATES`` for copy),
     ``choice_noise``, ``temperature``, ``style_strength`` (super nodes per style code; 0 without a style),
     ``adapt`` (fine-tune the GMAE on the city's known blocks first). The output: ``tidy`` footprints,
-    ``calibrate_heights`` of generated buildings (or ``typical_height``, m: every generated building's level,
-    whatever the city knows), ``fill_kept_heights`` of kept ones, ``variants`` layouts
+    ``calibrate_heights`` of generated buildings (or ``typical_height``, m: their median, whatever the city
+    knows, in place of the calibration or the block VAE's heights), ``fill_kept_heights`` of kept ones, ``variants`` layouts
     from seeds ``seed`` .. ``seed + variants - 1``, decoded in up to ``workers`` processes.
     """
 
@@ -94,10 +94,6 @@ class GenerationOptions:
         low, high = TYPICAL_HEIGHT_RANGE
         if self.typical_height is not None and not low <= self.typical_height <= high:
             raise InputError(f"the typical height must be from {low:g} to {high:g} m, not {self.typical_height}")
-        if self.typical_height is not None and not self.calibrate_heights:
-            raise InputError("a typical height sets the generated heights, and keeping the block VAE's heights "
-                             "(--model-heights, or setting them from the known heights unchecked) excludes it: "
-                             "choose one")
         if self.choice_noise < 0 or self.temperature <= 0:
             raise InputError("the choice noise must be at least 0 and the temperature above 0")
 

@@ -84,3 +84,21 @@ def test_a_typical_height_is_the_generated_median_and_keeps_the_models_variation
     np.testing.assert_allclose(new / model, 21.0 / np.median(model), rtol=1e-9)
     assert leveled_heights(np.array([4.0, 9.0, 16.0]), 10.0, 0.5) == pytest.approx([10 * (4 / 9) ** 0.5, 10.0,
                                                                                     10 * (16 / 9) ** 0.5])
+
+
+def test_each_variant_has_the_typical_height_as_its_median_within_bounds(demo_graph, shipped):  # noqa: F811
+    from engine.generation.height_calibration import TALLEST_M, TYPICAL
+    from engine.generation.heights import MIN_HEIGHT_M
+    from engine.generation.layout_run import run_layouts
+    from engine.generation.options import GenerationOptions
+    bvae, gmae = shipped
+    for typical in (2.5, 140.0):                     # near the range's ends: clipped, the median kept
+        run = run_layouts(demo_graph, bvae, gmae, GenerationOptions(keep_existing=False, prior_fraction=0.0,
+                                                                    typical_height=typical, variants=2,
+                                                                    fill_kept_heights=False))
+        for layout in run.layouts:
+            made = np.array([h for h, s in zip(layout.height, layout.height_source) if s == TYPICAL])
+            assert len(made) == len(layout.height) > 100
+            assert np.median(made) == pytest.approx(typical, rel=1e-9)
+            assert made.min() >= MIN_HEIGHT_M and made.max() <= TALLEST_M
+        assert run.layouts[0].height != run.layouts[1].height            # two variants, each its own

@@ -442,7 +442,7 @@ def test_generate_with_another_block_vae(world, tmp_path, out):
 
 @pytest.mark.parametrize("extra, match", [(["--typical-height", "0.5"], "at least 2"),
                                           (["--typical-height", "nan"], "finite number"),
-                                          (["--typical-height", "20", "--model-heights"], "choose one")])
+                                          (["--typical-height", "20", "--model-heights"], "not allowed with")])
 def test_generate_typical_height_refused(world, out, extra, match):
     refused(["generate", world["city"], "-o", out / "layout.gpkg", *extra], [world["city"]], out, match)
 

@@ -14,8 +14,8 @@ from engine.generation.options import CANDIDATES, COPY_CANDIDATES, GenerationOpt
     ({"codes_from": "hat"}, "unknown code source"), ({"prior_fraction": 1.5}, "prior fraction"),
     ({"steps": 0}, "--steps must be at least 1"), ({"candidates": 0}, "--candidates must be at least 1"),
     ({"variants": 51}, "--variants must be at most 50"), ({"seed": -1}, "--seed must be at least 0"),
-    ({"temperature": 0.0}, "temperature"), ({"typical_height": 1.5}, "typical height must be from 2 to 300 m"),
-    ({"typical_height": 301.0}, "typical height"), ({"typical_height": 12.0, "calibrate_heights": False}, "choose one")])
+    ({"temperature": 0.0}, "temperature"), ({"typical_height": 1.5}, "typical height must be from 2 to 150 m"),
+    ({"typical_height": 151.0}, "typical height")])
 def test_a_wrong_option_is_refused_when_built(changes, message):
     with pytest.raises(InputError, match=message):
         GenerationOptions(**changes)

@@ -35,7 +35,6 @@ def test_dock_runs_the_tool_in_a_task_and_adds_layers(coho_provider, qgis_iface,
         assert task.waitForFinished(120000)
         until_run_ended(dock)
         names = {layer.name() for layer in QgsProject.instance().mapLayers().values()}
-        open("/tmp/dbg.txt", "w").write(repr((dock.log.toPlainText(), roads.featureCount(), dock.parameters(dock.algorithm_of()), roads.crs().authid())))
         assert {"blocks", "buildings", "edges"} <= names
         buildings = QgsProject.instance().mapLayersByName("buildings")[0]
         assert isinstance(buildings.renderer(), QgsGraduatedSymbolRenderer)

@@ -67,7 +67,10 @@ def test_the_controls_follow_the_tool_and_reach_its_parameters(coho_provider, qg
         dock.empty_blocks.setCurrentIndex(KNOWN_POLICIES.index("unknown"))
         dock.prior_fraction.setValue(0.25)
         assert dock.parameters(dock.algorithm_of())["TYPICAL_HEIGHT"] == 0.0           # 0: from the models
-        dock.typical_height.setValue(16.5)
+        dock.typical_height.setValue(1.0)                  # below the least typical height: none
+        assert dock.parameters(dock.algorithm_of())["TYPICAL_HEIGHT"] == 0.0 and dock.calibrate_heights.isEnabled()
+        dock.typical_height.setValue(16.5)                 # the typical height replaces the calibration
+        assert not dock.calibrate_heights.isEnabled()
         dock.fill_open_space.setChecked(True)
         dock.blocks.setLayer(polygons)
         params = dock.parameters(dock.algorithm_of())
@@ -137,7 +140,7 @@ def test_the_dock_regenerates_the_selected_blocks_in_variants(coho_provider, qgi
         assert task is not None and task.waitForFinished(180000)
         until_run_ended(dock)
         added = [QgsProject.instance().mapLayersByName(f"variant {k}") for k in (1, 2)]
-        assert all(len(a) == 1 for a in added) and not QgsProject.instance().mapLayersByName("variant 3")
+        assert all(len(a) == 1 for a in added) and not QgsProject.instance().mapLayersByName("variant 3"), dock.log.toPlainText()[-600:]
         for (layer,) in added:
             assert layer.source().split("|")[0].endswith(".gpkg") and layer.featureCount() > 400
             assert isinstance(layer.renderer(), QgsGraduatedSymbolRenderer)

@@ -123,7 +123,7 @@ def test_the_tools_defaults_are_the_engines_and_each_parameter_reaches_the_optio
             fill_kept_heights=False, **fixed), tool
         assert algorithm.generation_options({**defaults, "TYPICAL_HEIGHT": 18.5}, context, **fixed) == \
             GenerationOptions(typical_height=18.5, **fixed), tool
-        with pytest.raises(QgsProcessingException, match="typical height must be from 2 to 300 m"):
+        with pytest.raises(QgsProcessingException, match="typical height must be from 2 to 150 m"):
             algorithm.generation_options({**defaults, "TYPICAL_HEIGHT": 1.0}, context, **fixed)
     complete = QgsApplication.processingRegistry().createAlgorithmById("coho:completelayout")
     defaults = {d.name(): d.defaultValue() for d in complete.parameterDefinitions()}

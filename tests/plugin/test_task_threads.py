@@ -1,9 +1,14 @@
 """Dock runs after the task threads have ended: each run reads and writes in the right CRS.
 
-In QGIS 3.22 a ``QgsCoordinateTransform`` made in a task's thread after an earlier task's pool thread had
-ended could leave geometries untransformed and report success (``coho_qgis.reprojection``); the thread pool
-ends idle threads after 30 s, here after 50 ms."""
+In this test process (pytest-qgis), after a *Fill missing heights* dock run and the end of its pool thread,
+QGIS's own ``QgsCoordinateTransform`` came out invalid and left geometries untransformed while reporting
+success; the plugin reprojects with OSR since (``coho_qgis.reprojection``). The thread pool ends idle
+threads after 30 s, here after 50 ms. The scenario leaves QGIS's PROJ state broken for the rest of its
+process, so it runs in a process of its own."""
 
+import os
+import subprocess
+import sys
 import time
 
 import pytest
@@ -29,8 +34,19 @@ def run_in_dock(dock) -> str:
     return dock.log.toPlainText()
 
 
-def test_runs_after_the_pool_threads_ended_read_and_write_in_the_right_crs(coho_provider, qgis_iface, helsinki_pbf,
-                                                                           tmp_path):
+SCENARIO = "COHO_THREAD_SCENARIO"
+
+
+def test_runs_after_the_pool_threads_ended_read_and_write_in_the_right_crs():
+    """The scenario below, in a pytest process of its own."""
+    here = f"{__file__}::test_scenario_runs_after_the_pool_threads_ended"
+    done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", here],
+                          env={**os.environ, SCENARIO: "1"}, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0 and "1 passed" in done.stdout, done.stdout[-3000:] + done.stderr[-2000:]
+
+
+@pytest.mark.skipif(not os.environ.get(SCENARIO), reason="run in its own process by the test above")
+def test_scenario_runs_after_the_pool_threads_ended(coho_provider, qgis_iface, helsinki_pbf, tmp_path):
     from qgis import processing
     from coho_qgis.gui.dock import CohoDock
     pool = QThreadPool.globalInstance()
@@ -94,3 +110,18 @@ def test_the_reprojection_agrees_with_qgis_and_refuses_what_cannot_be_mapped(qgi
     assert Reprojection(wgs84, target).point(24.94, 60.16) == pytest.approx(EXPECTED[epsg][0], abs=0.002)
     assert Reprojection(wgs84, QgsCoordinateReferenceSystem("EPSG:32635")).geometry(
         QgsGeometry.fromWkt("Point (24.94 95)")) is None          # a latitude beyond the pole
+
+
+def test_a_crs_without_an_epsg_code_is_read_from_its_wkt_and_a_crs_gdal_cannot_read_is_one_clear_error(qgis_iface):
+    from qgis.core import QgsProcessingException
+    from coho_qgis.qgis_io import transform
+    wgs84 = QgsCoordinateReferenceSystem("EPSG:4326")
+    custom = QgsCoordinateReferenceSystem.fromProj("+proj=tmerc +lat_0=0 +lon_0=26.3 +k=1 +x_0=400000 +y_0=0 "
+                                                   "+ellps=GRS80 +units=m +no_defs")
+    assert custom.isValid() and not custom.authid().startswith("EPSG:")
+    x, y = transform(wgs84, custom).point(24.94, 60.16)
+    assert 320000 < x < 340000 and 6660000 < y < 6680000              # easting first, in metres
+    assert transform(custom, wgs84).point(x, y) == pytest.approx((24.94, 60.16), abs=1e-9)
+    assert transform(wgs84, custom).geometry(QgsGeometry()) is None                  # a null geometry
+    with pytest.raises(QgsProcessingException, match="cannot read the CRS"):
+        transform(wgs84, QgsCoordinateReferenceSystem())
