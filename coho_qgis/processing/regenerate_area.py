@@ -63,16 +63,21 @@ class RegenerateArea(LayoutTool):
         if source is None:
             raise QgsProcessingException("Give the area to regenerate")
         to_working = qgis_io.transform(source.sourceCrs(), working)
-        parts = []
+        parts, unmapped = [], 0
         for feature in source.getFeatures():
             geometry = feature.geometry()
             if geometry.isNull() or geometry.isEmpty():
                 continue
             geometry = to_working.geometry(geometry)
             if geometry is None:
+                unmapped += 1
                 continue
             shape = wkb.loads(bytes(geometry.asWkb()))
             parts.append(shape if shape.is_valid else shape.buffer(0))
+        if unmapped:                     # a smaller area than the one drawn would be redesigned: refused
+            raise QgsProcessingException(
+                f"{unmapped} of the area's polygons cannot be transformed from {source.sourceCrs().authid() or 'its CRS'} "
+                "to the city's working CRS (a coordinate outside that CRS's domain?)")
         if not parts:
             raise QgsProcessingException("The area holds no polygon (with 'Selected features only': select some)")
         try:

@@ -3,7 +3,7 @@ selected) in variants written into one GeoPackage, every other building kept. Re
 shipped models."""
 
 from osgeo import ogr
-from qgis.core import (QgsFeature, QgsGeometry, QgsPointXY, QgsProcessingException,
+from qgis.core import (QgsFeature, QgsGeometry, QgsProcessingException,
                        QgsProcessingFeatureSourceDefinition, QgsProject, QgsVectorLayer)
 import pytest
 
@@ -40,5 +40,13 @@ def test_regenerate_area_writes_variants_and_keeps_every_other_building(provider
         layer.removeSelection()
         with pytest.raises(QgsProcessingException, match="holds no polygon"):
             run_tool("coho:regeneratearea", {**helsinki, "AREA": area, "OUTPUT_VARIANTS": str(tmp_path / "none.gpkg")})
+        # a polygon beyond the pole cannot be mapped: refused, not left out of the area
+        beyond = QgsVectorLayer("Polygon?crs=EPSG:4326", "beyond", "memory")
+        feature = QgsFeature()
+        feature.setGeometry(QgsGeometry.fromWkt("Polygon ((24.9 95, 25 95, 25 96, 24.9 95))"))
+        beyond.dataProvider().addFeatures([feature])
+        with pytest.raises(QgsProcessingException, match="1 of the area's polygons cannot be transformed"):
+            run_tool("coho:regeneratearea", {**helsinki, "AREA": beyond, "OUTPUT_VARIANTS": str(tmp_path / "no.gpkg")})
+        assert not (tmp_path / "no.gpkg").exists()
     finally:
         QgsProject.instance().removeMapLayer(layer.id())
