@@ -16,7 +16,7 @@ from .engine.reading.osm_tags import (POLYGON_FIELDS, attributes_json, building_
 from .engine.reading.source_data import SourceData
 from .engine.reading.sources import add_building, add_landuse, add_road, note_attribute_fields
 from .engine.reading.ogr_layers import polygons_of, quiet_geometry_messages
-from .reprojection import Reprojection, flat, osr_srs
+from .reprojection import Reprojection, describe, osr_srs
 
 QVARIANT = {"int": QVariant.Int, "int64": QVariant.LongLong, "real": QVariant.Double, "str": QVariant.String}
 
@@ -84,11 +84,12 @@ def working_crs(source: QgsFeatureSource, label: str,
 
 
 def _shapely(geometry: QgsGeometry):
-    """The geometry in 2-D as shapely, or None where GEOS cannot read it (e.g. a 2-point ring)."""
+    """A geometry (2-D, as ``Reprojection.geometry`` gives it) as shapely, or None where GEOS cannot read it
+    (e.g. a 2-point ring)."""
     from shapely import wkb
     from shapely.errors import ShapelyError
     try:
-        return wkb.loads(bytes(flat(geometry).asWkb()))
+        return wkb.loads(bytes(geometry.asWkb()))
     except (ValueError, TypeError, ShapelyError):
         return None
 
@@ -280,7 +281,7 @@ def write_records(sink: QgsFeatureSink, fields: QgsFields, records, to_output: R
         qgeometry = to_output.wkb(geometry if isinstance(geometry, bytes) else geometry.wkb)
         if qgeometry is None:
             raise QgsProcessingException(f"Feature {count + 1} could not be transformed to the output CRS "
-                                         f"({to_output.target.authid() or to_output.target.description()})")
+                                         f"({describe(to_output.target)})")
         feature = QgsFeature(fields)
         feature.setGeometry(qgeometry)
         feature.setAttributes([None if (isinstance(v, float) and v != v) else v for v in row])

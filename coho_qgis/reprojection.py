@@ -25,6 +25,7 @@ from .engine.reading.ogr_layers import wkb_is_finite
 
 
 def describe(crs: QgsCoordinateReferenceSystem) -> str:
+    """A CRS's name for a message: its authority id, else its description."""
     return crs.authid() or crs.description() or "a CRS without a name"
 
 
@@ -70,23 +71,30 @@ class Reprojection:
         if geometry.isNull():
             return None
         plane = flat(geometry)
+        return plane if self._transform is None else self._transformed(bytes(plane.asWkb()))
+
+    def wkb(self, data: bytes) -> Optional[QgsGeometry]:
+        """``geometry`` of a WKB geometry (the engine's results, written back: straight through OGR)."""
         if self._transform is None:
-            return plane
+            geometry = QgsGeometry()
+            geometry.fromWkb(data)
+            return self.geometry(geometry)
+        return self._transformed(data)
+
+    def _transformed(self, data: bytes) -> Optional[QgsGeometry]:
+        """The WKB geometry ``data`` in 2-D in the target CRS, or None (``geometry``)."""
         try:
-            shape = ogr.CreateGeometryFromWkb(bytes(plane.asWkb()))
-            if shape is None or shape.Transform(self._transform) != 0:
+            shape = ogr.CreateGeometryFromWkb(data)
+            if shape is None:
+                return None
+            shape.FlattenTo2D()
+            if shape.Transform(self._transform) != 0:
                 return None
         except RuntimeError:
             return None
-        data = bytes(shape.ExportToWkb(ogr.wkbNDR))
-        if not wkb_is_finite(data):
+        out_data = bytes(shape.ExportToWkb(ogr.wkbNDR))
+        if not wkb_is_finite(out_data):
             return None
         out = QgsGeometry()
-        out.fromWkb(data)
+        out.fromWkb(out_data)
         return out
-
-    def wkb(self, data: bytes) -> Optional[QgsGeometry]:
-        """``geometry`` of a WKB geometry."""
-        geometry = QgsGeometry()
-        geometry.fromWkb(data)
-        return self.geometry(geometry)

@@ -9,6 +9,7 @@ from qgis.core import (QgsProcessing, QgsProcessingContext, QgsProcessingExcepti
 
 from . import city_inputs
 from .. import qgis_io
+from ..reprojection import describe
 from .layout_tool import LayoutTool
 from ..engine.generation.options import MAX_VARIANTS
 
@@ -76,7 +77,7 @@ class RegenerateArea(LayoutTool):
             parts.append(shape if shape.is_valid else shape.buffer(0))
         if unmapped:                     # a smaller area than the one drawn would be redesigned: refused
             raise QgsProcessingException(
-                f"{unmapped} of the area's polygons cannot be transformed from {source.sourceCrs().authid() or 'its CRS'} "
+                f"{unmapped} of the area's polygons cannot be transformed from {describe(source.sourceCrs())} "
                 "to the city's working CRS (a coordinate outside that CRS's domain?)")
         if not parts:
             raise QgsProcessingException("The area holds no polygon (with 'Selected features only': select some)")
